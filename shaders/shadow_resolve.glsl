@@ -9,12 +9,20 @@
 //   TAPS         filter taps (poisson, jittered, pcss); GRID_SIZE for grid
 //   BLOCKER_TAPS pcss blocker-search taps
 //   ADAPTIVE     1: four probe taps first, the full kernel only where they disagree
+//   SUBGROUP_COUNTING 1: adaptive tallies summed per subgroup (no barrier)
+//   FLOOR        1: the benchmark's floor, the same reads and writes, no lookup
 //   BIAS_MODE    0 constant, 1 slope-scaled (hardware), 2 normal offset,
 //                3 receiver plane, 4 automatic
 // Everything runs in a compute shader: there are no screen-space
 // derivatives, so no seams at cascade boundaries; the receiver plane comes
 // from the G-buffer normal instead.
 #version 460
+#ifdef SUBGROUP_COUNTING
+#if SUBGROUP_COUNTING
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
+#endif
+#endif
 #include "common/frame.glsl"
 #include "common/shadows.glsl"
 
@@ -61,11 +69,19 @@ layout(push_constant) uniform Push {
 #ifndef ADAPTIVE
 #define ADAPTIVE 0
 #endif
+#ifndef SUBGROUP_COUNTING
+#define SUBGROUP_COUNTING 0
+#endif
+#ifndef FLOOR
+#define FLOOR 0
+#endif
 // Widest PCSS kernel, in texels: bounds the cost and keeps taps in the tile.
 #define MAX_KERNEL_TEXELS 24.0
 
+#if ADAPTIVE && !SUBGROUP_COUNTING
 shared uint group_full;
 shared uint group_evaluations;
+#endif
 // Per-invocation tallies, added to the group's once at the end.
 uint invocation_full = 0u;
 uint invocation_evaluations = 0u;
@@ -397,7 +413,7 @@ float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
 void main() {
     ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
     uint layer = gl_GlobalInvocationID.z;
-#if ADAPTIVE
+#if ADAPTIVE && !SUBGROUP_COUNTING
     if (gl_LocalInvocationIndex == 0u) {
         group_full = 0u;
         group_evaluations = 0u;
@@ -407,6 +423,12 @@ void main() {
     bool inside = pixel.x < int(frame.viewport.x) && pixel.y < int(frame.viewport.y) && layer < pc.layer_count;
     float depth = inside ? texelFetch(gbuffer_depth, pixel, 0).r : 1.0;
     vec4 result = vec4(1.0);
+#if FLOOR
+    // The benchmark's floor: the same reads and writes, no lookup.
+    if (depth < 1.0) {
+        result.xyz = clamp(texelFetch(gbuffer_normal, pixel, 0).xyz * 0.5 + depth, 0.0, 1.0);
+    }
+#else
     if (depth < 1.0) {
         vec2 uv = (vec2(pixel) + 0.5) * frame.viewport.zw;
         vec3 p = world_from_depth(frame.inv_view_proj, uv, depth);
@@ -419,10 +441,19 @@ void main() {
             }
         }
     }
+#endif
     if (inside) {
         imageStore(shadow_mask, ivec3(pixel, int(layer)), result);
     }
-#if ADAPTIVE
+#if ADAPTIVE && SUBGROUP_COUNTING
+    // One global atomic per subgroup: the fraction of lookups that took the full kernel.
+    uint subgroup_full = subgroupAdd(invocation_full);
+    uint subgroup_evaluations = subgroupAdd(invocation_evaluations);
+    if (subgroupElect()) {
+        atomicAdd(counters.full_kernel, subgroup_full);
+        atomicAdd(counters.evaluations, subgroup_evaluations);
+    }
+#elif ADAPTIVE
     // One global atomic per workgroup: the fraction of lookups that took the full kernel.
     atomicAdd(group_full, invocation_full);
     atomicAdd(group_evaluations, invocation_evaluations);

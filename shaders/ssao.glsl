@@ -15,6 +15,8 @@
 //                per slice and the analytic cosine-weighted visible arc.
 //                Gives a bent normal.
 //
+// AO_FLOOR       the benchmark's floor: the same read and write, no estimate.
+//
 // Output (binding 6, RGBA8): r = visibility, gba = world bent normal * 0.5 + 0.5
 // (the normal itself where the method has no bent normal).
 #version 460

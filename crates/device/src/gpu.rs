@@ -92,6 +92,11 @@ pub struct KeyLimits {
     pub timestamp_period: f32,
     /// Valid bits of timestamps on the graphics queue (0: no timestamps).
     pub timestamp_valid_bits: u32,
+    /// Invocations per subgroup.
+    pub subgroup_size: u32,
+    /// Compute shaders may use subgroup arithmetic (`subgroupAdd`, ...)
+    /// and `subgroupElect`: a device property, nothing to enable.
+    pub subgroup_arithmetic_compute: bool,
     /// Memory heaps: (bytes, device-local).
     pub heaps: Vec<(u64, bool)>,
 }
@@ -169,6 +174,16 @@ impl fmt::Display for DeviceInfo {
             f,
             "  timestamp period:       {} ns, {} valid bits",
             l.timestamp_period, l.timestamp_valid_bits
+        )?;
+        writeln!(
+            f,
+            "  subgroups:              {} invocations, arithmetic in compute: {}",
+            l.subgroup_size,
+            if l.subgroup_arithmetic_compute {
+                "yes"
+            } else {
+                "no"
+            }
         )?;
         for (i, (size, local)) in l.heaps.iter().enumerate() {
             let kind = if *local { "device-local" } else { "host" };
@@ -889,8 +904,11 @@ impl Gpu {
             multi_viewport: core.multi_viewport != 0,
         };
 
+        let mut props11 = vk::PhysicalDeviceVulkan11Properties::default();
         let mut props12 = vk::PhysicalDeviceVulkan12Properties::default();
-        let mut props2 = vk::PhysicalDeviceProperties2::default().push_next(&mut props12);
+        let mut props2 = vk::PhysicalDeviceProperties2::default()
+            .push_next(&mut props11)
+            .push_next(&mut props12);
         unsafe { instance.get_physical_device_properties2(physical, &mut props2) };
         let props = props2.properties;
         let families = unsafe { instance.get_physical_device_queue_family_properties(physical) };
@@ -908,6 +926,13 @@ impl Gpu {
                 .get(queue_family as usize)
                 .map(|f| f.timestamp_valid_bits)
                 .unwrap_or(0),
+            subgroup_size: props11.subgroup_size,
+            subgroup_arithmetic_compute: props11
+                .subgroup_supported_stages
+                .contains(vk::ShaderStageFlags::COMPUTE)
+                && props11.subgroup_supported_operations.contains(
+                    vk::SubgroupFeatureFlags::BASIC | vk::SubgroupFeatureFlags::ARITHMETIC,
+                ),
             heaps: mem.memory_heaps[..mem.memory_heap_count as usize]
                 .iter()
                 .map(|h| (h.size, h.flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL)))

@@ -569,6 +569,7 @@ impl Renderer {
                 filter: settings.shadows.filter,
                 filter_radius: settings.shadows.filter_radius,
                 bias: settings.shadows.bias.mode,
+                subgroup_counting: shadow::resolve::subgroup_counting(&self.gpu),
             };
             inputs.shadow_mask = Some(shadow::resolve::resolve(
                 &mut g,
@@ -576,6 +577,7 @@ impl Renderer {
                 &gbuf,
                 resolve_inputs,
                 &self.pipelines,
+                settings.measure_floors,
             ));
             shadow_debug = Some(crate::debug_view::ShadowDebugInputs {
                 atlas,
@@ -592,6 +594,7 @@ impl Renderer {
             &settings.ao,
             &mut inputs,
             &self.pipelines,
+            settings.measure_floors,
         );
         if let Some(o) = self
             .visibility_override
@@ -773,6 +776,7 @@ impl Renderer {
         if shadows.filter.enabled() {
             shadow::resolve::ensure_pipeline(
                 &mut self.pipelines,
+                &self.gpu,
                 &self.resolve_layout,
                 shadows.filter,
                 shadows.bias.mode,

@@ -1,5 +1,6 @@
-//! `penumbra bench` end to end, small: two shadow variants on `bench` at
-//! 64×64 with a budget; every output exists and parses.
+//! `penumbra bench` end to end, small: two shadow variants and one AO
+//! variant on `bench` at 64×64 with a budget; every output exists and
+//! parses, and every variant has its floor.
 
 use std::path::Path;
 use std::process::Command;
@@ -19,7 +20,7 @@ fn bench_writes_every_output() {
             "--scenes",
             "bench",
             "--variants",
-            "hard,hw2x2",
+            "hard,hw2x2,hemisphere8",
             "--size",
             "64x64",
             "--frames",
@@ -47,7 +48,7 @@ fn bench_writes_every_output() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    assert_eq!(rows.len(), 2, "{csv}");
+    assert_eq!(rows.len(), 3, "{csv}");
     let column = |name: &str| {
         header
             .iter()
@@ -57,8 +58,11 @@ fn bench_writes_every_output() {
     for row in &rows {
         assert_eq!(row.len(), header.len());
         assert_eq!(row[column("scene")], "bench");
-        assert_eq!(row[column("family")], "shadows");
-        assert_eq!(row[column("reference")], "hard");
+        let (family, reference) = (row[column("family")], row[column("reference")]);
+        assert!(
+            [("shadows", "hard"), ("ao", "ambient")].contains(&(family, reference)),
+            "{family} against {reference}"
+        );
         for name in [
             "gpu_ms",
             "floor_ms",
@@ -79,7 +83,7 @@ fn bench_writes_every_output() {
         assert!(mae <= 1.0);
     }
     let labels: Vec<&str> = rows.iter().map(|r| r[column("label")]).collect();
-    assert_eq!(labels, ["hard", "hw2x2"]);
+    assert_eq!(labels, ["hard", "hw2x2", "hemisphere8"]);
 
     // JSON: run info and results with per-pass medians.
     let json: serde_json::Value =
@@ -88,7 +92,7 @@ fn bench_writes_every_output() {
         assert!(!json["run"][key].is_null(), "run.{key} missing");
     }
     let results = json["results"].as_array().expect("results array");
-    assert_eq!(results.len(), 2);
+    assert_eq!(results.len(), 3);
     for r in results {
         for key in [
             "family",
@@ -106,8 +110,15 @@ fn bench_writes_every_output() {
             assert!(!r[key].is_null(), "results[].{key} missing in {r}");
         }
         let passes = r["passes"].as_object().expect("per-pass medians");
-        assert!(passes.contains_key("shadow.resolve"), "{passes:?}");
-        assert!(passes.keys().any(|k| k.ends_with(".floor")), "{passes:?}");
+        // Each effect's own floor: tiles and resolve for shadows, ao.floor for AO.
+        let floors: &[&str] = if r["family"] == "ao" {
+            &["ao.floor", "ao.ssao"]
+        } else {
+            &["shadow.resolve", "shadow.resolve.floor"]
+        };
+        for pass in floors {
+            assert!(passes.contains_key(*pass), "no {pass} in {passes:?}");
+        }
     }
     assert!(!json["budget_choices"]
         .as_array()

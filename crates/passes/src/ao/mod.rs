@@ -427,7 +427,8 @@ pub struct AoOutput {
 /// `inputs`: the environment's SH coefficients, the ambient parameters and,
 /// when a method is on, the AO (or SSDO) result. Call after the shadow
 /// resolve (SSDO's bounce lights with `inputs.shadow_mask`) and before the
-/// lighting pass.
+/// lighting pass. With `floor`, also the AO floor ([`ssao::floor`]).
+#[allow(clippy::too_many_arguments)]
 pub fn ambient<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
@@ -436,17 +437,29 @@ pub fn ambient<'a>(
     settings: &AoSettings,
     inputs: &mut LightingInputs,
     pipelines: &'a PipelineSet,
+    floor: bool,
 ) -> Option<AoOutput> {
     inputs.environment_sh = Some(environment.import_sh(g));
     inputs.ambient = settings.ambient_params();
-    let output = occlusion(g, frame, gbuffer, environment, settings, *inputs, pipelines)?;
+    let output = occlusion(
+        g,
+        frame,
+        gbuffer,
+        environment,
+        settings,
+        *inputs,
+        pipelines,
+        floor,
+    )?;
     inputs.ambient_visibility = Some(output.visibility);
     inputs.ssdo_irradiance = output.irradiance;
     Some(output)
 }
 
 /// Adds the passes of `settings.method` (none for [`AoMethod::Off`]).
-/// `inputs` gives SSDO's direct-light pass its shadow mask.
+/// `inputs` gives SSDO's direct-light pass its shadow mask. With `floor`,
+/// also the AO floor ([`ssao::floor`]).
+#[allow(clippy::too_many_arguments)]
 pub fn occlusion<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
@@ -455,6 +468,7 @@ pub fn occlusion<'a>(
     settings: &AoSettings,
     inputs: LightingInputs,
     pipelines: &'a PipelineSet,
+    floor: bool,
 ) -> Option<AoOutput> {
     if settings.method == AoMethod::Off {
         return None;
@@ -467,6 +481,9 @@ pub fn occlusion<'a>(
         pipelines,
         settings,
     );
+    if floor {
+        ssao::floor(g, frame, work, work_size, settings, pipelines);
+    }
     let (mut visibility, mut irradiance) = match settings.method {
         AoMethod::Ssdo => {
             let direct = (settings.bounce > 0.0).then(|| {

@@ -20,9 +20,43 @@ pub fn variant(method: AoMethod) -> ShaderVariant {
     ShaderVariant::new("ssao.glsl", &[(define, "1")])
 }
 
-/// Every SSAO variant.
+/// The floor variant: the same surface read and visibility write, no estimate.
+pub fn floor_variant() -> ShaderVariant {
+    ShaderVariant::new("ssao.glsl", &[("AO_FLOOR", "1")])
+}
+
+/// Every SSAO variant and the floor.
 pub fn variants() -> Vec<ShaderVariant> {
-    METHODS.iter().map(|&m| variant(m)).collect()
+    METHODS
+        .iter()
+        .map(|&m| variant(m))
+        .chain([floor_variant()])
+        .collect()
+}
+
+/// Adds the AO floor (benchmark only), `ao.floor`: a pass over `size`
+/// pixels that reads the working surface like every AO method and writes
+/// a visibility image of its own, which is marked as an output.
+pub fn floor<'a>(
+    g: &mut Graph<'a>,
+    frame: &FrameInputs<'a>,
+    work: WorkBuffers,
+    size: (u32, u32),
+    settings: &AoSettings,
+    pipelines: &'a PipelineSet,
+) {
+    let out = ao_image(g, "ao.floor.visibility", VISIBILITY_FORMAT, size);
+    let out = compute_pass(
+        g,
+        frame,
+        pipelines,
+        "ao.floor",
+        floor_variant(),
+        &[(1, work.surface, frame.samplers.nearest.raw())],
+        &[(6, out)],
+        AoPush::new(size, settings),
+    )[0];
+    g.mark_output(out);
 }
 
 /// Adds the SSAO pass over `size` pixels of `work`; returns the visibility

@@ -2,7 +2,8 @@
 //! visible pixel and each light, project into the light's tile and filter
 //! the comparison. Output: a mask of RGBA8 layers, light `i` in layer
 //! `i / 4`, channel `i % 4`. Each (filter, bias) pair is one shader variant,
-//! built when first needed (or all up front by the benchmark).
+//! built when first needed (or all up front by the benchmark). The benchmark's floor variant reads the same G-buffer and writes the
+//! same mask with no lookup at all.
 
 use super::settings::{BiasMode, ShadowFilter, MAX_TAPS};
 use crate::gbuffer::GBuffer;
@@ -17,18 +18,34 @@ use std::sync::Arc;
 /// Format of the shadow mask.
 pub const MASK_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
 
-/// The resolve variant for a filter and a bias mode.
-pub fn variant(filter: ShadowFilter, bias: BiasMode) -> ShaderVariant {
+/// The resolve variant for a filter and a bias mode; `subgroup_counting`
+/// where the device has subgroup arithmetic in compute (adaptive filters
+/// then count without a workgroup barrier).
+pub fn variant(filter: ShadowFilter, bias: BiasMode, subgroup_counting: bool) -> ShaderVariant {
     let mut defines: Vec<(String, String)> = filter
         .defines()
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect();
     defines.push(("BIAS_MODE".into(), bias.define().into()));
+    defines.push((
+        "SUBGROUP_COUNTING".into(),
+        u32::from(subgroup_counting).to_string(),
+    ));
     ShaderVariant {
         file: "shadow_resolve.glsl",
         defines,
     }
+}
+
+/// The floor variant: the same G-buffer reads and mask writes, no lookup.
+pub fn floor_variant() -> ShaderVariant {
+    ShaderVariant::new("shadow_resolve.glsl", &[("FLOOR", "1")])
+}
+
+/// Whether the device lets the resolve count with subgroup arithmetic.
+pub fn subgroup_counting(gpu: &Gpu) -> bool {
+    gpu.info().limits.subgroup_arithmetic_compute
 }
 
 /// The resolve layout (see the shader's bindings) with 16 bytes of push constants.
@@ -56,14 +73,16 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     )?))
 }
 
-/// Builds the variant for (filter, bias) unless it exists.
+/// Builds the variant for (filter, bias) unless it exists, and the floor.
 pub fn ensure_pipeline(
     set: &mut PipelineSet,
+    gpu: &Gpu,
     layout: &Arc<PipelineLayout>,
     filter: ShadowFilter,
     bias: BiasMode,
 ) -> Result<(), PassesError> {
-    set.add_compute(variant(filter, bias), layout)
+    set.add_compute(floor_variant(), layout)?;
+    set.add_compute(variant(filter, bias, subgroup_counting(gpu)), layout)
 }
 
 /// A Poisson disk of [`MAX_TAPS`] points in the unit disk, deterministic.
@@ -127,23 +146,48 @@ pub struct ResolveInputs {
     pub filter_radius: f32,
     /// Bias mode.
     pub bias: BiasMode,
+    /// Count adaptive lookups with subgroup arithmetic.
+    pub subgroup_counting: bool,
 }
 
-/// Adds the resolve pass; returns the shadow mask.
+/// Adds the resolve pass (and with `floor` its floor, `shadow.resolve.floor`,
+/// writing a mask of its own); returns the shadow mask.
 pub fn resolve<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
     gbuffer: &GBuffer,
     inputs: ResolveInputs,
     pipelines: &'a PipelineSet,
+    floor: bool,
+) -> Handle<Image> {
+    if floor {
+        let floor_mask = resolve_pass(g, frame, gbuffer, inputs, pipelines, true);
+        g.mark_output(floor_mask);
+    }
+    resolve_pass(g, frame, gbuffer, inputs, pipelines, false)
+}
+
+fn resolve_pass<'a>(
+    g: &mut Graph<'a>,
+    frame: &FrameInputs<'a>,
+    gbuffer: &GBuffer,
+    inputs: ResolveInputs,
+    pipelines: &'a PipelineSet,
+    floor: bool,
 ) -> Handle<Image> {
     let (w, h) = frame.size;
     let layers = inputs.light_count.div_ceil(4).max(1);
+    let (name, variant) = if floor {
+        ("shadow.resolve.floor", floor_variant())
+    } else {
+        let v = variant(inputs.filter, inputs.bias, inputs.subgroup_counting);
+        ("shadow.resolve", v)
+    };
     let mask = g.create_image(
-        "shadow.mask",
+        format!("{name}.mask"),
         ImageDesc::d2(MASK_FORMAT, w, h).with_layers(layers),
     );
-    let mut pass = g.add_pass("shadow.resolve");
+    let mut pass = g.add_pass(name);
     let mask = pass.write(mask, Access::ComputeStorageWrite);
     pass.read(gbuffer.depth, Access::ComputeSampled);
     pass.read(gbuffer.normal, Access::ComputeSampled);
@@ -152,13 +196,13 @@ pub fn resolve<'a>(
     pass.read(inputs.views, Access::ComputeStorageRead);
     pass.read(inputs.lights, Access::ComputeStorageRead);
     pass.read(inputs.poisson, Access::ComputeStorageRead);
-    let counters = pass.write(inputs.counters, Access::ComputeStorageReadWrite);
+    // The floor does not count.
+    let counters = (!floor).then(|| pass.write(inputs.counters, Access::ComputeStorageReadWrite));
     let arena = frame.arena;
     let nearest = frame.samplers.nearest.raw();
     let compare = frame.samplers.compare.raw();
     let uniforms = frame.uniforms;
     let (depth, normal) = (gbuffer.depth, gbuffer.normal);
-    let variant = variant(inputs.filter, inputs.bias);
     pass.record(move |ctx| {
         let d = ctx.device;
         let pipeline = pipelines.get(&variant)?;
@@ -168,7 +212,11 @@ pub fn resolve<'a>(
         let atlas_view = ctx.image_view(inputs.atlas, None)?;
         let atlas_layout = ctx.layout(inputs.atlas)?;
         let storage = vk::DescriptorType::STORAGE_BUFFER;
-        DescriptorWriter::new()
+        let mut writer = DescriptorWriter::new();
+        if let Some(counters) = counters {
+            writer = writer.buffer(9, storage, ctx.buffer(counters)?, 0, vk::WHOLE_SIZE);
+        }
+        writer
             .buffer(
                 0,
                 vk::DescriptorType::UNIFORM_BUFFER,
@@ -189,7 +237,6 @@ pub fn resolve<'a>(
             .sampled(6, atlas_view, nearest, atlas_layout)
             .storage_image(7, ctx.image_array_view(mask)?)
             .buffer(8, storage, ctx.buffer(inputs.poisson)?, 0, vk::WHOLE_SIZE)
-            .buffer(9, storage, ctx.buffer(counters)?, 0, vk::WHOLE_SIZE)
             .write(d, set);
         pipeline.bind(d, ctx.cmd);
         pipeline.bind_sets(d, ctx.cmd, &[set]);

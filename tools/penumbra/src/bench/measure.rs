@@ -10,10 +10,11 @@
 //! turn, each round after one more untimed frame, so that a slow spell of
 //! a shared machine is spread over all variants instead of falling on one. Per pass, the median GPU time over
 //! those frames; the effect's time is the sum of its passes' medians
-//! ([`effect_ms`]), its floor the sum of the `*.floor` tile passes (the
-//! same casters drawn depth-only with an empty fragment stage). The shadow
-//! resolve has no floor yet, so the ratio time / floor of a shadow variant
-//! is the resolve's cost on top of the tile floors, not a pure efficiency.
+//! ([`effect_ms`]), its floor the sum of its `*.floor` passes: for shadows
+//! each tile's floor (the same casters drawn depth-only with an empty
+//! fragment stage) plus the resolve's (the same G-buffer reads and mask
+//! writes with no lookup); for AO `ao.floor` (the working surface read and
+//! a visibility written at the working resolution, no estimate).
 //!
 //! # Error
 //! One more frame, captured without floors: the shadow mask (or the ambient
@@ -121,13 +122,17 @@ pub fn is_effect_pass(family: Family, name: &str) -> bool {
     if family.is_shadow() {
         name.starts_with("shadow.") && !name.ends_with(".floor")
     } else {
-        name.starts_with("ao.") || name == "lighting.direct"
+        (name.starts_with("ao.") && !is_floor_pass(family, name)) || name == "lighting.direct"
     }
 }
 
 /// Whether a pass is one of `family`'s floors.
 pub fn is_floor_pass(family: Family, name: &str) -> bool {
-    family.is_shadow() && name.starts_with("shadow.") && name.ends_with(".floor")
+    if family.is_shadow() {
+        name.starts_with("shadow.") && name.ends_with(".floor")
+    } else {
+        name == "ao.floor"
+    }
 }
 
 /// Sum of the medians of the passes `keep` selects, `None` when none ran.
@@ -428,10 +433,12 @@ mod tests {
             ("shadow.light0.cascade1", 0.5),
             ("shadow.light0.cascade1.floor", 0.25),
             ("shadow.resolve", 2.0),
+            ("shadow.resolve.floor", 0.125),
             ("lighting", 3.0),
             ("lighting.floor", 1.0),
             ("ao.ssao", 1.5),
             ("ao.blur.x", 0.25),
+            ("ao.floor", 0.375),
             ("lighting.direct", 0.5),
         ]
         .into_iter()
@@ -440,9 +447,9 @@ mod tests {
         let time = |f| effect_ms(&passes, |n| is_effect_pass(f, n));
         let floor = |f| effect_ms(&passes, |n| is_floor_pass(f, n));
         assert_eq!(time(Family::Shadows), Some(3.0));
-        assert_eq!(floor(Family::Cascades), Some(0.5));
+        assert_eq!(floor(Family::Cascades), Some(0.625));
         assert_eq!(time(Family::Ao), Some(2.25));
-        assert_eq!(floor(Family::Ao), None);
+        assert_eq!(floor(Family::Ao), Some(0.375));
     }
 
     #[test]
