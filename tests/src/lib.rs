@@ -25,6 +25,30 @@ pub fn assert_no_validation_messages(gpu: &Gpu) {
     );
 }
 
+/// Recording stability sweeps for the benchmark report.
+pub mod sweeps {
+    pub use penumbra_reference::Sweep;
+    use std::path::PathBuf;
+
+    /// Where sweeps are written: `$PENUMBRA_SWEEP_DIR`, else `target/sweeps`
+    /// of the workspace (`penumbra bench --sweeps target/sweeps` draws them).
+    pub fn dir() -> PathBuf {
+        std::env::var_os("PENUMBRA_SWEEP_DIR")
+            .filter(|d| !d.is_empty())
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/sweeps"))
+    }
+
+    /// Writes `sweep` to [`dir`]. A sweep that cannot be written is
+    /// reported, not fatal: the test's assertions are what pass or fail.
+    pub fn record(sweep: &Sweep) {
+        match sweep.write(&dir()) {
+            Ok(path) => eprintln!("sweep `{}` written to {}", sweep.name, path.display()),
+            Err(e) => eprintln!("warning: sweep `{}` not written: {e}", sweep.name),
+        }
+    }
+}
+
 /// Golden-image comparison with NVIDIA FLIP.
 pub mod golden {
     use std::path::PathBuf;

@@ -10,6 +10,8 @@ use penumbra_passes::scene::{Light, LightKind, Scene};
 use penumbra_passes::shadow::{CascadeFit, ShadowFilter, ShadowSettings};
 use penumbra_passes::RenderSettings;
 use penumbra_tests::reference::compare_hard_shadows;
+use penumbra_tests::sweeps::{self, Sweep};
+use std::cell::RefCell;
 
 const SIZE: u32 = 160;
 
@@ -70,6 +72,15 @@ fn dueling_frusta_sweep() {
         intensity: 3.0,
         source_radius: 0.0,
     }];
+    let sweep = RefCell::new(
+        Sweep::new(
+            "aliasing-dueling-frusta",
+            "Aliasing: sun facing the camera, error against shadow resolution",
+            "shadow resolution scale",
+            "pixels wrong (%)",
+        )
+        .with_log_x(),
+    );
     let run = |count: u32, fit: CascadeFit, scale: f32| {
         let mut s = settings();
         s.shadows.cascades.count = count;
@@ -77,15 +88,24 @@ fn dueling_frusta_sweep() {
         s.shadows.resolution_scale = scale;
         let e = error(&scene, &s);
         eprintln!("dueling frusta: {count} cascade(s), {fit:?}, resolution x{scale}: error {e:.4}");
+        let series = format!("{count} cascade(s), {fit:?} fit").to_lowercase();
+        sweep
+            .borrow_mut()
+            .push(&series, scale.into(), f64::from(e) * 100.0);
         e
     };
-    let one = run(1, CascadeFit::Stable, 1.0);
-    let four = run(4, CascadeFit::Stable, 1.0);
-    let tight = run(4, CascadeFit::Tight, 1.0);
     let scales: Vec<f32> = [0.25, 0.5, 1.0, 2.0]
         .iter()
         .map(|&s| run(4, CascadeFit::Stable, s))
         .collect();
+    let four = scales[2];
+    let one = run(1, CascadeFit::Stable, 1.0);
+    let tight = run(4, CascadeFit::Tight, 1.0);
+    for scale in [0.25, 0.5, 2.0] {
+        run(1, CascadeFit::Stable, scale);
+        run(4, CascadeFit::Tight, scale);
+    }
+    sweeps::record(&sweep.borrow());
     assert!(
         four <= one,
         "cascades should not be worse than one slice: {four} > {one}"

@@ -11,6 +11,7 @@ use penumbra_passes::ao::{AoMethod, AoSettings, Environment};
 use penumbra_passes::pipelines::PipelineSet;
 use penumbra_passes::scene::{Aabb, Camera, Material, Mesh, Projection, Scene};
 use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
+use penumbra_tests::sweeps::{self, Sweep};
 use penumbra_tests::{assert_no_validation_messages, golden, validated_gpu};
 
 /// Every method that produces a visibility, at full and half resolution.
@@ -149,6 +150,13 @@ fn surface_pixels(frame: &FrameCapture) -> Vec<((u32, u32), f32)> {
 #[test]
 fn planes_do_not_occlude_themselves() {
     let gpu = validated_gpu();
+    let mut sweep = Sweep::new(
+        "ao-self-occlusion",
+        "Self-occlusion: lowest visibility on a plane against the view angle",
+        "view direction above the plane (degrees)",
+        "lowest visibility",
+    )
+    .with_threshold(0.98);
     let cases = [
         (
             "facing",
@@ -185,6 +193,13 @@ fn planes_do_not_occlude_themselves() {
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .unwrap();
             eprintln!("{name} plane, {}: lowest visibility {worst}", label(&ao));
+            let forward = camera.forward();
+            let angle = if name == "facing" {
+                forward.z.abs().asin()
+            } else {
+                forward.y.abs().asin()
+            };
+            sweep.push(&label(&ao), angle.to_degrees().into(), worst.into());
             if worst < 0.98 {
                 let path = save_visibility(&format!("ao-plane-{name}-{}", label(&ao)), &frame);
                 panic!(
@@ -194,7 +209,28 @@ fn planes_do_not_occlude_themselves() {
             }
         }
     }
+    sweeps::record(&sweep);
     assert_no_validation_messages(&gpu);
+}
+
+/// Chebyshev distance in pixels from (x, y) to the nearest `on` pixel, up
+/// to `max` (`max + 1` when none is that close).
+fn pixel_distance(on: &[bool], w: i32, h: i32, x: i32, y: i32, max: i32) -> i32 {
+    (0..=max)
+        .find(|&d| {
+            (-d..=d).any(|dy| {
+                (-d..=d).any(|dx| {
+                    let (px, py) = (x + dx, y + dy);
+                    (dx.abs() == d || dy.abs() == d)
+                        && px >= 0
+                        && py >= 0
+                        && px < w
+                        && py < h
+                        && on[(py * w + px) as usize]
+                })
+            })
+        })
+        .unwrap_or(max + 1)
 }
 
 #[test]
@@ -211,6 +247,14 @@ fn no_halo_behind_a_floating_box() {
     );
     let scene = scene(meshes, camera.clone());
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let mut sweep = Sweep::new(
+        "ao-halo",
+        "Halo: lowest wall visibility against the distance from a box 5R in front",
+        "distance from the box's silhouette (pixels)",
+        "lowest wall visibility",
+    )
+    .with_threshold(0.98);
+    const PROFILE: i32 = 8;
     for ao in variants() {
         let frame = capture(&mut renderer, &camera, &settings(128, ao.clone()));
         let (w, h) = (frame.width as i32, frame.height as i32);
@@ -234,12 +278,21 @@ fn no_halo_behind_a_floating_box() {
         };
         let vis = frame.ambient_visibility.as_ref().unwrap();
         let mut worst = (1.0f32, (0, 0));
+        let mut profile = [1.0f32; PROFILE as usize];
         for y in 0..h {
             for x in 0..w {
-                if !near_box(x, y) && vis[(y * w + x) as usize] < worst.0 {
-                    worst = (vis[(y * w + x) as usize], (x, y));
+                let v = vis[(y * w + x) as usize];
+                if !near_box(x, y) && v < worst.0 {
+                    worst = (v, (x, y));
+                }
+                let d = pixel_distance(&on_box, w, h, x, y, PROFILE);
+                if (1..=PROFILE).contains(&d) {
+                    profile[d as usize - 1] = profile[d as usize - 1].min(v);
                 }
             }
+        }
+        for (d, v) in profile.iter().enumerate() {
+            sweep.push(&label(&ao), (d + 1) as f64, (*v).into());
         }
         if worst.0 < 0.98 {
             let path = save_visibility(&format!("ao-halo-{}", label(&ao)), &frame);
@@ -251,6 +304,7 @@ fn no_halo_behind_a_floating_box() {
             );
         }
     }
+    sweeps::record(&sweep);
     assert_no_validation_messages(&gpu);
 }
 

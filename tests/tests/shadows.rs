@@ -7,6 +7,7 @@ use penumbra_passes::scene::{Camera, Light, LightKind, Scene};
 use penumbra_passes::shadow::{BiasMode, CascadeFit, ShadowFilter, ShadowSettings};
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
 use penumbra_tests::scenes::{cuboid, ground, scene, sun_at, to_pixel};
+use penumbra_tests::sweeps::{self, Sweep};
 use penumbra_tests::{assert_no_validation_messages, golden, validated_gpu};
 
 fn settings(size: u32, filter: ShadowFilter) -> RenderSettings {
@@ -289,14 +290,32 @@ fn automatic_bias_holds_at_every_elevation() {
 
 /// The classic fixed biases fail where they are known to: a constant
 /// depth offset, tuned for steep light, shows acne at grazing light.
-/// Every mode's numbers are printed as the depth-resolution sweep.
+/// Every mode's numbers are the depth-resolution sweep (recorded for the
+/// benchmark report, with the automatic mode's 0.5% limit).
 #[test]
 fn fixed_biases_fail_at_grazing_light() {
     let gpu = validated_gpu();
     let mut worst_constant_acne = 0.0f32;
+    let mut acne_sweep = Sweep::new(
+        "bias-acne",
+        "Shadow acne against light elevation, per bias mode",
+        "sun elevation (degrees)",
+        "ground pixels with acne (%)",
+    )
+    .with_threshold(0.5);
+    let mut gap_sweep = Sweep::new(
+        "bias-peter-panning",
+        "Peter-panning against light elevation, per bias mode",
+        "sun elevation (degrees)",
+        "ground pixels wrongly lit (%)",
+    )
+    .with_threshold(0.5);
     for mode in BiasMode::ALL {
         for elevation in ELEVATIONS {
             let (acne, peter_pan) = bias_errors(&gpu, mode, elevation);
+            let series = format!("{mode:?}").to_lowercase();
+            acne_sweep.push(&series, elevation.into(), f64::from(acne) * 100.0);
+            gap_sweep.push(&series, elevation.into(), f64::from(peter_pan) * 100.0);
             eprintln!(
                 "{mode:?}, elevation {elevation:>4}°: acne {:.3}%, peter-panning {:.3}%",
                 acne * 100.0,
@@ -307,6 +326,8 @@ fn fixed_biases_fail_at_grazing_light() {
             }
         }
     }
+    sweeps::record(&acne_sweep);
+    sweeps::record(&gap_sweep);
     assert!(
         worst_constant_acne > 0.01,
         "a constant bias should show acne at grazing light ({worst_constant_acne})"
@@ -357,6 +378,14 @@ fn near_far_ratio_sweep() {
     );
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
     let size = 192u32;
+    let mut sweep = Sweep::new(
+        "near-far",
+        "Depth precision: hard-shadow error against the near/far ratio (spot light)",
+        "far / near",
+        "ground pixels wrong (%)",
+    )
+    .with_log_x()
+    .with_threshold(0.5);
     for ratio in [1e2f32, 1e3, 1e4, 1e5, 1e6] {
         let mut s = settings(size, ShadowFilter::Hard);
         s.shadows.near_far_ratio = Some(ratio);
@@ -390,6 +419,7 @@ fn near_far_ratio_sweep() {
             wrong += usize::from((*visibility >= 0.5) != lit);
         }
         let error = wrong as f32 / counted.max(1) as f32;
+        sweep.push("auto bias", ratio.into(), f64::from(error) * 100.0);
         eprintln!(
             "near/far ratio {ratio:.0e}: {:.3}% of {counted} ground pixels wrong",
             error * 100.0
@@ -402,6 +432,7 @@ fn near_far_ratio_sweep() {
             );
         }
     }
+    sweeps::record(&sweep);
     assert_no_validation_messages(&gpu);
 }
 

@@ -11,13 +11,15 @@ use penumbra_passes::scene::Scene;
 use penumbra_passes::shadow::{CascadeFit, ShadowFilter, ShadowSettings};
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
 use penumbra_reference::{Reference, Request};
+use penumbra_tests::sweeps::{self, Sweep};
 use penumbra_tests::{assert_no_validation_messages, validated_gpu};
 
 const SIZE: u32 = 128;
 const FRAMES: usize = 60;
 
-/// Shimmering pixel-frames and scored pixel-frames over the sequence.
-fn shimmer(fit: CascadeFit) -> (usize, usize) {
+/// Shimmering pixel-frames and scored pixel-frames over the sequence, and
+/// the shimmering pixels of each frame after the first.
+fn shimmer(fit: CascadeFit) -> (usize, usize, Vec<usize>) {
     let gpu = validated_gpu();
     let scene = Scene::builtin("bench").unwrap();
     let reference = Reference::new(&scene).unwrap();
@@ -32,6 +34,7 @@ fn shimmer(fit: CascadeFit) -> (usize, usize) {
     let start = scene.cameras[0].clone();
     let mut previous: Option<(Vec<f32>, Vec<f32>)> = None;
     let (mut count, mut scored) = (0, 0);
+    let mut per_frame = Vec::new();
     for frame in 0..FRAMES {
         let t = frame as f32;
         let mut camera = start.clone();
@@ -70,6 +73,7 @@ fn shimmer(fit: CascadeFit) -> (usize, usize) {
             })
         };
         if let Some((last_rendered, last_exact)) = &previous {
+            let before = count;
             for i in 0..rendered.len() {
                 if !maps.foreground[i] || !maps.receives[0][i] || near_edge(i) {
                     continue;
@@ -79,17 +83,30 @@ fn shimmer(fit: CascadeFit) -> (usize, usize) {
                 count += usize::from(exact_same && rendered_flipped);
                 scored += 1;
             }
+            per_frame.push(count - before);
         }
         previous = Some((rendered, exact));
     }
     assert_no_validation_messages(&gpu);
-    (count, scored)
+    (count, scored, per_frame)
 }
 
 #[test]
 fn stable_cascades_do_not_shimmer_under_camera_motion() {
-    let (stable, scored) = shimmer(CascadeFit::Stable);
-    let (tight, _) = shimmer(CascadeFit::Tight);
+    let (stable, scored, stable_frames) = shimmer(CascadeFit::Stable);
+    let (tight, _, tight_frames) = shimmer(CascadeFit::Tight);
+    let mut sweep = Sweep::new(
+        "temporal-shimmer",
+        "Temporal stability: shimmering pixels per frame, sub-texel camera motion",
+        "frame",
+        "pixels whose shadow flips while the exact one does not",
+    );
+    for (label, frames) in [("stable fit", &stable_frames), ("tight fit", &tight_frames)] {
+        for (i, n) in frames.iter().enumerate() {
+            sweep.push(label, (i + 1) as f64, *n as f64);
+        }
+    }
+    sweeps::record(&sweep);
     eprintln!("shimmering pixel-frames over {FRAMES} frames: stable {stable}, tight {tight}, of {scored} scored");
     assert!(
         stable * 10_000 <= scored,

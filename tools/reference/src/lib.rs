@@ -30,6 +30,9 @@
 //! - [`metrics`]: mean absolute error, RMSE and the misclassified fraction over
 //!   non-background pixels, FLIP and SSIM for whole images.
 //!
+//! - [`sweep`]: stability sweeps as data, recorded by the tests and drawn by
+//!   `penumbra bench --sweeps`.
+//!
 //! A progress bar is drawn on stderr while a quantity is computed, only when
 //! stderr is a terminal.
 
@@ -40,6 +43,7 @@ pub mod metrics;
 mod points;
 mod reference;
 mod sampling;
+pub mod sweep;
 mod tracer;
 
 pub use cache::Cache;
@@ -48,6 +52,7 @@ pub use reference::{
     Ambient, AoParams, Reference, ReferenceMaps, Request, SoftShadowParams, MAX_SAMPLES_PER_AXIS,
 };
 pub use sampling::{hash_u32, sample_hash};
+pub use sweep::{Series, Sweep, SweepError};
 pub use tracer::{Tracer, EPSILON_SCALE};
 
 /// Bumped whenever a change to this crate can change a result, so that

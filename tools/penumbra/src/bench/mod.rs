@@ -8,7 +8,8 @@
 //! and ambient visibility at exactly those surface points. Then per
 //! variant: warm-up, timed frames and one captured frame ([`measure`]).
 //! Outputs ([`report`]): `results.csv`, `results.json`, `charts/*.png`
-//! ([`charts`]) and `report.md` in `--out`.
+//! ([`charts`]) and `report.md` in `--out`; with `--sweeps DIR` the report
+//! also draws the stability sweeps the tests recorded ([`sweeps`]).
 //!
 //! The light source radius is scaled by `--light-radius-scale` in the
 //! renderer and in the reference alike (default 4: the real sun's 0.27°
@@ -17,6 +18,7 @@
 pub mod charts;
 pub mod measure;
 pub mod report;
+pub mod sweeps;
 pub mod variants;
 
 use anyhow::{bail, Context, Result};
@@ -40,7 +42,8 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_value = "bench")]
     pub scenes: Vec<String>,
     /// Variants, comma-separated: families (shadows, bias, cascades, atlas, ao) and/or labels
-    /// (hard, hw2x2, poisson16, pcss16x16-adaptive, bias-auto, tight-c4, res0.5, horizon16-half, ...).
+    /// (hard, hw2x2, poisson16, pcss16x16-adaptive, bias-auto, tight-c4, res0.5, horizon16-half, ...);
+    /// `none` with --sweeps draws only the sweeps.
     #[arg(long, default_value = "shadows,bias,cascades,atlas,ao")]
     pub variants: String,
     /// Output size as WIDTHxHEIGHT.
@@ -67,6 +70,10 @@ pub struct BenchArgs {
     /// Which of each scene's cameras to use (0-based); scenes without cameras are framed automatically.
     #[arg(long, default_value_t = 0)]
     pub camera: usize,
+    /// Also draw the stability sweeps recorded by the test suite in this directory
+    /// (`./penumbra.sh test` writes them to target/sweeps) into the report.
+    #[arg(long)]
+    pub sweeps: Option<PathBuf>,
 }
 
 fn check(args: &BenchArgs) -> Result<()> {
@@ -135,7 +142,14 @@ pub fn run(options: &DeviceOptions, args: &BenchArgs) -> Result<()> {
         size: args.size,
         light_radius_scale: args.light_radius_scale,
     };
-    let variants = variants::resolve(&args.variants, &variant_options)?;
+    let variants = if args.variants.trim() == "none" {
+        if args.sweeps.is_none() {
+            bail!("--variants none measures nothing: give variants, or --sweeps DIR");
+        }
+        Vec::new()
+    } else {
+        variants::resolve(&args.variants, &variant_options)?
+    };
     let scenes: Vec<&str> = args
         .scenes
         .iter()
@@ -177,7 +191,7 @@ pub fn run(options: &DeviceOptions, args: &BenchArgs) -> Result<()> {
         .progress_chars("=> "),
     );
     let mut rows: Vec<Row> = Vec::new();
-    for name in &scenes {
+    for name in scenes.iter().filter(|_| !variants.is_empty()) {
         bar.set_message(format!("{name}: preparing"));
         let scene =
             Scene::from_name_or_path(name).with_context(|| format!("loading scene `{name}`"))?;
@@ -275,10 +289,11 @@ pub fn run(options: &DeviceOptions, args: &BenchArgs) -> Result<()> {
     };
     write("results.csv", &report::csv(&rows))?;
     write("results.json", &report::json(&info, &rows, &choices)?)?;
-    write(
-        "report.md",
-        &report::markdown(&info, &rows, &choices, charts_drawn),
-    )?;
+    let mut markdown = report::markdown(&info, &rows, &choices, charts_drawn);
+    if let Some(dir) = &args.sweeps {
+        markdown += &sweeps::section(dir, &charts_dir, text)?;
+    }
+    write("report.md", &markdown)?;
 
     print_table(&rows);
     if let Some(budget) = args.budget {
