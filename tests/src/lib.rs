@@ -283,6 +283,8 @@ pub mod reference {
         pub mismatched: Vec<usize>,
         /// Pixels scored.
         pub scored: Vec<usize>,
+        /// Scored pixels the reference puts in shadow.
+        pub exact_shadowed: usize,
     }
 
     /// Renders `scene` with hard shadows and compares light `light` with the
@@ -325,7 +327,7 @@ pub mod reference {
             let i = (y as u32 * size + x as u32) as usize;
             (maps.foreground[i] && receives[i]).then(|| exact[i] > 0.5)
         };
-        let (mut mismatched, mut scored) = (Vec::new(), Vec::new());
+        let (mut mismatched, mut scored, mut exact_shadowed) = (Vec::new(), Vec::new(), 0);
         for y in 0..size as i64 {
             for x in 0..size as i64 {
                 let Some(lit) = at(x, y) else { continue };
@@ -336,11 +338,19 @@ pub mod reference {
                 }
                 let i = (y as u32 * size + x as u32) as usize;
                 scored.push(i);
+                exact_shadowed += usize::from(!lit);
                 if (rendered[i] > 0.5) != lit {
                     mismatched.push(i);
                 }
             }
         }
-        (Comparison { mismatched, scored }, frame)
+        (
+            Comparison {
+                mismatched,
+                scored,
+                exact_shadowed,
+            },
+            frame,
+        )
     }
 }

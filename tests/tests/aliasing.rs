@@ -6,10 +6,11 @@
 //! whose rendered shadow disagrees with the traced one.
 
 use glam::Vec3;
-use penumbra_passes::scene::{Light, LightKind, Scene};
+use penumbra_passes::scene::{Camera, Light, LightKind, Scene};
 use penumbra_passes::shadow::{CascadeFit, ShadowFilter, ShadowSettings};
 use penumbra_passes::RenderSettings;
 use penumbra_tests::reference::compare_hard_shadows;
+use penumbra_tests::scenes::{cuboid, ground, scene, sun_at};
 use penumbra_tests::sweeps::{self, Sweep};
 use std::cell::RefCell;
 
@@ -123,4 +124,67 @@ fn dueling_frusta_sweep() {
         "error at twice the resolution {:.4}",
         scales[3]
     );
+}
+
+/// Grazing receivers near the eye: the camera 20 cm above the ground
+/// looking along it past a row of posts whose shadows cross the ground in
+/// front of it, seen at 5–15°, so each shadow texel covers many pixels.
+/// Cascades put resolution near the eye; more resolution reduces the error.
+#[test]
+fn grazing_receivers_near_the_eye() {
+    let eye = Vec3::new(0.0, 0.2, 0.0);
+    let camera = Camera::looking_at("low", eye, Vec3::new(0.0, 0.05, -4.0), 0.9);
+    let mut meshes = vec![ground(40.0, 0)];
+    for (i, z) in [-0.9f32, -1.7, -2.6, -3.6].into_iter().enumerate() {
+        let x = if i % 2 == 0 { 0.45 } else { 0.6 };
+        meshes.push(cuboid(
+            &format!("post{i}"),
+            Vec3::new(x, 0.15, z),
+            Vec3::new(0.04, 0.15, 0.2),
+            1,
+        ));
+    }
+    let scene = scene(meshes, vec![sun_at(20.0, 0.0)], camera);
+    let sweep = RefCell::new(
+        Sweep::new(
+            "aliasing-grazing",
+            "Aliasing: grazing receivers near the eye, error against shadow resolution",
+            "shadow resolution scale",
+            "pixels wrong (%)",
+        )
+        .with_log_x(),
+    );
+    let run = |count: u32, scale: f32| {
+        let mut s = settings();
+        s.shadows.cascades.count = count;
+        s.shadows.resolution_scale = scale;
+        let (c, _) = compare_hard_shadows(&scene, 0, SIZE, &s, 0);
+        let shadowed = c.exact_shadowed;
+        assert!(shadowed > 300, "only {shadowed} shadowed pixels to judge");
+        let e = c.error();
+        eprintln!(
+            "grazing: {count} cascade(s), resolution x{scale}: error {e:.4} ({shadowed} of {} scored pixels shadowed)",
+            c.scored.len()
+        );
+        sweep.borrow_mut().push(
+            &format!("{count} cascade(s)"),
+            scale.into(),
+            f64::from(e) * 100.0,
+        );
+        e
+    };
+    let one: Vec<f32> = [0.5, 1.0, 2.0].iter().map(|&s| run(1, s)).collect();
+    let four: Vec<f32> = [0.5, 1.0, 2.0].iter().map(|&s| run(4, s)).collect();
+    sweeps::record(&sweep.borrow());
+    assert!(
+        four[1] <= one[1],
+        "cascades should not be worse near the eye: {four:?} vs {one:?}"
+    );
+    assert!(
+        four[2] <= four[0],
+        "more resolution should not be worse: {four:?}"
+    );
+    // One slice over the whole view is where this fails; resolution helps it.
+    assert!(one[0] > 0.02 && one[2] < one[0], "one cascade: {one:?}");
+    assert!(four[1] < 0.02, "error with 4 cascades {:.4}", four[1]);
 }

@@ -4,7 +4,7 @@
 
 use glam::Vec3;
 use penumbra_passes::scene::{Camera, Light, LightKind, Scene};
-use penumbra_passes::shadow::{BiasMode, CascadeFit, ShadowFilter, ShadowSettings};
+use penumbra_passes::shadow::{BiasMode, BiasSettings, CascadeFit, ShadowFilter, ShadowSettings};
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
 use penumbra_tests::scenes::{cuboid, ground, scene, sun_at, to_pixel};
 use penumbra_tests::sweeps::{self, Sweep};
@@ -186,10 +186,86 @@ fn ray_hits_box(p: Vec3, to_light: Vec3, min: Vec3, max: Vec3) -> bool {
     far >= near.max(1e-4)
 }
 
-/// Acne (lit ground reported shadowed) and peter-panning (shadowed ground
-/// reported lit) as fractions of the ground pixels away from the exact
-/// shadow's edge, for a box resting on a plane under a sun at `elevation`°.
-fn bias_errors(gpu: &penumbra_device::Gpu, mode: BiasMode, elevation: f32) -> (f32, f32) {
+/// What the bias sweep measures for one mode and elevation.
+struct BiasErrors {
+    /// Lit ground reported shadowed, as a fraction of the ground pixels
+    /// away from the exact shadow's edge.
+    acne: f32,
+    /// Shadowed ground reported lit, the same way.
+    peter_pan: f32,
+    /// Mean gap between the box's base and the start of its rendered
+    /// shadow, in pixels, over visible points of the base on the shadow side.
+    gap_pixels: f32,
+}
+
+/// The mean gap, in pixels, between the base of the box `min..max` resting
+/// on the ground and the start of its rendered shadow (`mask`), marching
+/// from visible points of the base along the shadow's direction over the
+/// exact shadow's length.
+fn base_gap_pixels(
+    frame: &penumbra_passes::FrameCapture,
+    mask: &[f32],
+    direction: Vec3,
+    (min, max): (Vec3, Vec3),
+) -> f32 {
+    let (w, h) = (frame.width, frame.height);
+    let along = Vec3::new(direction.x, 0.0, direction.z).normalize();
+    let pixel = |p: Vec3| -> Option<(u32, u32)> {
+        let (x, y) = to_pixel(frame.view_proj, p, w, h)?;
+        // Visible: the pixel's surface is this ground point.
+        let q = frame.world_position(x, y)?;
+        ((q - p).length() < 0.02).then_some((x, y))
+    };
+    let mut gaps = Vec::new();
+    let corners = [
+        Vec3::new(min.x, 0.0, min.z),
+        Vec3::new(max.x, 0.0, min.z),
+        Vec3::new(max.x, 0.0, max.z),
+        Vec3::new(min.x, 0.0, max.z),
+    ];
+    for k in 0..4 {
+        let (a, b) = (corners[k], corners[(k + 1) % 4]);
+        let outward = (a + b) * 0.5 - (min + max) * Vec3::new(0.5, 0.0, 0.5);
+        if outward.normalize().dot(along) < 0.3 {
+            continue; // the lit side
+        }
+        for s in 1..10 {
+            let base = a.lerp(b, s as f32 / 10.0) + along * 0.002;
+            let Some(start) = pixel(base) else { continue };
+            let mut gap = 0.0f32;
+            let mut t = 0.0;
+            while t < 1.0 {
+                let p = base + along * t;
+                if !ray_hits_box(p, -direction, min, max) {
+                    break; // past the exact shadow's end
+                }
+                if let Some((x, y)) = pixel(p) {
+                    gap = (x as f32 - start.0 as f32).hypot(y as f32 - start.1 as f32);
+                    if mask[(y * w + x) as usize] < 0.5 {
+                        break;
+                    }
+                }
+                t += 0.002;
+            }
+            gaps.push(gap);
+        }
+    }
+    assert!(gaps.len() >= 5, "too few visible base points");
+    gaps.iter().sum::<f32>() / gaps.len() as f32
+}
+
+/// Acne, peter-panning and the base gap ([`BiasErrors`]) for a box
+/// resting on a plane under a sun at `elevation`°.
+fn bias_errors(gpu: &penumbra_device::Gpu, mode: BiasMode, elevation: f32) -> BiasErrors {
+    let bias = BiasSettings {
+        mode,
+        ..BiasSettings::default()
+    };
+    bias_errors_with(gpu, bias, elevation)
+}
+
+/// [`bias_errors`] with every bias parameter given.
+fn bias_errors_with(gpu: &penumbra_device::Gpu, bias: BiasSettings, elevation: f32) -> BiasErrors {
     let (box_min, box_max) = (Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 1.0, 0.5));
     let camera = Camera::looking_at(
         "view",
@@ -217,7 +293,7 @@ fn bias_errors(gpu: &penumbra_device::Gpu, mode: BiasMode, elevation: f32) -> (f
     );
     let mut renderer = Renderer::new(gpu, &scene).unwrap();
     let mut s = settings(size, ShadowFilter::Hard);
-    s.shadows.bias.mode = mode;
+    s.shadows.bias = bias;
     let frame = renderer
         .capture_frame(
             &camera,
@@ -254,10 +330,11 @@ fn bias_errors(gpu: &penumbra_device::Gpu, mode: BiasMode, elevation: f32) -> (f
             peter_pan += usize::from(!lit && rendered_lit);
         }
     }
-    (
-        acne as f32 / counted as f32,
-        peter_pan as f32 / counted as f32,
-    )
+    BiasErrors {
+        acne: acne as f32 / counted as f32,
+        peter_pan: peter_pan as f32 / counted as f32,
+        gap_pixels: base_gap_pixels(&frame, mask, direction, (box_min, box_max)),
+    }
 }
 
 const ELEVATIONS: [f32; 8] = [2.0, 5.0, 10.0, 20.0, 35.0, 50.0, 70.0, 88.0];
@@ -268,11 +345,19 @@ const ELEVATIONS: [f32; 8] = [2.0, 5.0, 10.0, 20.0, 35.0, 50.0, 70.0, 88.0];
 fn automatic_bias_holds_at_every_elevation() {
     let gpu = validated_gpu();
     for elevation in ELEVATIONS {
-        let (acne, peter_pan) = bias_errors(&gpu, BiasMode::Auto, elevation);
+        let BiasErrors {
+            acne,
+            peter_pan,
+            gap_pixels,
+        } = bias_errors(&gpu, BiasMode::Auto, elevation);
         eprintln!(
-            "auto, elevation {elevation:>4}°: acne {:.3}%, peter-panning {:.3}%",
+            "auto, elevation {elevation:>4}°: acne {:.3}%, peter-panning {:.3}%, base gap {gap_pixels:.2} px",
             acne * 100.0,
             peter_pan * 100.0
+        );
+        assert!(
+            gap_pixels <= 1.0,
+            "elevation {elevation}°: the shadow starts {gap_pixels} px from the caster's base"
         );
         assert!(
             acne <= 0.005,
@@ -310,16 +395,26 @@ fn fixed_biases_fail_at_grazing_light() {
         "ground pixels wrongly lit (%)",
     )
     .with_threshold(0.5);
+    let mut base_gap_sweep = Sweep::new(
+        "bias-base-gap",
+        "Peter-panning: gap between the caster's base and its shadow, per bias mode",
+        "sun elevation (degrees)",
+        "mean gap (pixels)",
+    )
+    .with_threshold(1.0);
     for mode in BiasMode::ALL {
         for elevation in ELEVATIONS {
-            let (acne, peter_pan) = bias_errors(&gpu, mode, elevation);
+            let e = bias_errors(&gpu, mode, elevation);
+            let (acne, peter_pan) = (e.acne, e.peter_pan);
             let series = format!("{mode:?}").to_lowercase();
             acne_sweep.push(&series, elevation.into(), f64::from(acne) * 100.0);
             gap_sweep.push(&series, elevation.into(), f64::from(peter_pan) * 100.0);
+            base_gap_sweep.push(&series, elevation.into(), e.gap_pixels.into());
             eprintln!(
-                "{mode:?}, elevation {elevation:>4}°: acne {:.3}%, peter-panning {:.3}%",
+                "{mode:?}, elevation {elevation:>4}°: acne {:.3}%, peter-panning {:.3}%, base gap {:.2} px",
                 acne * 100.0,
-                peter_pan * 100.0
+                peter_pan * 100.0,
+                e.gap_pixels
             );
             if mode == BiasMode::Constant {
                 worst_constant_acne = worst_constant_acne.max(acne);
@@ -328,6 +423,17 @@ fn fixed_biases_fail_at_grazing_light() {
     }
     sweeps::record(&acne_sweep);
     sweeps::record(&gap_sweep);
+    sweeps::record(&base_gap_sweep);
+    // The gap measure sees peter-panning where there is some: a constant
+    // bias a hundred times the default detaches the shadow from the box.
+    let detached = BiasSettings {
+        mode: BiasMode::Constant,
+        constant: 0.05,
+        ..BiasSettings::default()
+    };
+    let gap = bias_errors_with(&gpu, detached, 20.0).gap_pixels;
+    eprintln!("constant bias 0.05 at 20°: base gap {gap:.2} px");
+    assert!(gap > 2.0, "an oversized bias shows a gap of only {gap} px");
     assert!(
         worst_constant_acne > 0.01,
         "a constant bias should show acne at grazing light ({worst_constant_acne})"
