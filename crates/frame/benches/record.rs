@@ -4,7 +4,12 @@
 //! small colour attachment after sampling the previous pass's output, so
 //! every pass carries a real layout transition. Medians over 200 frames
 //! after a warm-up, each with the device idle (lavapipe's "GPU" threads
-//! share the CPU cores with the recording thread).
+//! share the CPU cores with the recording thread), with the executor's
+//! plan reuse off (every frame compiled) and on. The phases come from the
+//! executor's own profile ([`penumbra_frame::profile::CpuPhases`]): build
+//! (declaring the graph), compile (or reuse) with transients, record
+//! (pool reset to command buffer end), and apart from the target, the
+//! queue submission.
 //!
 //! Run: `cargo bench -p penumbra-frame --bench record`
 
@@ -81,6 +86,55 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// Medians over the timed frames of one run.
+struct Run {
+    build: f64,
+    execute: f64,
+    compile: f64,
+    record: f64,
+    submit: f64,
+    reused: usize,
+}
+
+fn run(gpu: &Gpu, passes: usize, reuse_plans: bool) -> Result<Run, Box<dyn std::error::Error>> {
+    let options = ExecutorOptions {
+        reuse_plans,
+        ..ExecutorOptions::default()
+    };
+    let mut executor = Executor::new(gpu, options)?;
+    let mut build = Vec::new();
+    let mut execute = Vec::new();
+    for i in 0..260 {
+        // Wait for the device to go idle outside the timed region: on
+        // lavapipe the "GPU" runs on the same two CPU cores, and a frame
+        // still executing would be timed as recording cost.
+        executor.begin_frame()?;
+        gpu.wait_idle()?;
+        let start = Instant::now();
+        let g = frame(passes);
+        let built = Instant::now();
+        executor.execute(g)?;
+        let done = Instant::now();
+        if i >= 60 {
+            build.push((built - start).as_secs_f64() * 1e6);
+            execute.push((done - built).as_secs_f64() * 1e6);
+        }
+    }
+    executor.finish()?;
+    let frames = &executor.profile().frames;
+    let phase = |f: fn(&penumbra_frame::profile::CpuPhases) -> f64| {
+        median(frames.iter().skip(20).map(|t| f(&t.cpu) * 1e3).collect())
+    };
+    Ok(Run {
+        build: median(build),
+        execute: median(execute),
+        compile: phase(|c| c.compile_ms),
+        record: phase(|c| c.record_ms),
+        submit: phase(|c| c.submit_ms),
+        reused: frames.iter().filter(|t| t.cpu.plan_reused).count(),
+    })
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let gpu = Gpu::new(&DeviceOptions::default())?;
     println!("device: {} ({})", gpu.info().name, gpu.info().driver_info);
@@ -97,39 +151,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "{passes:>3} passes: compile alone (fake sizer) {:.1} µs",
             median(compile)
         );
-        let mut executor = Executor::new(&gpu, ExecutorOptions::default())?;
-        let mut build = Vec::new();
-        let mut execute = Vec::new();
-        for i in 0..260 {
-            // Wait for the device to go idle outside the timed region: on
-            // lavapipe the "GPU" runs on the same two CPU cores, and a
-            // frame still executing would be timed as recording cost.
-            executor.begin_frame()?;
-            gpu.wait_idle()?;
-            let start = Instant::now();
-            let g = frame(passes);
-            let built = Instant::now();
-            executor.execute(g)?;
-            let done = Instant::now();
-            if i >= 60 {
-                build.push((built - start).as_secs_f64() * 1e6);
-                execute.push((done - built).as_secs_f64() * 1e6);
-            }
+        let target = if passes == 20 { 50 } else { 250 };
+        for reuse in [false, true] {
+            let r = run(&gpu, passes, reuse)?;
+            println!(
+                "{passes:>3} passes, plan reuse {}: build {:.1} + compile {:.1} + record {:.1} = {:.1} µs \
+                 (target {target}); submit {:.1}; whole execute {:.1} µs; {} frames reused the plan",
+                if reuse { "on " } else { "off" },
+                r.build,
+                r.compile,
+                r.record,
+                r.build + r.compile + r.record,
+                r.submit,
+                r.execute,
+                r.reused
+            );
         }
-        executor.finish()?;
-        let recording = executor
-            .profile()
-            .frames
-            .iter()
-            .map(|f| f.passes.iter().map(|p| p.cpu_record_ms).sum::<f64>() * 1e3)
-            .collect();
-        let (b, e) = (median(build), median(execute));
-        println!(
-            "{passes:>3} passes: build {b:.1} µs + compile/record/submit {e:.1} µs = {:.1} µs per frame (record alone {:.1} µs; target {} µs)",
-            b + e,
-            median(recording),
-            if passes == 20 { 50 } else { 250 }
-        );
     }
     Ok(())
 }

@@ -245,6 +245,19 @@ pub struct CompiledGraph<'a> {
 }
 
 impl<'a> CompiledGraph<'a> {
+    /// The same plan with other record closures (one per pass, in plan
+    /// order, or none), for [`crate::plan_cache`].
+    pub(crate) fn with_records<'b>(self, records: Vec<Option<RecordFn<'b>>>) -> CompiledGraph<'b> {
+        CompiledGraph {
+            passes: self.passes,
+            final_barriers: self.final_barriers,
+            culled: self.culled,
+            resources: self.resources,
+            aliasing: self.aliasing,
+            records,
+        }
+    }
+
     /// Takes the record closure of the pass at position `index` of
     /// [`CompiledGraph::passes`]; `None` if it had none or was taken.
     pub fn take_record(&mut self, index: usize) -> Option<RecordFn<'a>> {

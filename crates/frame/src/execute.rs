@@ -15,7 +15,8 @@ use crate::compile::{CompileOptions, CompiledGraph, ResourceInfo};
 use crate::context::{PassContext, ResourceResolver};
 use crate::error::{GraphError, PassError};
 use crate::graph::Graph;
-use crate::profile::{FrameTimings, PassTiming, Profile};
+use crate::plan_cache::PlanCache;
+use crate::profile::{CpuPhases, FrameTimings, PassTiming, Profile};
 use crate::resource::{
     BufferDesc, ImageDesc, ImportedRaw, ResourceDesc, ResourceId, ResourceKind, SubresourceRange,
 };
@@ -23,6 +24,7 @@ use ash::vk;
 use penumbra_device::{self as device, DeviceError, Gpu, ImageInfo, TimestampPool};
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::rc::Rc;
 use std::time::Instant;
 
 /// Errors of executing a frame, naming the pass or resource concerned.
@@ -61,6 +63,9 @@ pub struct ExecutorOptions {
     pub alias_memory: bool,
     /// Frames of timings kept for [`Executor::profile`].
     pub history: usize,
+    /// Reuse last frame's compiled plan when the graph's structure is
+    /// unchanged ([`crate::plan_cache`]).
+    pub reuse_plans: bool,
 }
 
 impl Default for ExecutorOptions {
@@ -69,6 +74,7 @@ impl Default for ExecutorOptions {
             frames_in_flight: 2,
             alias_memory: true,
             history: 240,
+            reuse_plans: true,
         }
     }
 }
@@ -167,14 +173,17 @@ struct Slot {
     timeline_value: u64,
     timestamps: Option<TimestampPool>,
     pending: Option<PendingTimings>,
+    /// Names of the passes `pending` timed, in order.
+    pass_names: Rc<Vec<String>>,
     transients: Option<TransientSet>,
     import_views: RefCell<Vec<device::ImageView>>,
 }
 
 struct PendingTimings {
     frame: u64,
-    passes: Vec<(String, f64)>,
+    passes: Vec<f64>,
     cpu_total_ms: f64,
+    cpu: CpuPhases,
 }
 
 /// Queries memory requirements through the device, remembering answers.
@@ -235,6 +244,9 @@ pub struct Executor {
     sizer_cache: RefCell<HashMap<(ImageDesc, vk::ImageUsageFlags), MemoryRequirement>>,
     history: Vec<FrameTimings>,
     memory: MemoryStats,
+    plan_cache: Option<PlanCache>,
+    /// Names of the cached plan's passes, shared with the slots that ran it.
+    plan_names: Rc<Vec<String>>,
 }
 
 impl Executor {
@@ -280,6 +292,7 @@ impl Executor {
                 timeline_value: 0,
                 timestamps: None,
                 pending: None,
+                pass_names: Rc::default(),
                 transients: None,
                 import_views: RefCell::new(Vec::new()),
             });
@@ -294,6 +307,8 @@ impl Executor {
             sizer_cache: RefCell::new(HashMap::new()),
             history: Vec::new(),
             memory: MemoryStats::default(),
+            plan_cache: None,
+            plan_names: Rc::default(),
         })
     }
 
@@ -334,7 +349,7 @@ impl Executor {
                 .passes
                 .into_iter()
                 .enumerate()
-                .map(|(i, (name, cpu_ms))| {
+                .map(|(i, cpu_ms)| {
                     let gpu_ms = match (
                         gpu_ns.get(2 * i).copied().flatten(),
                         gpu_ns.get(2 * i + 1).copied().flatten(),
@@ -344,7 +359,7 @@ impl Executor {
                     };
                     let start_ms = gpu_ns.get(2 * i).copied().flatten().map(|a| a / 1e6);
                     PassTiming {
-                        name,
+                        name: slot.pass_names.get(i).cloned().unwrap_or_default(),
                         gpu_ms,
                         cpu_record_ms: cpu_ms,
                         gpu_start_ms: start_ms,
@@ -355,6 +370,7 @@ impl Executor {
                 frame: pending.frame,
                 passes,
                 cpu_total_ms: pending.cpu_total_ms,
+                cpu: pending.cpu,
             });
             let excess = self
                 .history
@@ -397,16 +413,16 @@ impl Executor {
             gpu: &self.gpu,
             cache: RefCell::new(std::mem::take(&mut *self.sizer_cache.borrow_mut())),
         };
-        let compiled = graph.compile_with(
-            &sizer,
-            CompileOptions {
-                alias_memory: self.options.alias_memory,
-            },
-        );
+        let options = CompileOptions {
+            alias_memory: self.options.alias_memory,
+        };
+        let cache = self.plan_cache.take().filter(|_| self.options.reuse_plans);
+        let compiled = graph.compile_reusing(&sizer, options, cache);
         *self.sizer_cache.borrow_mut() = sizer.cache.into_inner();
-        let mut plan = compiled?;
+        let (mut plan, plan_reused, structure_hash) = compiled?;
         check_imports(&plan)?;
         let set = self.transients_for(&plan)?;
+        let record_start = Instant::now();
 
         self.memory = MemoryStats {
             transient_bytes_without_aliasing: plan.aliasing.bytes_without_aliasing,
@@ -489,7 +505,7 @@ impl Executor {
                 );
             }
             self.gpu.end_label(cmd);
-            timings.push((pass.name.clone(), start.elapsed().as_secs_f64() * 1e3));
+            timings.push(start.elapsed().as_secs_f64() * 1e3);
             if failure.is_some() {
                 break;
             }
@@ -501,17 +517,32 @@ impl Executor {
             self.free_sets.push(set);
             return Err(e);
         }
+        let submit_start = Instant::now();
         let waits: Vec<_> = sync.waits.iter().map(SemaphoreOp::info).collect();
         let signals: Vec<_> = sync.signals.iter().map(SemaphoreOp::info).collect();
         let value = self.gpu.submit_with(&[cmd], &waits, &signals)?;
+        let done = Instant::now();
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        let cpu = CpuPhases {
+            compile_ms: ms(record_start - cpu_start),
+            record_ms: ms(submit_start - record_start),
+            submit_ms: ms(done - submit_start),
+            plan_reused,
+        };
         let slot = &mut self.slots[index];
         slot.timeline_value = value;
         slot.transients = Some(set);
         slot.pending = Some(PendingTimings {
             frame: self.frame,
             passes: timings,
-            cpu_total_ms: cpu_start.elapsed().as_secs_f64() * 1e3,
+            cpu_total_ms: ms(done - cpu_start),
+            cpu,
         });
+        if !plan_reused {
+            self.plan_names = Rc::new(plan.passes.iter().map(|p| p.name.clone()).collect());
+        }
+        slot.pass_names = self.plan_names.clone();
+        self.plan_cache = Some(plan.into_cache(structure_hash));
         let submission = Submission {
             frame: self.frame,
             timeline_value: value,

@@ -41,6 +41,7 @@
 //! - [`Graph::compile`]: culling, ordering, barriers ([`compile`] module docs
 //!   give every rule);
 //! - [`alias`]: transient lifetimes and memory aliasing;
+//! - [`plan_cache`]: reusing last frame's plan when the graph is unchanged;
 //! - [`PassContext`] / [`ResourceResolver`]: what record closures see.
 //!
 //! How the executor consumes a [`CompiledGraph`]:
@@ -62,6 +63,7 @@ mod context;
 mod error;
 pub mod execute;
 mod graph;
+pub mod plan_cache;
 pub mod profile;
 mod resource;
 
@@ -76,6 +78,7 @@ pub use compile::{
 pub use context::{PassContext, ResourceResolver};
 pub use error::{GraphError, PassError, MARK_OUTPUT};
 pub use graph::{Graph, PassAccess, PassBuilder, RecordFn};
+pub use plan_cache::PlanCache;
 pub use resource::{
     Buffer, BufferDesc, Handle, Image, ImageDesc, Import, ImportedBuffer, ImportedImage,
     ImportedRaw, ResourceDesc, ResourceId, ResourceKind, ResourceState, ResourceType,

@@ -24,8 +24,25 @@ pub struct FrameTimings {
     pub frame: u64,
     /// Passes in execution order.
     pub passes: Vec<PassTiming>,
-    /// CPU time to compile and record the frame.
+    /// CPU time to compile, record and submit the frame.
     pub cpu_total_ms: f64,
+    /// Where that CPU time went.
+    pub cpu: CpuPhases,
+}
+
+/// The executor's CPU time for one frame, by phase.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct CpuPhases {
+    /// Compiling the graph (or reusing last frame's plan) and finding its
+    /// transient resources.
+    pub compile_ms: f64,
+    /// Recording: resetting the command pool, every pass's labels,
+    /// timestamps, barriers and record closure, ending the command buffer.
+    pub record_ms: f64,
+    /// The queue submission.
+    pub submit_ms: f64,
+    /// Whether last frame's plan was reused ([`crate::plan_cache`]).
+    pub plan_reused: bool,
 }
 
 /// Median timings of one pass over the recorded frames.
@@ -195,6 +212,7 @@ mod tests {
                 })
                 .collect(),
             cpu_total_ms: 0.5,
+            cpu: CpuPhases::default(),
         }
     }
 

@@ -340,7 +340,7 @@ impl BufferDesc {
 }
 
 /// The description of either kind of resource.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ResourceDesc {
     /// An image.
     Image(ImageDesc),
@@ -392,7 +392,7 @@ impl ResourceDesc {
 
 /// The state an imported resource is in before the graph runs, or must be
 /// left in after it. For buffers the layout is ignored.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ResourceState {
     /// Nothing to wait for and contents not needed (old layout `UNDEFINED`).
     Undefined,

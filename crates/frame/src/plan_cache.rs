@@ -1,0 +1,329 @@
+//! Reusing last frame's compiled plan.
+//!
+//! Most frames declare the same graph as the frame before: the same
+//! passes, resources and accesses, only with new record closures (and
+//! perhaps another swapchain image imported). Compiling such a graph again
+//! would give the same plan, so [`Graph::compile_reusing`] keeps the plan
+//! of the last compile in a [`PlanCache`] and, when the new graph's
+//! [`Graph::structure_hash`] matches, hands out that plan with the new
+//! closures and imported handles in place of culling, ordering, aliasing
+//! and barrier derivation.
+//!
+//! The hash covers everything compiling reads: every resource's name,
+//! description and import states (not the raw handle), every pass's name,
+//! side-effect flag and accesses in declaration order (resource, range,
+//! access kind), the outputs, and the compile options. The memory sizer
+//! is assumed to answer the same for the same description and usage, which
+//! holds for one device. A graph with a declaration error is always
+//! compiled, so its error is reported.
+
+use std::hash::{DefaultHasher, Hash, Hasher};
+
+use crate::alias::MemorySizer;
+use crate::compile::{CompileOptions, CompiledGraph};
+use crate::error::GraphError;
+use crate::graph::Graph;
+
+/// The plan of the last compile, kept for the next frame.
+pub struct PlanCache {
+    hash: u64,
+    plan: CompiledGraph<'static>,
+}
+
+impl PlanCache {
+    /// The structure hash the cached plan was compiled from.
+    pub fn structure_hash(&self) -> u64 {
+        self.hash
+    }
+}
+
+impl<'a> Graph<'a> {
+    /// A hash of everything [`Graph::compile_with`] depends on besides the
+    /// sizer (see the module docs); record closures and imported raw
+    /// handles do not count.
+    pub fn structure_hash(&self, options: CompileOptions) -> u64 {
+        let mut h = DefaultHasher::new();
+        options.alias_memory.hash(&mut h);
+        self.resources.len().hash(&mut h);
+        for r in &self.resources {
+            r.name.hash(&mut h);
+            r.desc.hash(&mut h);
+            match &r.import {
+                None => 0u8.hash(&mut h),
+                Some(i) => {
+                    1u8.hash(&mut h);
+                    i.initial.hash(&mut h);
+                    i.final_state.hash(&mut h);
+                }
+            }
+        }
+        self.passes.len().hash(&mut h);
+        for p in &self.passes {
+            p.name.hash(&mut h);
+            p.side_effect.hash(&mut h);
+            p.accesses.len().hash(&mut h);
+            for a in &p.accesses {
+                a.resource.hash(&mut h);
+                a.range.hash(&mut h);
+                a.access.hash(&mut h);
+            }
+        }
+        self.output_roots.hash(&mut h);
+        self.outputs.hash(&mut h);
+        h.finish()
+    }
+
+    /// Compiles like [`Graph::compile_with`], or, when `cache` holds the
+    /// plan of a graph with the same structure, reuses it with this graph's
+    /// record closures and imported handles. Returns the plan, whether it
+    /// was reused, and its structure hash (for [`CompiledGraph::into_cache`]).
+    pub fn compile_reusing(
+        mut self,
+        sizer: &dyn MemorySizer,
+        options: CompileOptions,
+        cache: Option<PlanCache>,
+    ) -> Result<(CompiledGraph<'a>, bool, u64), GraphError> {
+        let hash = self.structure_hash(options);
+        match cache {
+            Some(cache) if cache.hash == hash && self.errors.is_empty() => {
+                let mut plan = cache.plan;
+                for info in &mut plan.resources {
+                    info.import = self.resources[info.id.index()].import;
+                }
+                let records = plan
+                    .passes
+                    .iter()
+                    .map(|p| self.passes[p.declaration_index].record.take())
+                    .collect();
+                Ok((plan.with_records(records), true, hash))
+            }
+            _ => Ok((self.compile_with(sizer, options)?, false, hash)),
+        }
+    }
+}
+
+impl CompiledGraph<'_> {
+    /// Keeps this plan for [`Graph::compile_reusing`] once its record
+    /// closures have been taken (any left are dropped).
+    pub fn into_cache(self, structure_hash: u64) -> PlanCache {
+        PlanCache {
+            hash: structure_hash,
+            plan: self.with_records(Vec::new()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::access::Access;
+    use crate::alias::MemoryRequirement;
+    use crate::resource::{
+        BufferDesc, ImageDesc, ImportedImage, ImportedRaw, ResourceState, SubresourceRange,
+    };
+    use ash::vk;
+    use ash::vk::Handle as _;
+    use std::rc::Rc;
+
+    struct Sizer;
+    impl MemorySizer for Sizer {
+        fn image_requirements(&self, d: &ImageDesc, _: vk::ImageUsageFlags) -> MemoryRequirement {
+            MemoryRequirement {
+                size: u64::from(d.extent.width * d.extent.height) * 4,
+                alignment: 256,
+                type_bits: 1,
+            }
+        }
+        fn buffer_requirements(
+            &self,
+            d: &BufferDesc,
+            _: vk::BufferUsageFlags,
+        ) -> MemoryRequirement {
+            MemoryRequirement {
+                size: d.size,
+                alignment: 256,
+                type_bits: 1,
+            }
+        }
+    }
+
+    /// What a test frame varies.
+    #[derive(Clone, Copy)]
+    struct Variation {
+        swapchain: u64,
+        size: u32,
+        sampled_in_compute: bool,
+        last_name: &'static str,
+    }
+
+    const BASE: Variation = Variation {
+        swapchain: 0x1000,
+        size: 64,
+        sampled_in_compute: false,
+        last_name: "post",
+    };
+
+    /// depth -> shade (samples depth) -> a copy into an imported swapchain
+    /// image. Pass `k`'s closure holds `markers[k]`, so which closure a
+    /// plan entry got shows in the markers' reference counts.
+    fn frame(v: Variation, markers: &[Rc<()>; 3]) -> Graph<'static> {
+        let mut g = Graph::new();
+        let desc = |f| ImageDesc::d2(f, v.size, v.size);
+        let depth = g.create_image("depth", desc(vk::Format::D32_SFLOAT));
+        let color = g.create_image("color", desc(vk::Format::R8G8B8A8_UNORM));
+        let target = g.import_image(
+            "swapchain",
+            desc(vk::Format::B8G8R8A8_UNORM),
+            ImportedImage {
+                raw: vk::Image::from_raw(v.swapchain),
+                initial: ResourceState::swapchain_acquired(),
+                final_state: Some(ResourceState::Raw {
+                    stage: vk::PipelineStageFlags2::NONE,
+                    access: vk::AccessFlags2::NONE,
+                    layout: vk::ImageLayout::PRESENT_SRC_KHR,
+                }),
+            },
+        );
+        let hold = |k: usize| {
+            let m = markers[k].clone();
+            move |_: &mut crate::PassContext<'_>| {
+                let _ = &m;
+                Ok(())
+            }
+        };
+        let mut p = g.add_pass("depth");
+        let depth = p.write(depth, Access::DepthAttachmentWrite);
+        p.record(hold(0));
+        let mut p = g.add_pass("shade");
+        p.read(
+            depth,
+            if v.sampled_in_compute {
+                Access::ComputeSampled
+            } else {
+                Access::FragmentShaderSampled
+            },
+        );
+        let color = p.write(color, Access::ColorAttachmentWrite);
+        p.record(hold(1));
+        let mut p = g.add_pass(v.last_name);
+        p.read(color, Access::TransferSrc);
+        let _ = p.write_range(target, SubresourceRange::mip(0), Access::TransferDst);
+        p.record(hold(2));
+        g
+    }
+
+    fn markers() -> [Rc<()>; 3] {
+        [Rc::new(()), Rc::new(()), Rc::new(())]
+    }
+
+    fn compile(
+        v: Variation,
+        markers: &[Rc<()>; 3],
+        cache: Option<PlanCache>,
+    ) -> (CompiledGraph<'static>, bool, u64) {
+        frame(v, markers)
+            .compile_reusing(&Sizer, CompileOptions::default(), cache)
+            .unwrap()
+    }
+
+    #[test]
+    fn an_unchanged_graph_reuses_the_plan_with_its_own_closures_and_imports() {
+        let (old, new) = (markers(), markers());
+        let (first, reused, hash) = compile(BASE, &old, None);
+        assert!(!reused);
+        let fresh = frame(BASE, &markers()).compile(&Sizer).unwrap();
+        // Caching drops the closures left in the plan.
+        let cache = first.into_cache(hash);
+        assert!(old.iter().all(|m| Rc::strong_count(m) == 1));
+        let next = Variation {
+            swapchain: 0x2000,
+            ..BASE
+        };
+        let (mut second, reused, _) = compile(next, &new, Some(cache));
+        assert!(reused, "the same structure should reuse the plan");
+        // The same plan as a fresh compile...
+        assert_eq!(second.passes, fresh.passes);
+        assert_eq!(second.final_barriers, fresh.final_barriers);
+        assert_eq!(second.aliasing, fresh.aliasing);
+        assert_eq!(second.culled, fresh.culled);
+        // ...with this frame's imported image and closures, in plan order.
+        let swapchain = second
+            .resources
+            .iter()
+            .find(|r| r.name == "swapchain")
+            .unwrap();
+        assert_eq!(
+            swapchain.import.unwrap().raw,
+            ImportedRaw::Image(vk::Image::from_raw(0x2000))
+        );
+        assert_eq!(second.pass_names(), ["depth", "shade", "post"]);
+        for (position, marker) in new.iter().enumerate() {
+            assert_eq!(Rc::strong_count(marker), 2);
+            drop(second.take_record(position).expect("a closure"));
+            assert_eq!(Rc::strong_count(marker), 1, "plan entry {position}");
+        }
+    }
+
+    #[test]
+    fn any_structural_change_compiles_again() {
+        let m = markers();
+        let changes = [
+            Variation { size: 128, ..BASE },
+            Variation {
+                sampled_in_compute: true,
+                ..BASE
+            },
+            Variation {
+                last_name: "present",
+                ..BASE
+            },
+        ];
+        for change in changes {
+            let (plan, _, hash) = compile(BASE, &m, None);
+            let (changed, reused, _) = compile(change, &m, Some(plan.into_cache(hash)));
+            assert!(!reused, "a changed graph must be compiled");
+            let fresh = frame(change, &m).compile(&Sizer).unwrap();
+            assert_eq!(changed.passes, fresh.passes);
+            assert_eq!(changed.resources, fresh.resources);
+        }
+        // Import states count (they decide the first and last barriers)...
+        let (plan, _, hash) = compile(BASE, &m, None);
+        let mut g = frame(BASE, &m);
+        let before = g.structure_hash(CompileOptions::default());
+        g.resources[2].import.as_mut().unwrap().initial = ResourceState::Undefined;
+        assert_ne!(g.structure_hash(CompileOptions::default()), before);
+        let (_, reused, _) = g
+            .compile_reusing(
+                &Sizer,
+                CompileOptions::default(),
+                Some(plan.into_cache(hash)),
+            )
+            .unwrap();
+        assert!(!reused);
+        // ...and so do the options.
+        let g = frame(BASE, &m);
+        assert_ne!(
+            g.structure_hash(CompileOptions {
+                alias_memory: false
+            }),
+            g.structure_hash(CompileOptions::default())
+        );
+    }
+
+    #[test]
+    fn a_declaration_error_is_reported_even_with_a_matching_cache() {
+        let m = markers();
+        let (plan, _, hash) = compile(BASE, &m, None);
+        let mut g = frame(BASE, &m);
+        g.errors.push(GraphError::ReadBeforeWrite {
+            pass: "broken".into(),
+            resource: "depth".into(),
+        });
+        let result = g.compile_reusing(
+            &Sizer,
+            CompileOptions::default(),
+            Some(plan.into_cache(hash)),
+        );
+        assert!(result.is_err());
+    }
+}
