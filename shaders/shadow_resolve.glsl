@@ -10,6 +10,8 @@
 //   BLOCKER_TAPS pcss blocker-search taps
 //   ADAPTIVE     1: four probe taps first, the full kernel only where they disagree
 //   SUBGROUP_COUNTING 1: adaptive tallies summed per subgroup (no barrier)
+//   SUBGROUP_VOTE 1: adaptive PCSS decides unanimous lit and umbra regions
+//                per subgroup (see pcss); without votes it runs the full kernels
 //   FLOOR        1: the benchmark's floor, the same reads and writes, no lookup
 //   BIAS_MODE    0 constant, 1 slope-scaled (hardware), 2 normal offset,
 //                3 receiver plane, 4 automatic
@@ -21,6 +23,11 @@
 #if SUBGROUP_COUNTING
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
+#endif
+#endif
+#ifdef SUBGROUP_VOTE
+#if SUBGROUP_VOTE
+#extension GL_KHR_shader_subgroup_vote : require
 #endif
 #endif
 #include "common/frame.glsl"
@@ -71,6 +78,9 @@ layout(push_constant) uniform Push {
 #endif
 #ifndef SUBGROUP_COUNTING
 #define SUBGROUP_COUNTING 0
+#endif
+#ifndef SUBGROUP_VOTE
+#define SUBGROUP_VOTE 0
 #endif
 #ifndef FLOOR
 #define FLOOR 0
@@ -176,46 +186,94 @@ float linear_depth(vec4 params, float z) {
     return near * far / (far - z * (far - near));
 }
 
+// Blocker tap `i` of the PCSS search (radius `search` texels), added to
+// `count` and `depth_sum` (linear light distance).
+void blocker_tap(Lookup k, vec4 params, float search, mat2 rot, uint i,
+                 inout float count, inout float depth_sum) {
+    vec2 uv = clamp(k.uv + rot * poisson[i] * search / pc.atlas_size, k.window.xy, k.window.zw);
+    float stored = texelFetch(atlas_depth, ivec2(uv * pc.atlas_size), 0).r;
+    float reference = k.z + dot(k.gradient, uv - k.uv) - k.bias;
+    if (stored < reference) {
+        count += 1.0;
+        depth_sum += linear_depth(params, stored);
+    }
+}
+
+// The blocker taps adaptive PCSS probes first: of the first sixteen Poisson
+// points, four at radii 0.17 to 0.99 a quarter turn apart, so that with
+// each lane's own rotation a subgroup's probes cover the whole disc.
+bool is_blocker_probe(uint i) {
+    return i == 15u || i == 7u || i == 10u || i == 4u;
+}
+
+// PCSS filter radius in texels for an average blocker distance.
+float penumbra_radius(vec4 params, float source, float d_receiver, float d_blocker) {
+    float radius;
+    if (params.y > 0.5) {
+        radius = (d_receiver - d_blocker) * tan(source) / params.x;
+    } else {
+        radius = source * (d_receiver - d_blocker) / (d_blocker * params.x * d_receiver);
+    }
+    return clamp(radius, 1.0, MAX_KERNEL_TEXELS);
+}
+
 // Percentage-closer soft shadows: blocker search over the region the
 // light's source can be seen through, penumbra width from the receiver and
 // the average blocker distance, then PCF with that radius (clamped).
+//
+// Adaptive (with subgroup votes): four of the blocker taps are probes,
+// and the subgroup decides together, since its lanes pay for its longest
+// path anyway: where no active lane's probes found a blocker the region is
+// lit; where every lane's probes all hit and so do four filter probes at
+// the radius they give, it is umbra. Anywhere else each lane continues
+// with exactly the full kernels, so only unanimous regions can differ.
 float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
     vec4 params = views[vi].params;
     float source = shadow_lights[li].position.w;  // meters (local) or radians (sun)
-    float texel_scale = params.x;                  // world per texel (ortho) or per texel per meter
-    bool ortho = params.y > 0.5;
     float d_receiver = linear_depth(params, k.z);
     // Search radius in texels: where an occluder between the source's edge
     // and the receiver can project.
     float search;
-    if (ortho) {
-        search = (d_receiver - params.z) * tan(source) / texel_scale;
+    if (params.y > 0.5) {
+        search = (d_receiver - params.z) * tan(source) / params.x;
     } else {
-        search = source * (d_receiver - params.z) / (d_receiver * params.z * texel_scale);
+        search = source * (d_receiver - params.z) / (d_receiver * params.z * params.x);
     }
     search = clamp(search, 1.0, MAX_KERNEL_TEXELS);
     float blockers = 0.0, blocker_depth = 0.0;
+#if ADAPTIVE && SUBGROUP_VOTE
     for (uint i = 0u; i < uint(BLOCKER_TAPS); ++i) {
-        vec2 uv = clamp(k.uv + rot * poisson[i] * search / pc.atlas_size, k.window.xy, k.window.zw);
-        float stored = texelFetch(atlas_depth, ivec2(uv * pc.atlas_size), 0).r;
-        float reference = k.z + dot(k.gradient, uv - k.uv) - k.bias;
-        if (stored < reference) {
-            blockers += 1.0;
-            blocker_depth += linear_depth(params, stored);
+        if (is_blocker_probe(i)) {
+            blocker_tap(k, params, search, rot, i, blockers, blocker_depth);
         }
     }
+    if (!subgroupAny(blockers > 0.0)) {
+        return 1.0;
+    }
+    if (subgroupAll(blockers == 4.0)) {
+        float radius = penumbra_radius(params, source, d_receiver, blocker_depth / blockers);
+        float lit_probes = poisson_taps(k, radius, 0u, 4u, rot);
+        if (subgroupAll(lit_probes == 0.0)) {
+            return 0.0;
+        }
+    }
+    full = true;
+    for (uint i = 0u; i < uint(BLOCKER_TAPS); ++i) {
+        if (!is_blocker_probe(i)) {
+            blocker_tap(k, params, search, rot, i, blockers, blocker_depth);
+        }
+    }
+#else
+    full = true;
+    for (uint i = 0u; i < uint(BLOCKER_TAPS); ++i) {
+        blocker_tap(k, params, search, rot, i, blockers, blocker_depth);
+    }
+#endif
     if (blockers == 0.0) {
         return 1.0;
     }
-    float d_blocker = blocker_depth / blockers;
-    float radius;
-    if (ortho) {
-        radius = (d_receiver - d_blocker) * tan(source) / texel_scale;
-    } else {
-        radius = source * (d_receiver - d_blocker) / (d_blocker * texel_scale * d_receiver);
-    }
-    radius = clamp(radius, 1.0, MAX_KERNEL_TEXELS);
-    return filtered(k, radius, rot, full);
+    float radius = penumbra_radius(params, source, d_receiver, blocker_depth / blockers);
+    return poisson_taps(k, radius, 0u, uint(TAPS), rot) / float(TAPS);
 }
 
 // Visibility of light `li` through view `vi` at world point p with normal n.

@@ -97,6 +97,8 @@ pub struct KeyLimits {
     /// Compute shaders may use subgroup arithmetic (`subgroupAdd`, ...)
     /// and `subgroupElect`: a device property, nothing to enable.
     pub subgroup_arithmetic_compute: bool,
+    /// Compute shaders may use subgroup votes (`subgroupAny`, `subgroupAll`).
+    pub subgroup_vote_compute: bool,
     /// Memory heaps: (bytes, device-local).
     pub heaps: Vec<(u64, bool)>,
 }
@@ -177,13 +179,10 @@ impl fmt::Display for DeviceInfo {
         )?;
         writeln!(
             f,
-            "  subgroups:              {} invocations, arithmetic in compute: {}",
+            "  subgroups:              {} invocations; in compute: arithmetic {}, vote {}",
             l.subgroup_size,
-            if l.subgroup_arithmetic_compute {
-                "yes"
-            } else {
-                "no"
-            }
+            yes_no(l.subgroup_arithmetic_compute),
+            yes_no(l.subgroup_vote_compute)
         )?;
         for (i, (size, local)) in l.heaps.iter().enumerate() {
             let kind = if *local { "device-local" } else { "host" };
@@ -203,7 +202,7 @@ impl fmt::Display for DeviceInfo {
             ("sampler anisotropy", o.sampler_anisotropy),
             ("multi viewport", o.multi_viewport),
         ] {
-            writeln!(f, "  {name:<22} {}", if on { "yes" } else { "no" })?;
+            writeln!(f, "  {name:<22} {}", yes_no(on))?;
         }
         for alt in &self.alternatives {
             writeln!(f, "also found:    {alt}")?;
@@ -927,12 +926,14 @@ impl Gpu {
                 .map(|f| f.timestamp_valid_bits)
                 .unwrap_or(0),
             subgroup_size: props11.subgroup_size,
-            subgroup_arithmetic_compute: props11
-                .subgroup_supported_stages
-                .contains(vk::ShaderStageFlags::COMPUTE)
-                && props11.subgroup_supported_operations.contains(
-                    vk::SubgroupFeatureFlags::BASIC | vk::SubgroupFeatureFlags::ARITHMETIC,
-                ),
+            subgroup_arithmetic_compute: subgroup_compute(
+                &props11,
+                vk::SubgroupFeatureFlags::BASIC | vk::SubgroupFeatureFlags::ARITHMETIC,
+            ),
+            subgroup_vote_compute: subgroup_compute(
+                &props11,
+                vk::SubgroupFeatureFlags::BASIC | vk::SubgroupFeatureFlags::VOTE,
+            ),
             heaps: mem.memory_heaps[..mem.memory_heap_count as usize]
                 .iter()
                 .map(|h| (h.size, h.flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL)))
@@ -1411,4 +1412,23 @@ struct DeviceParts {
     info: DeviceInfo,
     log: ValidationLog,
     device_extensions: Vec<CString>,
+}
+
+/// Whether compute shaders have every subgroup operation of `ops`.
+fn subgroup_compute(
+    props: &vk::PhysicalDeviceVulkan11Properties<'_>,
+    ops: vk::SubgroupFeatureFlags,
+) -> bool {
+    props
+        .subgroup_supported_stages
+        .contains(vk::ShaderStageFlags::COMPUTE)
+        && props.subgroup_supported_operations.contains(ops)
+}
+
+fn yes_no(on: bool) -> &'static str {
+    if on {
+        "yes"
+    } else {
+        "no"
+    }
 }

@@ -569,7 +569,7 @@ impl Renderer {
                 filter: settings.shadows.filter,
                 filter_radius: settings.shadows.filter_radius,
                 bias: settings.shadows.bias.mode,
-                subgroup_counting: shadow::resolve::subgroup_counting(&self.gpu),
+                subgroups: shadow::resolve::Subgroups::of(&self.gpu),
             };
             inputs.shadow_mask = Some(shadow::resolve::resolve(
                 &mut g,

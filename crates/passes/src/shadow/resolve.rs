@@ -18,10 +18,30 @@ use std::sync::Arc;
 /// Format of the shadow mask.
 pub const MASK_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
 
-/// The resolve variant for a filter and a bias mode; `subgroup_counting`
-/// where the device has subgroup arithmetic in compute (adaptive filters
-/// then count without a workgroup barrier).
-pub fn variant(filter: ShadowFilter, bias: BiasMode, subgroup_counting: bool) -> ShaderVariant {
+/// The subgroup operations the resolve can use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Subgroups {
+    /// Arithmetic: adaptive filters count without a workgroup barrier.
+    pub arithmetic: bool,
+    /// Votes: adaptive PCSS decides unanimous lit and umbra regions per
+    /// subgroup; without them it runs the full kernels everywhere.
+    pub vote: bool,
+}
+
+impl Subgroups {
+    /// What `gpu` offers in compute shaders.
+    pub fn of(gpu: &Gpu) -> Self {
+        let limits = &gpu.info().limits;
+        Self {
+            arithmetic: limits.subgroup_arithmetic_compute,
+            vote: limits.subgroup_vote_compute,
+        }
+    }
+}
+
+/// The resolve variant for a filter and a bias mode with the subgroup
+/// operations the device has.
+pub fn variant(filter: ShadowFilter, bias: BiasMode, subgroups: Subgroups) -> ShaderVariant {
     let mut defines: Vec<(String, String)> = filter
         .defines()
         .into_iter()
@@ -30,7 +50,11 @@ pub fn variant(filter: ShadowFilter, bias: BiasMode, subgroup_counting: bool) ->
     defines.push(("BIAS_MODE".into(), bias.define().into()));
     defines.push((
         "SUBGROUP_COUNTING".into(),
-        u32::from(subgroup_counting).to_string(),
+        u32::from(subgroups.arithmetic).to_string(),
+    ));
+    defines.push((
+        "SUBGROUP_VOTE".into(),
+        u32::from(subgroups.vote).to_string(),
     ));
     ShaderVariant {
         file: "shadow_resolve.glsl",
@@ -41,11 +65,6 @@ pub fn variant(filter: ShadowFilter, bias: BiasMode, subgroup_counting: bool) ->
 /// The floor variant: the same G-buffer reads and mask writes, no lookup.
 pub fn floor_variant() -> ShaderVariant {
     ShaderVariant::new("shadow_resolve.glsl", &[("FLOOR", "1")])
-}
-
-/// Whether the device lets the resolve count with subgroup arithmetic.
-pub fn subgroup_counting(gpu: &Gpu) -> bool {
-    gpu.info().limits.subgroup_arithmetic_compute
 }
 
 /// The resolve layout (see the shader's bindings) with 16 bytes of push constants.
@@ -82,7 +101,7 @@ pub fn ensure_pipeline(
     bias: BiasMode,
 ) -> Result<(), PassesError> {
     set.add_compute(floor_variant(), layout)?;
-    set.add_compute(variant(filter, bias, subgroup_counting(gpu)), layout)
+    set.add_compute(variant(filter, bias, Subgroups::of(gpu)), layout)
 }
 
 /// A Poisson disk of [`MAX_TAPS`] points in the unit disk, deterministic.
@@ -146,8 +165,8 @@ pub struct ResolveInputs {
     pub filter_radius: f32,
     /// Bias mode.
     pub bias: BiasMode,
-    /// Count adaptive lookups with subgroup arithmetic.
-    pub subgroup_counting: bool,
+    /// The subgroup operations the variant uses.
+    pub subgroups: Subgroups,
 }
 
 /// Adds the resolve pass (and with `floor` its floor, `shadow.resolve.floor`,
@@ -180,7 +199,7 @@ fn resolve_pass<'a>(
     let (name, variant) = if floor {
         ("shadow.resolve.floor", floor_variant())
     } else {
-        let v = variant(inputs.filter, inputs.bias, inputs.subgroup_counting);
+        let v = variant(inputs.filter, inputs.bias, inputs.subgroups);
         ("shadow.resolve", v)
     };
     let mask = g.create_image(
@@ -256,6 +275,49 @@ fn resolve_pass<'a>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use penumbra_device::{ShaderCompiler, ShaderStage};
+
+    /// Every filter compiles with every combination of subgroup support,
+    /// so a device without votes or arithmetic gets its fallback, and so
+    /// does the floor.
+    #[test]
+    fn every_variant_compiles_with_and_without_subgroups() {
+        let compiler = ShaderCompiler::new(crate::pipelines::shader_sources(), None).unwrap();
+        let support = [
+            Subgroups::default(),
+            Subgroups {
+                arithmetic: true,
+                vote: false,
+            },
+            Subgroups {
+                arithmetic: true,
+                vote: true,
+            },
+        ];
+        let mut variants = vec![floor_variant()];
+        for filter in ShadowFilter::all_variants() {
+            variants.extend(support.map(|s| variant(filter, BiasMode::Auto, s)));
+        }
+        for v in variants {
+            let defines: Vec<(&str, &str)> =
+                v.defines.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+            compiler
+                .compile(v.file, ShaderStage::Compute, &defines)
+                .unwrap_or_else(|e| panic!("{:?}: {e}", v.defines));
+        }
+        let no_votes = variant(
+            ShadowFilter::Pcss {
+                blocker_taps: 16,
+                filter_taps: 16,
+                adaptive: true,
+            },
+            BiasMode::Auto,
+            Subgroups::default(),
+        );
+        assert!(no_votes
+            .defines
+            .contains(&("SUBGROUP_VOTE".to_string(), "0".to_string())));
+    }
 
     #[test]
     fn poisson_disk_is_spread_and_deterministic() {

@@ -45,7 +45,11 @@ pub enum ShadowFilter {
         blocker_taps: u32,
         /// Filter taps.
         filter_taps: u32,
-        /// Probe four filter taps first and skip the kernel where they agree.
+        /// Probe four blocker taps first; where a whole subgroup's probes
+        /// find no blocker it is lit, where they and four filter probes all
+        /// hit it is umbra, and only elsewhere do the full kernels run
+        /// (needs subgroup votes in compute; without them the full kernels
+        /// run everywhere, see `penumbra info`).
         adaptive: bool,
     },
 }
