@@ -50,8 +50,9 @@ float hemisphere(vec3 p, vec3 n, ivec2 pixel, out vec3 bent) {
     float occluded = 0.0;
     vec3 open = vec3(0.0);
     for (uint i = 0u; i < k; ++i) {
-        // Hammersley point, rotated per pixel (Cranley-Patterson).
-        float u1 = fract((float(i) + 0.5) / float(k) + jitter);
+        // Hammersley point: u1 stratified within its stratum by the 4x4
+        // dither (which the blur's taps average out), u2 rotated per pixel.
+        float u1 = (float(i) + jitter) / float(k);
         float u2 = fract(ao_radical_inverse(i) + rotation);
         float u3 = fract(float(i) * 0.7548776662 + distance_noise);
         // Uniform on the disc, lifted to the hemisphere: cosine-weighted.

@@ -74,7 +74,7 @@ void main() {
     float open_cos = 0.0;
     float total_cos = 0.0;
     for (uint i = 0u; i < count; ++i) {
-        float u1 = fract((float(i) + 0.5) / float(count) + jitter);
+        float u1 = (float(i) + jitter) / float(count);
         float u2 = fract(ao_radical_inverse(i) + rotation);
         float u3 = fract(float(i) * 0.7548776662 + distance_noise);
         // Uniform over the hemisphere: cos(theta) = u1.
