@@ -299,8 +299,11 @@ mod tests {
             variants.extend(support.map(|s| variant(filter, BiasMode::Auto, s)));
         }
         for v in variants {
-            let defines: Vec<(&str, &str)> =
-                v.defines.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+            let defines: Vec<(&str, &str)> = v
+                .defines
+                .iter()
+                .map(|(k, v)| (k.as_str(), v.as_str()))
+                .collect();
             compiler
                 .compile(v.file, ShaderStage::Compute, &defines)
                 .unwrap_or_else(|e| panic!("{:?}: {e}", v.defines));
