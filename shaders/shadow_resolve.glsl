@@ -227,6 +227,9 @@ float penumbra_radius(vec4 params, float source, float d_receiver, float d_block
 // lit; where every lane's probes all hit and so do four filter probes at
 // the radius they give, it is umbra. Anywhere else each lane continues
 // with exactly the full kernels, so only unanimous regions can differ.
+// Votes count the lanes active here; a lane always votes with its own
+// probes, so with fewer active lanes it decides from fewer probes (at
+// worst its own four), never from none.
 float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
     vec4 params = views[vi].params;
     float source = shadow_lights[li].position.w;  // meters (local) or radians (sun)
