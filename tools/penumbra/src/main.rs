@@ -67,7 +67,7 @@ enum ShadowArg {
     Adaptive,
     /// Percentage-closer soft shadows (--blocker-taps, --taps).
     Pcss,
-    /// PCSS with adaptive filtering.
+    /// PCSS that skips both kernels where a subgroup's blocker probes agree (lit or umbra).
     PcssAdaptive,
 }
 
@@ -104,7 +104,7 @@ enum AoArg {
     Hemisphere,
     /// Screen-space disc obscurance (cheapest).
     Disc,
-    /// Horizon-based (GTAO; most accurate).
+    /// Horizon-based (GTAO: slices x steps, analytic visible arc).
     Horizon,
     /// Directional occlusion of the sky with one indirect bounce.
     Ssdo,
@@ -123,7 +123,7 @@ enum AmbientArg {
 #[derive(clap::Args)]
 struct AoArgs {
     /// Ambient-occlusion method.
-    #[arg(long, value_enum, default_value = "off")]
+    #[arg(long, value_enum, default_value = "hemisphere")]
     ao: AoArg,
     /// Samples per pixel (4..=64): rays, disc taps, SSDO directions, or horizon depth taps.
     #[arg(long, default_value_t = AoSettings::default().samples)]
@@ -208,7 +208,7 @@ struct RenderArgs {
     #[arg(long, default_value = "penumbra.png")]
     out: PathBuf,
     /// Shadow method.
-    #[arg(long, value_enum, default_value = "off")]
+    #[arg(long, value_enum, default_value = "pcss")]
     shadows: ShadowArg,
     /// Filter taps (poisson, jittered, adaptive, pcss).
     #[arg(long, default_value_t = 16)]

@@ -53,6 +53,42 @@ fn render_writes_png_stats_and_trace() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// The main job's defaults show what the renderer is for: soft shadows
+/// and ambient occlusion, not a bare lit image.
+#[test]
+fn the_default_render_has_soft_shadows_and_occlusion() {
+    let png = std::env::temp_dir().join(format!("penumbra-default-{}.png", std::process::id()));
+    let out = penumbra()
+        .args([
+            "--validation",
+            "render",
+            "demo",
+            "--size",
+            "64x48",
+            "--stats",
+        ])
+        .arg("--out")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stats: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let names: Vec<&str> = stats["profile"]["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|p| p["name"].as_str())
+        .collect();
+    for pass in ["shadow.resolve", "ao.ssao"] {
+        assert!(names.contains(&pass), "no {pass} in {names:?}");
+    }
+    let _ = std::fs::remove_file(png);
+}
+
 #[test]
 fn bad_input_names_the_problem() {
     let cases: [(&[&str], &str); 4] = [
