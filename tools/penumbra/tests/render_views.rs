@@ -51,6 +51,8 @@ fn render_writes_debug_views() {
         "bench",
         "--size",
         "64x64",
+        "--ao",
+        "off",
         "--view",
         "ao",
         "--out",
