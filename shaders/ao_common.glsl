@@ -98,6 +98,14 @@ float ao_radical_inverse(uint i) {
     return float(i) * 2.3283064365386963e-10;
 }
 
+// The azimuth rotation that goes with ao_bayer4: the bit-reversed 4x4
+// index, so over each 4x4 block the (stratum offset, rotation) pairs form a
+// 16-point Hammersley set and the blur's 4x4 average sees the block's
+// samples as one stratified set.
+float ao_block_rotation(ivec2 p) {
+    return ao_radical_inverse(uint(ao_bayer4(p) * 16.0));
+}
+
 // Orthonormal tangent frame around unit n (Duff et al. 2017, branch-free).
 void ao_basis(vec3 n, out vec3 t, out vec3 b) {
     float s = n.z >= 0.0 ? 1.0 : -1.0;

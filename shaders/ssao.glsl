@@ -43,15 +43,15 @@ vec3 view_vector(vec3 p) {
 float hemisphere(vec3 p, vec3 n, ivec2 pixel, out vec3 bent) {
     vec3 t, b;
     ao_basis(n, t, b);
-    float rotation = ao_ign(vec2(pixel));
+    float rotation = ao_block_rotation(pixel);
     float jitter = ao_bayer4(pixel);
     float distance_noise = ao_ign(vec2(pixel) + vec2(37.0, 11.0));
     uint k = pc.samples;
     float occluded = 0.0;
     vec3 open = vec3(0.0);
     for (uint i = 0u; i < k; ++i) {
-        // Hammersley point: u1 stratified within its stratum by the 4x4
-        // dither (which the blur's taps average out), u2 rotated per pixel.
+        // Hammersley point: u1 offset within its stratum by the 4x4 dither,
+        // u2 rotated by the matching 4x4 rotation (ao_block_rotation).
         float u1 = (float(i) + jitter) / float(k);
         float u2 = fract(ao_radical_inverse(i) + rotation);
         float u3 = fract(float(i) * 0.7548776662 + distance_noise);

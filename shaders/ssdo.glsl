@@ -54,7 +54,7 @@ void main() {
     vec3 n = normalize(surface.yzw);
     vec3 t, b;
     ao_basis(n, t, b);
-    float rotation = ao_ign(vec2(pixel));
+    float rotation = ao_block_rotation(pixel);
     float jitter = ao_bayer4(pixel);
     float distance_noise = ao_ign(vec2(pixel) + vec2(37.0, 11.0));
     uint count = pc.samples;
