@@ -1204,18 +1204,22 @@ impl Gpu {
 
     /// Opens a debug label region in `cmd` (shown by RenderDoc and the validation layer).
     pub fn begin_label(&self, cmd: vk::CommandBuffer, name: &str) {
-        let Some(debug) = &self.shared.debug_device else {
-            return;
-        };
-        let Ok(name) = CString::new(name.replace('\0', " ")) else {
-            return;
-        };
-        unsafe {
-            debug.cmd_begin_debug_utils_label(
-                cmd,
-                &vk::DebugUtilsLabelEXT::default().label_name(&name),
-            )
-        };
+        if self.shared.debug_device.is_some() {
+            self.begin_label_c(cmd, &label_text(name));
+        }
+    }
+
+    /// [`Self::begin_label`] with the text already a C string (see
+    /// [`label_text`]), for callers that label the same passes every frame.
+    pub fn begin_label_c(&self, cmd: vk::CommandBuffer, name: &CStr) {
+        if let Some(debug) = &self.shared.debug_device {
+            unsafe {
+                debug.cmd_begin_debug_utils_label(
+                    cmd,
+                    &vk::DebugUtilsLabelEXT::default().label_name(name),
+                )
+            };
+        }
     }
 
     /// Closes the label region opened by [`Self::begin_label`].
@@ -1431,4 +1435,9 @@ fn yes_no(on: bool) -> &'static str {
     } else {
         "no"
     }
+}
+
+/// `name` as a debug label: a C string, any NUL replaced by a space.
+pub fn label_text(name: &str) -> CString {
+    CString::new(name.replace('\0', " ")).unwrap_or_default()
 }

@@ -31,7 +31,7 @@ pub use ash;
 pub use descriptors::{DescriptorArena, DescriptorWriter};
 pub use error::{DeviceError, Result};
 pub use gpu::{
-    DeviceInfo, DeviceOptions, Gpu, KeyLimits, OptionalFeatures, RawDevice, DEVICE_ENV,
+    label_text, DeviceInfo, DeviceOptions, Gpu, KeyLimits, OptionalFeatures, RawDevice, DEVICE_ENV,
     VALIDATION_ENV,
 };
 pub use pipeline::{GraphicsDesc, Pipeline, PipelineCache, PipelineLayout};

@@ -21,9 +21,10 @@ use crate::resource::{
     BufferDesc, ImageDesc, ImportedRaw, ResourceDesc, ResourceId, ResourceKind, SubresourceRange,
 };
 use ash::vk;
-use penumbra_device::{self as device, DeviceError, Gpu, ImageInfo, TimestampPool};
+use penumbra_device::{self as device, label_text, DeviceError, Gpu, ImageInfo, TimestampPool};
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::ffi::CString;
 use std::rc::Rc;
 use std::time::Instant;
 
@@ -247,6 +248,8 @@ pub struct Executor {
     plan_cache: Option<PlanCache>,
     /// Names of the cached plan's passes, shared with the slots that ran it.
     plan_names: Rc<Vec<String>>,
+    /// The same names as debug labels.
+    plan_labels: Vec<CString>,
 }
 
 impl Executor {
@@ -309,6 +312,7 @@ impl Executor {
             memory: MemoryStats::default(),
             plan_cache: None,
             plan_names: Rc::default(),
+            plan_labels: Vec::new(),
         })
     }
 
@@ -420,6 +424,10 @@ impl Executor {
         let compiled = graph.compile_reusing(&sizer, options, cache);
         *self.sizer_cache.borrow_mut() = sizer.cache.into_inner();
         let (mut plan, plan_reused, structure_hash) = compiled?;
+        if !plan_reused {
+            self.plan_names = Rc::new(plan.passes.iter().map(|p| p.name.clone()).collect());
+            self.plan_labels = plan.passes.iter().map(|p| label_text(&p.name)).collect();
+        }
         check_imports(&plan)?;
         let set = self.transients_for(&plan)?;
         let record_start = Instant::now();
@@ -482,7 +490,7 @@ impl Executor {
         let mut failure = None;
         for (i, (pass, record)) in plan.passes.iter().zip(records.iter_mut()).enumerate() {
             let start = Instant::now();
-            self.gpu.begin_label(cmd, &pass.name);
+            self.gpu.begin_label_c(cmd, &self.plan_labels[i]);
             if let Some(t) = &slot.timestamps {
                 t.write(d, cmd, vk::PipelineStageFlags2::ALL_COMMANDS, 2 * i as u32);
             }
@@ -538,9 +546,6 @@ impl Executor {
             cpu_total_ms: ms(done - cpu_start),
             cpu,
         });
-        if !plan_reused {
-            self.plan_names = Rc::new(plan.passes.iter().map(|p| p.name.clone()).collect());
-        }
         slot.pass_names = self.plan_names.clone();
         self.plan_cache = Some(plan.into_cache(structure_hash));
         let submission = Submission {
