@@ -452,10 +452,12 @@ pub fn markdown(info: &RunInfo, rows: &[Row], choices: &[Choice], charts_drawn: 
         md,
         "- **GPU ms**: the sum of the median GPU times (timestamps) of the effect's passes: \
          shadows `shadow.*` except `*.floor` (tile passes and the resolve), AO `ao.*` and SSDO's \
-         `lighting.direct`. **Floor**: the sum of the `*.floor` tile passes (the same casters drawn \
-         depth-only with an empty fragment stage); **ratio** = GPU ms / floor. The shadow resolve \
-         has no floor yet, so the ratio includes the whole resolve. AO has no floor (–). Per-pass \
-         medians are in results.json."
+         `lighting.direct`. **Floor**: the sum of the effect's `*.floor` passes, the minimal work \
+         each method cannot avoid: for shadows each tile's floor (the same casters drawn \
+         depth-only with an empty fragment stage) and the resolve's (`shadow.resolve.floor`: the \
+         same G-buffer reads and mask writes, no lookup); for AO `ao.floor` (the working surface \
+         read and a visibility written at the working resolution, no estimate). **ratio** = GPU \
+         ms / floor. Per-pass medians are in results.json."
     );
     let _ = writeln!(
         md,
