@@ -8,7 +8,9 @@
 //   FILTER_MODE  0 hard, 1 hw2x2, 2 grid, 3 poisson, 4 jittered, 5 pcss
 //   TAPS         filter taps (poisson, jittered, pcss); GRID_SIZE for grid
 //   BLOCKER_TAPS pcss blocker-search taps
-//   ADAPTIVE     1: four probe taps first, the full kernel only where they disagree
+//   ADAPTIVE     1: poisson: four probe taps first, the full kernel only where
+//                they disagree; pcss: four blocker probes decide unanimous lit
+//                and umbra regions per subgroup (see pcss)
 //   SUBGROUP_COUNTING 1: adaptive tallies summed per subgroup (no barrier)
 //   SUBGROUP_VOTE 1: adaptive PCSS decides unanimous lit and umbra regions
 //                per subgroup (see pcss); without votes it runs the full kernels
