@@ -14,10 +14,11 @@ const float AO_PI = 3.14159265358979;
 // One layout for every AO compute pass (crates/passes/src/ao/mod.rs,
 // `layout`): each pass uses the bindings it needs.
 layout(set = 0, binding = 0) uniform Frame { FrameData frame; };
-// The working-resolution surface, packed by ao.prepare (full resolution) or
-// ao.downsample (half): x = hardware depth (1 = background), yzw = view-space
-// unit normal. One fetch per tap instead of two: on lavapipe the fetches,
-// not the arithmetic, are what AO costs.
+// The working-resolution surface: the G-buffer's normal image at full
+// resolution, ao.downsample's copy at half: xyz = world unit normal, w =
+// view-space z (negative; 0 where no surface is, see ao_is_surface). Depth
+// and normal in one fetch per tap: on lavapipe the fetches, not the
+// arithmetic, are what AO costs.
 layout(set = 0, binding = 1) uniform sampler2D work_surface;
 
 layout(push_constant) uniform AoPush {
@@ -30,18 +31,16 @@ layout(push_constant) uniform AoPush {
     float aux_f3;    // hemisphere, ssdo: distance jitter (0: test points at R)
 } pc;
 
-// View-space z (negative in front of the camera) of hardware depth d. From
-// clip.z = P22 z + P32, clip.w = P23 z + P33 (column-major P[col][row]):
-// exact for perspective (finite or infinite far) and orthographic matrices.
-float ao_view_z(float d) {
-    mat4 P = frame.proj;
-    return (P[3][2] - d * P[3][3]) / (d * P[2][3] - P[2][2]);
+// Whether a working-surface texel holds a surface (not background).
+bool ao_is_surface(vec4 packed) {
+    return packed.w < 0.0;
 }
 
-// View-space position seen at uv (0..1, top-left origin) with depth d.
-vec3 ao_view_position(vec2 uv, float d) {
+// View-space position seen at uv (0..1, top-left origin) at view-space z.
+// Inverts clip.xy = P[0..1] (x, y, z, 1) (column-major P[col][row]): exact
+// for perspective (finite or infinite far) and orthographic matrices.
+vec3 ao_view_position(vec2 uv, float z) {
     mat4 P = frame.proj;
-    float z = ao_view_z(d);
     float w = P[2][3] * z + P[3][3];
     vec2 ndc = uv * 2.0 - 1.0;
     float x = (ndc.x * w - P[2][0] * z - P[3][0]) / P[0][0];
@@ -106,6 +105,21 @@ float ao_block_rotation(ivec2 p) {
     return ao_radical_inverse(uint(ao_bayer4(p) * 16.0));
 }
 
+// The azimuth direction (cos, sin) of Hammersley sample i rotated by
+// `rotation` (turns): the angle 2 pi (ri(i) + rotation). For i = 4m + j,
+// ri(i) = ri(4m) + ri(j) with ri(j) in {0, 1/2, 1/4, 3/4}, so the four
+// samples of a group are one angle turned by quarter turns: one sine and
+// cosine per group (kept in `group`, refreshed when j = 0) instead of one
+// per sample.
+vec2 ao_azimuth(uint i, float rotation, inout vec2 group) {
+    if ((i & 3u) == 0u) {
+        float phi = 2.0 * AO_PI * (ao_radical_inverse(i) + rotation);
+        group = vec2(cos(phi), sin(phi));
+    }
+    vec2 d = (i & 2u) != 0u ? vec2(-group.y, group.x) : group;
+    return (i & 1u) != 0u ? -d : d;
+}
+
 // Orthonormal tangent frame around unit n (Duff et al. 2017, branch-free).
 void ao_basis(vec3 n, out vec3 t, out vec3 b) {
     float s = n.z >= 0.0 ? 1.0 : -1.0;
@@ -124,7 +138,6 @@ struct AoSurface {
     bool valid;     // on screen and not background
     vec3 position;  // view space, at the texel centre
     vec3 normal;    // view space
-    float depth;    // hardware depth
 };
 
 AoSurface ao_surface_at(vec2 uv) {
@@ -132,19 +145,18 @@ AoSurface ao_surface_at(vec2 uv) {
     s.valid = false;
     s.position = vec3(0.0);
     s.normal = vec3(0.0, 0.0, 1.0);
-    s.depth = 1.0;
     if (!ao_on_screen(uv)) {
         return s;
     }
     ivec2 texel = clamp(ivec2(uv * vec2(pc.size)), ivec2(0), ivec2(pc.size) - 1);
     vec4 packed = texelFetch(work_surface, texel, 0);
-    if (packed.x >= 1.0) {
+    if (!ao_is_surface(packed)) {
         return s;
     }
     s.valid = true;
-    s.depth = packed.x;
-    s.position = ao_view_position((vec2(texel) + 0.5) / vec2(pc.size), packed.x);
-    s.normal = packed.yzw;
+    s.position = ao_view_position((vec2(texel) + 0.5) / vec2(pc.size), packed.w);
+    // The G-buffer stores unit normals: a rotation keeps them unit.
+    s.normal = mat3(frame.view) * packed.xyz;
     return s;
 }
 
@@ -156,7 +168,7 @@ AoSurface ao_surface_at(vec2 uv) {
 // Returns false where the ray runs within 0.06 degrees of q's plane (seen
 // exactly edge-on, the surface says nothing about the ray's point).
 bool ao_plane_point(AoSurface q, vec2 uv, out vec3 point) {
-    vec3 a = ao_view_position(uv, q.depth);
+    vec3 a = ao_view_position(uv, q.position.z);
     // The camera ray's direction: through the eye (perspective) or along -Z.
     vec3 r = frame.proj[2][3] == 0.0 ? vec3(0.0, 0.0, -1.0) : a;
     float rn = dot(r, q.normal);
@@ -193,7 +205,7 @@ bool ao_blocked(vec3 p, vec3 n, vec3 s, AoSurface q, float radius) {
         && dot(to_q, to_q) < 4.0 * radius * radius;
 }
 
-// Encodes a unit vector into 0..1 for an RGBA8 store.
+// Encodes a unit vector into 0..1, the ambient-visibility image's convention.
 vec3 ao_encode_direction(vec3 d) {
     return d * 0.5 + 0.5;
 }

@@ -1,4 +1,6 @@
-// G-buffer: depth, world normal and base colour of the visible surfaces.
+// G-buffer: depth, world normal and base colour of the visible surfaces,
+// plus the view-space z beside the normal (the AO passes read both in one
+// fetch; 0, the clear value, marks background).
 #version 460
 #include "common/frame.glsl"
 
@@ -17,9 +19,12 @@ layout(location = 1) in vec3 in_normal;
 layout(location = 2) in vec2 in_uv;
 layout(location = 0) out vec3 v_normal;
 layout(location = 1) out vec2 v_uv;
+layout(location = 2) out float v_view_z;
 void main() {
     v_normal = in_normal;
     v_uv = in_uv;
+    // Affine in the position, so perspective-correct interpolation is exact.
+    v_view_z = (frame.view * vec4(in_position, 1.0)).z;
     gl_Position = frame.view_proj * vec4(in_position, 1.0);
 }
 #endif
@@ -27,6 +32,7 @@ void main() {
 #ifdef STAGE_FRAGMENT
 layout(location = 0) in vec3 v_normal;
 layout(location = 1) in vec2 v_uv;
+layout(location = 2) in float v_view_z;
 layout(location = 0) out vec4 out_normal;
 layout(location = 1) out vec4 out_base_color;
 void main() {
@@ -39,7 +45,8 @@ void main() {
 #ifdef HAS_TEXTURE
     color *= texture(base_color_texture, v_uv);
 #endif
-    out_normal = vec4(n, 1.0);
+    // Kept below 0 (a surface) and within half-float range.
+    out_normal = vec4(n, clamp(v_view_z, -65000.0, -1e-4));
     out_base_color = vec4(color.rgb, 1.0);
 }
 #endif

@@ -17,13 +17,13 @@
 //
 // AO_FLOOR       the benchmark's floor: the same read and write, no estimate.
 //
-// Output (binding 6, RGBA8): r = visibility, gba = world bent normal * 0.5 + 0.5
+// Output (binding 6, RGBA16F): r = visibility, gba = world bent normal * 0.5 + 0.5
 // (the normal itself where the method has no bent normal).
 #version 460
 #include "ao_common.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
-layout(set = 0, binding = 6, rgba8) uniform writeonly image2D out_ao;
+layout(set = 0, binding = 6, rgba16f) uniform writeonly image2D out_ao;
 
 // The largest screen-space kernel, as a fraction of the image height: very
 // close surfaces would otherwise read far across the screen (and the cache).
@@ -44,6 +44,7 @@ float hemisphere(vec3 p, vec3 n, ivec2 pixel, out vec3 bent) {
     vec3 t, b;
     ao_basis(n, t, b);
     float rotation = ao_block_rotation(pixel);
+    vec2 group = vec2(1.0, 0.0);
     float jitter = ao_bayer4(pixel);
     float distance_noise = ao_ign(vec2(pixel) + vec2(37.0, 11.0));
     uint k = pc.samples;
@@ -51,14 +52,14 @@ float hemisphere(vec3 p, vec3 n, ivec2 pixel, out vec3 bent) {
     vec3 open = vec3(0.0);
     for (uint i = 0u; i < k; ++i) {
         // Hammersley point: u1 offset within its stratum by the 4x4 dither,
-        // u2 rotated by the matching 4x4 rotation (ao_block_rotation).
+        // the azimuth rotated by the matching 4x4 rotation
+        // (ao_block_rotation).
         float u1 = (float(i) + jitter) / float(k);
-        float u2 = fract(ao_radical_inverse(i) + rotation);
+        vec2 azimuth = ao_azimuth(i, rotation, group);
         float u3 = fract(float(i) * 0.7548776662 + distance_noise);
         // Uniform on the disc, lifted to the hemisphere: cosine-weighted.
         float r = sqrt(u1);
-        float phi = 2.0 * AO_PI * u2;
-        vec3 dir = t * (r * cos(phi)) + b * (r * sin(phi)) + n * sqrt(max(1.0 - u1, 0.0));
+        vec3 dir = t * (r * azimuth.x) + b * (r * azimuth.y) + n * sqrt(max(1.0 - u1, 0.0));
         // A point at distance t only sees crossings before t: at R (jitter
         // 0, the default) it detects any crossing within R under the solid
         // assumption; jitter spreads points down towards p (thin occluders).
@@ -105,11 +106,11 @@ float disc(vec3 p, vec3 n, ivec2 pixel) {
             continue; // off screen: nothing known, counted as open
         }
         ivec2 texel = ivec2(uv * vec2(pc.size));
-        float d = texelFetch(work_surface, texel, 0).x;
-        if (d >= 1.0) {
+        vec4 q = texelFetch(work_surface, texel, 0);
+        if (!ao_is_surface(q)) {
             continue;
         }
-        vec3 v = ao_view_position((vec2(texel) + 0.5) / vec2(pc.size), d) - p;
+        vec3 v = ao_view_position((vec2(texel) + 0.5) / vec2(pc.size), q.w) - p;
         float vv = dot(v, v);
         if (vv >= r2 || vv < 1e-12) {
             continue; // beyond the radius: ignored (no halos)
@@ -215,13 +216,12 @@ void main() {
         return;
     }
     vec4 surface = texelFetch(work_surface, pixel, 0);
-    float d = surface.x;
-    if (d >= 1.0) {
+    if (!ao_is_surface(surface)) {
         imageStore(out_ao, pixel, vec4(1.0, 0.5, 0.5, 1.0));
         return;
     }
-    vec3 p = ao_view_position((vec2(pixel) + 0.5) / vec2(pc.size), d);
-    vec3 n = normalize(surface.yzw);
+    vec3 p = ao_view_position((vec2(pixel) + 0.5) / vec2(pc.size), surface.w);
+    vec3 n = ao_view_normal(surface.xyz);
     vec3 bent = n;
     float visibility = 1.0;
 #if defined(AO_HEMISPHERE)

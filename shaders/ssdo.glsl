@@ -22,7 +22,7 @@
 //   B is in the renderer's units (albedo x irradiance, pi times a physical
 //   radiance), so B F is an irradiance in the same units as E_sky.
 //
-// Output: binding 6 (RGBA8) visibility (cosine-weighted open fraction) and the
+// Output: binding 6 (RGBA16F) visibility (cosine-weighted open fraction) and the
 // world bent normal like ssao.glsl; binding 7 (RGBA16F) the irradiance that
 // replaces the lighting pass's ambient term, rgb = E_sky + bounce.
 #version 460
@@ -32,7 +32,7 @@
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(set = 0, binding = 3) uniform sampler2D direct_radiance;
 layout(set = 0, binding = 4) uniform sampler2D environment;
-layout(set = 0, binding = 6, rgba8) uniform writeonly image2D out_ao;
+layout(set = 0, binding = 6, rgba16f) uniform writeonly image2D out_ao;
 layout(set = 0, binding = 7, rgba16f) uniform writeonly image2D out_irradiance;
 
 const uint SSDO_BOUNCE = 1u;   // pc.aux bit: add the indirect bounce
@@ -44,17 +44,17 @@ void main() {
         return;
     }
     vec4 surface = texelFetch(work_surface, pixel, 0);
-    float d = surface.x;
-    if (d >= 1.0) {
+    if (!ao_is_surface(surface)) {
         imageStore(out_ao, pixel, vec4(1.0, 0.5, 0.5, 1.0));
         imageStore(out_irradiance, pixel, vec4(0.0, 0.0, 0.0, 1.0));
         return;
     }
-    vec3 p = ao_view_position((vec2(pixel) + 0.5) / vec2(pc.size), d);
-    vec3 n = normalize(surface.yzw);
+    vec3 p = ao_view_position((vec2(pixel) + 0.5) / vec2(pc.size), surface.w);
+    vec3 n = ao_view_normal(surface.xyz);
     vec3 t, b;
     ao_basis(n, t, b);
     float rotation = ao_block_rotation(pixel);
+    vec2 group = vec2(1.0, 0.0);
     float jitter = ao_bayer4(pixel);
     float distance_noise = ao_ign(vec2(pixel) + vec2(37.0, 11.0));
     uint count = pc.samples;
@@ -75,13 +75,12 @@ void main() {
     float total_cos = 0.0;
     for (uint i = 0u; i < count; ++i) {
         float u1 = (float(i) + jitter) / float(count);
-        float u2 = fract(ao_radical_inverse(i) + rotation);
+        vec2 azimuth = ao_azimuth(i, rotation, group);
         float u3 = fract(float(i) * 0.7548776662 + distance_noise);
         // Uniform over the hemisphere: cos(theta) = u1.
         float cos_theta = u1;
         float sin_theta = sqrt(max(1.0 - u1 * u1, 0.0));
-        float phi = 2.0 * AO_PI * u2;
-        vec3 dir = t * (sin_theta * cos(phi)) + b * (sin_theta * sin(phi)) + n * cos_theta;
+        vec3 dir = t * (sin_theta * azimuth.x) + b * (sin_theta * azimuth.y) + n * cos_theta;
         // Tested at R, or at a random distance down to (1 - jitter) R.
         vec3 s = p + dir * (pc.radius * (1.0 - pc.aux_f3 * u3));
         vec2 suv = ao_project(s);

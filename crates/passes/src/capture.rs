@@ -197,11 +197,16 @@ pub(crate) fn decode(
             out.shadow_visibility = Some(lights);
         }
         CaptureTarget::AmbientVisibility => {
-            // One value per pixel in the red channel of an RGBA8 or R8 image.
+            // One value per pixel in the red channel of an RGBA16F image.
             let stride = bytes.len() / pixels.max(1);
             out.ambient_visibility = Some(
                 (0..pixels)
-                    .map(|p| f32::from(bytes[p * stride]) / 255.0)
+                    .map(|p| {
+                        f16_to_f32(u16::from_le_bytes([
+                            bytes[p * stride],
+                            bytes[p * stride + 1],
+                        ]))
+                    })
                     .collect(),
             );
         }

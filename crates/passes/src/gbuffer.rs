@@ -13,7 +13,10 @@ use std::sync::Arc;
 
 /// Depth format of the G-buffer.
 pub const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
-/// World-space normal (xyz) format.
+/// Format of the world-space normal (xyz) and view-space z (w; 0 where no
+/// surface is), which the AO passes read together in one fetch. Half floats
+/// hold z to 0.05% of the distance, well inside the AO tests' tolerances
+/// (0.2% and up).
 pub const NORMAL_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 /// Base colour format (stored sRGB-encoded for precision in dark tones).
 pub const BASE_COLOR_FORMAT: vk::Format = vk::Format::R8G8B8A8_SRGB;

@@ -22,10 +22,12 @@ pub const HDR_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 
 /// Format of the ambient-visibility input: 1 − occlusion in red and, where
 /// the AO method gives one, the world-space bent normal (× 0.5 + 0.5) in
-/// green, blue and alpha. RGBA8 rather than R8 because compute passes write
-/// it as a storage image, which needs no optional format feature in RGBA8,
-/// and because the bent normal then travels (and is blurred) with it.
-pub const AMBIENT_VISIBILITY_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
+/// green, blue and alpha. Four channels because the bent normal then travels
+/// (and is blurred) with the visibility; half floats because 8 bits put a
+/// rounding step of 1/255 into every pass of the AO chain, which measurably
+/// raised its error against the reference. Compute passes write it as a
+/// storage image, which this format supports without optional features.
+pub const AMBIENT_VISIBILITY_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 
 /// How the ambient term is computed (push constants of the lighting pass).
 #[derive(Debug, Clone, Copy, PartialEq)]

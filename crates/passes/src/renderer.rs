@@ -1,6 +1,7 @@
 //! The Renderer facade: turns (scene, camera, settings) into a frame graph
 //! each frame and runs it; captures read the display image back.
 
+use crate::ao::environment::f32_to_f16;
 use crate::ao::{self, Environment};
 use crate::capture::{capture_bytes, copy_to_host, decode, Capture, CaptureTarget, FrameCapture};
 use crate::gbuffer::{self, gbuffer};
@@ -870,7 +871,12 @@ impl Renderer {
                 let texel = penumbra_device::format_texel_size(info.format).unwrap_or(1) as usize;
                 let mut bytes = vec![0u8; pixels * texel];
                 for (p, v) in values.iter().take(pixels).enumerate() {
-                    bytes[p * texel] = to_byte(*v);
+                    let v = if v.is_finite() {
+                        v.clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    };
+                    bytes[p * texel..p * texel + 2].copy_from_slice(&f32_to_f16(v).to_le_bytes());
                 }
                 penumbra_device::transfer::upload_image(&self.gpu, &image, 0, &bytes)?;
                 Some(image)

@@ -1,18 +1,19 @@
-//! AO filters (shaders/ao_blur.glsl): the working surface (packed depth and
-//! view-space normal, full resolution or a min-depth half-resolution
-//! downsample), the depth-aware separable blur, and the depth-aware upsample.
+//! AO filters (shaders/ao_blur.glsl): the working surface (the G-buffer's
+//! normal image, which holds the view-space z beside the world normal, or
+//! its nearest-depth half-resolution downsample), the depth-aware separable
+//! blur, and the depth-aware upsample.
 
 use super::{
-    ao_image, compute_pass, AoPush, AoSettings, IRRADIANCE_FORMAT, SURFACE_FORMAT,
-    VISIBILITY_FORMAT,
+    ao_image, compute_pass, AoPush, AoSettings, Dispatch, IRRADIANCE_FORMAT, VISIBILITY_FORMAT,
 };
-use crate::gbuffer::GBuffer;
+use crate::gbuffer::{GBuffer, NORMAL_FORMAT};
 use crate::pipelines::{PipelineSet, ShaderVariant};
 use crate::renderer::FrameInputs;
 use penumbra_frame::{Graph, Handle, Image};
 
-/// The surface the AO passes read at their working resolution:
-/// [`SURFACE_FORMAT`], x = hardware depth, yzw = view-space normal.
+/// The surface the AO passes read at their working resolution, in the
+/// G-buffer normal image's encoding ([`NORMAL_FORMAT`]): xyz = world
+/// normal, w = view-space z (negative; 0 where no surface is).
 #[derive(Debug, Clone, Copy)]
 pub struct WorkBuffers {
     /// The packed surface.
@@ -27,8 +28,6 @@ pub fn half_size((w, h): (u32, u32)) -> (u32, u32) {
 /// One of the filter passes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Filter {
-    /// Packs the full-resolution G-buffer's depth and normals.
-    Prepare,
     /// One direction of the bilateral blur.
     Blur,
     /// Full to half resolution depth and normals.
@@ -37,25 +36,31 @@ pub enum Filter {
     Upsample,
 }
 
+/// Pixels one blur invocation filters along the blur axis: neighbouring
+/// pixels share four of their five taps, so a run fetches each tap once.
+pub const BLUR_RUN: u32 = 8;
+
 /// The variant of `filter`, with SSDO's irradiance filtered too when `irradiance`.
 pub fn variant(filter: Filter, irradiance: bool) -> ShaderVariant {
     let define = match filter {
-        Filter::Prepare => "AO_PREPARE",
         Filter::Blur => "AO_BLUR",
         Filter::Downsample => "AO_DOWNSAMPLE",
         Filter::Upsample => "AO_UPSAMPLE",
     };
-    if irradiance && matches!(filter, Filter::Blur | Filter::Upsample) {
-        ShaderVariant::new("ao_blur.glsl", &[(define, "1"), ("HAS_IRRADIANCE", "1")])
-    } else {
-        ShaderVariant::new("ao_blur.glsl", &[(define, "1")])
+    let run = BLUR_RUN.to_string();
+    let mut defines = vec![(define, "1")];
+    if filter == Filter::Blur {
+        defines.push(("BLUR_RUN", &run));
     }
+    if irradiance && matches!(filter, Filter::Blur | Filter::Upsample) {
+        defines.push(("HAS_IRRADIANCE", "1"));
+    }
+    ShaderVariant::new("ao_blur.glsl", &defines)
 }
 
 /// Every filter variant.
 pub fn variants() -> Vec<ShaderVariant> {
     vec![
-        variant(Filter::Prepare, false),
         variant(Filter::Blur, false),
         variant(Filter::Blur, true),
         variant(Filter::Downsample, false),
@@ -64,9 +69,9 @@ pub fn variants() -> Vec<ShaderVariant> {
     ]
 }
 
-/// Adds the pass that packs the working surface: at full resolution
-/// (`ao.prepare`) or, with `half`, the min-depth half-resolution downsample
-/// (`ao.downsample`). Returns it with its size.
+/// The working surface with its size: the G-buffer's normal image at full
+/// resolution, no pass needed, or, with `half`, the nearest-depth
+/// half-resolution downsample (`ao.downsample`).
 pub fn surface<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
@@ -75,20 +80,24 @@ pub fn surface<'a>(
     pipelines: &'a PipelineSet,
     settings: &AoSettings,
 ) -> (WorkBuffers, (u32, u32)) {
-    let (size, name, filter) = if half {
-        (half_size(frame.size), "ao.downsample", Filter::Downsample)
-    } else {
-        (frame.size, "ao.prepare", Filter::Prepare)
-    };
-    let surface = ao_image(g, &format!("{name}.surface"), SURFACE_FORMAT, size);
+    if !half {
+        return (
+            WorkBuffers {
+                surface: gbuffer.normal,
+            },
+            frame.size,
+        );
+    }
+    let size = half_size(frame.size);
+    let surface = ao_image(g, "ao.downsample.surface", NORMAL_FORMAT, size);
     let nearest = frame.samplers.nearest.raw();
     let out = compute_pass(
         g,
         frame,
         pipelines,
-        name,
-        variant(filter, false),
-        &[(3, gbuffer.depth, nearest), (4, gbuffer.normal, nearest)],
+        "ao.downsample",
+        variant(Filter::Downsample, false),
+        &[(4, gbuffer.normal, nearest)],
         &[(6, surface)],
         AoPush::new(size, settings),
     );
@@ -107,34 +116,37 @@ pub fn blur<'a>(
     settings: &AoSettings,
     pipelines: &'a PipelineSet,
 ) -> (Handle<Image>, Option<Handle<Image>>) {
-    let axis_name = if axis == 0 { "x" } else { "y" };
+    let name = if axis == 0 { "ao.blur.x" } else { "ao.blur.y" };
     let nearest = frame.samplers.nearest.raw();
-    let out_visibility = ao_image(g, &format!("ao.blur.{axis_name}"), VISIBILITY_FORMAT, size);
+    let out_visibility = ao_image(g, name, VISIBILITY_FORMAT, size);
     let mut sampled = vec![(1, work.surface, nearest), (3, visibility, nearest)];
     let mut outputs = vec![(6, out_visibility)];
     if let Some(e) = irradiance {
         sampled.push((4, e, nearest));
-        let out_e = ao_image(
-            g,
-            &format!("ao.blur.{axis_name}.irradiance"),
-            IRRADIANCE_FORMAT,
-            size,
-        );
+        let out_e = ao_image(g, &format!("{name}.irradiance"), IRRADIANCE_FORMAT, size);
         outputs.push((7, out_e));
     }
     let push = AoPush {
         aux: axis,
         ..AoPush::new(size, settings)
     };
+    let run = if axis == 0 {
+        [BLUR_RUN, 1]
+    } else {
+        [1, BLUR_RUN]
+    };
     let out = compute_pass(
         g,
         frame,
         pipelines,
-        &format!("ao.blur.{axis_name}"),
+        name,
         variant(Filter::Blur, irradiance.is_some()),
         &sampled,
         &outputs,
-        push,
+        Dispatch {
+            push,
+            pixels_per_invocation: run,
+        },
     );
     (out[0], out.get(1).copied())
 }
@@ -157,7 +169,7 @@ pub fn upsample<'a>(
     let mut sampled = vec![
         (1, work.surface, nearest),
         (3, visibility, linear),
-        (5, gbuffer.depth, nearest),
+        (5, gbuffer.normal, nearest),
     ];
     let mut outputs = vec![(6, out_visibility)];
     if let Some(e) = irradiance {

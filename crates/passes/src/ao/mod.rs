@@ -55,9 +55,9 @@
 //! direct light, and only from surfaces visible on screen.
 //!
 //! # Passes of a frame (in order)
-//! `ao.prepare` (full resolution) or `ao.downsample` (half): depth and
-//! view-space normal packed into one image, so every tap is one fetch;
-//! `lighting.direct` (SSDO with bounce only), `ao.ssao` or `ao.ssdo`, `ao.blur.x`, `ao.blur.y` (with
+//! `ao.downsample` (half resolution only: the G-buffer's normal image, which
+//! holds the view-space z beside the normal so that every tap is one fetch,
+//! at half resolution); `lighting.direct` (SSDO with bounce only), `ao.ssao` or `ao.ssdo`, `ao.blur.x`, `ao.blur.y` (with
 //! blur), `ao.upsample` (half resolution only). Their output feeds the
 //! lighting pass through [`LightingInputs`].
 
@@ -83,10 +83,6 @@ use std::sync::Arc;
 
 /// Format of SSDO's irradiance image (it holds the sun's bounce: HDR).
 pub const IRRADIANCE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
-/// Format of the working surface the AO passes read: hardware depth (full
-/// precision: it is compared against reconstructed points) and the
-/// view-space normal, packed so that each tap is one fetch.
-pub const SURFACE_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
 /// Which ambient-occlusion method runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -349,10 +345,28 @@ pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesErr
 /// One sampled input of an AO pass: binding, image, sampler.
 type Sampled = (u32, Handle<Image>, vk::Sampler);
 
+/// What an AO compute pass dispatches: its push constants, whose `size` is
+/// the pixel grid, and how many pixels of it each invocation covers.
+#[derive(Debug, Clone, Copy)]
+struct Dispatch {
+    push: AoPush,
+    pixels_per_invocation: [u32; 2],
+}
+
+impl From<AoPush> for Dispatch {
+    fn from(push: AoPush) -> Self {
+        Self {
+            push,
+            pixels_per_invocation: [1, 1],
+        }
+    }
+}
+
 /// Adds one AO compute pass over `size` pixels: declares `sampled` as
 /// compute-sampled reads and `outputs` as storage writes, binds them and
-/// the frame uniforms, pushes `push` and dispatches 8×8 groups. Returns the
-/// written versions of `outputs`, in order.
+/// the frame uniforms, pushes the push constants and dispatches 8×8 groups of
+/// invocations over the pixels, each covering the dispatch's pixels per
+/// invocation. Returns the written versions of `outputs`, in order.
 #[allow(clippy::too_many_arguments)]
 fn compute_pass<'a>(
     g: &mut Graph<'a>,
@@ -362,8 +376,12 @@ fn compute_pass<'a>(
     variant: ShaderVariant,
     sampled: &[Sampled],
     outputs: &[(u32, Handle<Image>)],
-    push: AoPush,
+    dispatch: impl Into<Dispatch>,
 ) -> Vec<Handle<Image>> {
+    let Dispatch {
+        push,
+        pixels_per_invocation: [per_x, per_y],
+    } = dispatch.into();
     let mut pass = g.add_pass(name);
     let written: Vec<(u32, Handle<Image>)> = outputs
         .iter()
@@ -403,8 +421,8 @@ fn compute_pass<'a>(
         unsafe {
             d.cmd_dispatch(
                 ctx.cmd,
-                push.size[0].div_ceil(8),
-                push.size[1].div_ceil(8),
+                push.size[0].div_ceil(per_x).div_ceil(8),
+                push.size[1].div_ceil(per_y).div_ceil(8),
                 1,
             )
         };
