@@ -20,7 +20,11 @@
 #version 460
 #include "ao_common.glsl"
 
+#ifdef AO_BLUR
+layout(local_size_x = 64, local_size_y = 1) in;
+#else
 layout(local_size_x = 8, local_size_y = 8) in;
+#endif
 
 #ifdef AO_DOWNSAMPLE
 layout(set = 0, binding = 4) uniform sampler2D gbuffer_normal;

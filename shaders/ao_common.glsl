@@ -31,6 +31,11 @@ layout(push_constant) uniform AoPush {
     float aux_f3;    // hemisphere, ssdo: distance jitter (0: test points at R)
 } pc;
 
+// What the AO passes write where no surface is: full visibility with the
+// camera-facing normal, and no SSDO irradiance.
+const vec4 AO_BACKGROUND = vec4(1.0, 0.5, 0.5, 1.0);
+const vec4 AO_BACKGROUND_IRRADIANCE = vec4(0.0, 0.0, 0.0, 1.0);
+
 // Whether a working-surface texel holds a surface (not background).
 bool ao_is_surface(vec4 packed) {
     return packed.w < 0.0;

@@ -45,8 +45,8 @@ void main() {
     }
     vec4 surface = texelFetch(work_surface, pixel, 0);
     if (!ao_is_surface(surface)) {
-        imageStore(out_ao, pixel, vec4(1.0, 0.5, 0.5, 1.0));
-        imageStore(out_irradiance, pixel, vec4(0.0, 0.0, 0.0, 1.0));
+        imageStore(out_ao, pixel, AO_BACKGROUND);
+        imageStore(out_irradiance, pixel, AO_BACKGROUND_IRRADIANCE);
         return;
     }
     vec3 p = ao_view_position((vec2(pixel) + 0.5) / vec2(pc.size), surface.w);

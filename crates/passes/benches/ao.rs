@@ -49,7 +49,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("scene: crevices, 1280x720, median of {frames} frames after 3 warm-up frames");
     println!(
         "{:<11} {:>7} {:>5} {:>8} {:>8} {:>9} {:>8} {:>8} {:>9}",
-        "method", "samples", "res", "main ms", "blur ms", "surface", "direct", "ao ms", "frame ms"
+        "method", "samples", "res", "main ms", "blur ms", "resample", "direct", "ao ms", "frame ms"
     );
     let list = |var: &str| -> Option<Vec<String>> {
         std::env::var(var)
@@ -120,7 +120,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             if half { "half" } else { "full" },
             ms(&["ao.ssao", "ao.ssdo"]),
             ms(&["ao.blur.x", "ao.blur.y"]),
-            ms(&["ao.prepare", "ao.downsample", "ao.upsample"]),
+            ms(&["ao.downsample", "ao.upsample"]),
             ms(&["lighting.direct"]),
             ao_ms(&profile),
             frame_ms

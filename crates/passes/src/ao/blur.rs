@@ -40,6 +40,10 @@ pub enum Filter {
 /// pixels share four of their five taps, so a run fetches each tap once.
 pub const BLUR_RUN: u32 = 8;
 
+/// Invocations in a blur workgroup, all in one row (`local_size_x` of
+/// ao_blur.glsl's AO_BLUR).
+const BLUR_GROUP: u32 = 64;
+
 /// The variant of `filter`, with SSDO's irradiance filtered too when `irradiance`.
 pub fn variant(filter: Filter, irradiance: bool) -> ShaderVariant {
     let define = match filter {
@@ -130,10 +134,12 @@ pub fn blur<'a>(
         aux: axis,
         ..AoPush::new(size, settings)
     };
-    let run = if axis == 0 {
-        [BLUR_RUN, 1]
+    // A workgroup is one row of BLUR_GROUP invocations (ao_blur.glsl): long
+    // rows of texels, which lavapipe reads much faster than tall columns.
+    let group = if axis == 0 {
+        [BLUR_GROUP * BLUR_RUN, 1]
     } else {
-        [1, BLUR_RUN]
+        [BLUR_GROUP, BLUR_RUN]
     };
     let out = compute_pass(
         g,
@@ -145,7 +151,7 @@ pub fn blur<'a>(
         &outputs,
         Dispatch {
             push,
-            pixels_per_invocation: run,
+            pixels_per_group: group,
         },
     );
     (out[0], out.get(1).copied())

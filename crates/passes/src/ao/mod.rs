@@ -346,27 +346,27 @@ pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesErr
 type Sampled = (u32, Handle<Image>, vk::Sampler);
 
 /// What an AO compute pass dispatches: its push constants, whose `size` is
-/// the pixel grid, and how many pixels of it each invocation covers.
+/// the pixel grid, and the block of it each workgroup covers (8×8 pixels,
+/// one per invocation, unless the shader says otherwise).
 #[derive(Debug, Clone, Copy)]
 struct Dispatch {
     push: AoPush,
-    pixels_per_invocation: [u32; 2],
+    pixels_per_group: [u32; 2],
 }
 
 impl From<AoPush> for Dispatch {
     fn from(push: AoPush) -> Self {
         Self {
             push,
-            pixels_per_invocation: [1, 1],
+            pixels_per_group: [8, 8],
         }
     }
 }
 
 /// Adds one AO compute pass over `size` pixels: declares `sampled` as
 /// compute-sampled reads and `outputs` as storage writes, binds them and
-/// the frame uniforms, pushes the push constants and dispatches 8×8 groups of
-/// invocations over the pixels, each covering the dispatch's pixels per
-/// invocation. Returns the written versions of `outputs`, in order.
+/// the frame uniforms, pushes the push constants and dispatches workgroups
+/// over the pixels. Returns the written versions of `outputs`, in order.
 #[allow(clippy::too_many_arguments)]
 fn compute_pass<'a>(
     g: &mut Graph<'a>,
@@ -380,7 +380,7 @@ fn compute_pass<'a>(
 ) -> Vec<Handle<Image>> {
     let Dispatch {
         push,
-        pixels_per_invocation: [per_x, per_y],
+        pixels_per_group: [group_w, group_h],
     } = dispatch.into();
     let mut pass = g.add_pass(name);
     let written: Vec<(u32, Handle<Image>)> = outputs
@@ -421,8 +421,8 @@ fn compute_pass<'a>(
         unsafe {
             d.cmd_dispatch(
                 ctx.cmd,
-                push.size[0].div_ceil(per_x).div_ceil(8),
-                push.size[1].div_ceil(per_y).div_ceil(8),
+                push.size[0].div_ceil(group_w),
+                push.size[1].div_ceil(group_h),
                 1,
             )
         };
