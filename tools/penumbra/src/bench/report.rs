@@ -554,6 +554,13 @@ pub fn markdown(info: &RunInfo, rows: &[Row], choices: &[Choice], charts_drawn: 
             let _ = writeln!(md, "\n![{} on {scene}](charts/{name})", family.name());
         }
     }
+    let targets = target_lines(rows);
+    if !targets.is_empty() {
+        let _ = writeln!(md, "\n## Performance targets\n");
+        for line in targets {
+            let _ = writeln!(md, "- {line}");
+        }
+    }
     if let Some(budget) = info.budget {
         let _ = writeln!(md, "\n## Budget: MAE ≤ {budget}\n");
         for c in choices {
@@ -561,6 +568,67 @@ pub fn markdown(info: &RunInfo, rows: &[Row], choices: &[Choice], charts_drawn: 
         }
     }
     md
+}
+
+/// AO's target: the cheapest variant of a scene with at most the MAE of
+/// 64-sample `hemisphere`, at no more than this fraction of its cost.
+pub const AO_TARGET_RATIO: f64 = 0.2;
+/// Adaptive PCSS's target: at most this fraction of plain PCSS's resolve
+/// time with the same taps, at equal error.
+pub const ADAPTIVE_PCSS_TARGET_RATIO: f64 = 0.5;
+
+/// The performance targets that this run's rows can check, one line each:
+/// AO against `hemisphere64`, adaptive PCSS against `pcss16x16` (both need
+/// their baseline in the run).
+pub fn target_lines(rows: &[Row]) -> Vec<String> {
+    let mut lines = Vec::new();
+    let find =
+        |scene: &str, label: &str| rows.iter().find(|r| r.scene == scene && r.label == label);
+    let met = |ok: bool| if ok { "met" } else { "not met" };
+    let mut scenes: Vec<String> = Vec::new();
+    for (scene, _) in groups(rows) {
+        if !scenes.contains(&scene) {
+            scenes.push(scene);
+        }
+    }
+    for scene in scenes {
+        if let Some((base_ms, base_mae)) =
+            find(&scene, "hemisphere64").and_then(|b| Some((b.gpu_ms?, b.mae?)))
+        {
+            let best = rows
+                .iter()
+                .filter(|r| r.scene == scene && r.family == Family::Ao && r.label != "hemisphere64")
+                .filter_map(|r| Some((r, r.gpu_ms?, r.mae?)))
+                .filter(|&(_, _, mae)| mae <= base_mae)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            lines.push(match best {
+                Some((r, ms, mae)) => format!(
+                    "`{scene}`, AO: `{}` has MAE {mae:.6} ≤ `hemisphere64`'s {base_mae:.6} at \
+                     {:.3}× its cost ({ms:.1} / {base_ms:.1} ms); target ≤ {AO_TARGET_RATIO}×: {}",
+                    r.label,
+                    ms / base_ms,
+                    met(ms / base_ms <= AO_TARGET_RATIO)
+                ),
+                None => format!(
+                    "`{scene}`, AO: no other variant has at most `hemisphere64`'s MAE \
+                     ({base_mae:.6}); target not met"
+                ),
+            });
+        }
+        let resolve = |label: &str| find(&scene, label).and_then(|r| Some((r.resolve_ms?, r.mae?)));
+        if let (Some((plain_ms, plain_mae)), Some((adaptive_ms, adaptive_mae))) =
+            (resolve("pcss16x16"), resolve("pcss16x16-adaptive"))
+        {
+            let ratio = adaptive_ms / plain_ms;
+            lines.push(format!(
+                "`{scene}`, shadows: `pcss16x16-adaptive` resolves in {ratio:.3}× the time of \
+                 `pcss16x16` ({adaptive_ms:.1} / {plain_ms:.1} ms), MAE {adaptive_mae:.6} against \
+                 {plain_mae:.6}; target ≤ {ADAPTIVE_PCSS_TARGET_RATIO}× at equal error: {}",
+                met(ratio <= ADAPTIVE_PCSS_TARGET_RATIO && adaptive_mae <= plain_mae)
+            ));
+        }
+    }
+    lines
 }
 
 #[cfg(test)]
@@ -615,6 +683,28 @@ mod tests {
         assert_eq!(c[0].label, None);
         assert_eq!(c[0].best.as_deref(), Some("grid7"));
         assert_eq!(rows[0].ratio, Some(2.0));
+    }
+
+    #[test]
+    fn targets_compare_against_their_baselines() {
+        let mut rows = vec![
+            row("hemisphere64", 100.0, 0.010),
+            row("hemisphere4", 19.0, 0.011),
+            row("hemisphere8", 25.0, 0.009),
+            row("pcss16x16", 80.0, 0.002),
+            row("pcss16x16-adaptive", 60.0, 0.002),
+        ];
+        rows[3].resolve_ms = Some(80.0);
+        rows[4].resolve_ms = Some(60.0);
+        let lines = target_lines(&rows);
+        assert_eq!(lines.len(), 2);
+        assert!(lines[0].contains("`hemisphere8`") && lines[0].contains("0.250×"));
+        assert!(lines[0].ends_with("not met"));
+        assert!(lines[1].contains("0.750×") && lines[1].ends_with("not met"));
+        rows[1].mae = Some(0.009);
+        assert!(target_lines(&rows)[0].contains("`hemisphere4`"));
+        assert!(target_lines(&rows)[0].ends_with(": met"));
+        assert!(target_lines(&rows[1..3]).is_empty());
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //! | `bias` | [`BiasMode::ALL`] with the hard filter | `bias-<mode>`, e.g. `bias-receiver-plane` |
 //! | `cascades` | fit stable/tight × 1, 2, 4, 8 cascades, hw2x2 | `<fit>-c<count>`, e.g. `tight-c4` |
 //! | `atlas` | resolution scale 0.25, 0.5, 1, 2, hw2x2 | `res<scale>`, e.g. `res0.5` |
-//! | `ao` | [`AoMethod::ENABLED`] × 8/16/32 samples × full/half resolution | `<method><samples>[-half]`, e.g. `horizon16-half` |
+//! | `ao` | [`AoMethod::ENABLED`] × 4/8/16/32/64 samples × full/half resolution | `<method><samples>[-half]`, e.g. `horizon16-half` |
 //!
 //! Beyond the listed ones, any shadow filter label (`poisson24`, `grid5`,
 //! `pcss8x32`) and any AO label (`disc12`) is accepted.
@@ -116,7 +116,7 @@ pub struct Options {
 }
 
 /// AO sample counts of the `ao` family.
-pub const AO_SAMPLES: [u32; 3] = [8, 16, 32];
+pub const AO_SAMPLES: [u32; 5] = [4, 8, 16, 32, 64];
 /// Cascade counts of the `cascades` family.
 pub const CASCADE_COUNTS: [u32; 4] = [1, 2, 4, 8];
 /// Resolution scales of the `atlas` family.
