@@ -399,7 +399,10 @@ mod tests {
                 assert!(!v.settings.shadows.filter.enabled());
             }
         }
-        assert_eq!(family_variants(Family::Ao, &options()).len(), 4 * 3 * 2);
+        assert_eq!(
+            family_variants(Family::Ao, &options()).len(),
+            AoMethod::ENABLED.len() * AO_SAMPLES.len() * 2
+        );
         assert_eq!(family_variants(Family::Cascades, &options()).len(), 8);
     }
 
