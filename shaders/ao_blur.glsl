@@ -31,7 +31,7 @@ layout(set = 0, binding = 4) uniform sampler2D gbuffer_normal;
 layout(set = 0, binding = 6, rgba16f) uniform writeonly image2D out_surface;
 #else
 layout(set = 0, binding = 3) uniform sampler2D in_ao;
-layout(set = 0, binding = 6, rgba16f) uniform writeonly image2D out_ao;
+layout(set = 0, binding = 6, AO_VALUE_FORMAT) uniform writeonly image2D out_ao;
 #ifdef HAS_IRRADIANCE
 layout(set = 0, binding = 4) uniform sampler2D in_irradiance;
 layout(set = 0, binding = 7, rgba16f) uniform writeonly image2D out_irradiance;
@@ -77,7 +77,7 @@ void main() {
     }
     vec2 inv_size = 1.0 / vec2(pc.size);
     ivec2 last = ivec2(pc.size) - 1;
-    vec4 value[BLUR_TAPS];
+    AO_VALUE value[BLUR_TAPS];
 #ifdef HAS_IRRADIANCE
     vec4 value_e[BLUR_TAPS];
 #endif
@@ -87,7 +87,7 @@ void main() {
         // Clamped at the border: the edge texel's weight then doubles, which
         // keeps the result continuous as content leaves the screen.
         ivec2 tap = clamp(start + axis * (j - 2), ivec2(0), last);
-        value[j] = texelFetch(in_ao, tap, 0);
+        value[j] = AO_VALUE_OF(texelFetch(in_ao, tap, 0));
 #ifdef HAS_IRRADIANCE
         value_e[j] = texelFetch(in_irradiance, tap, 0);
 #endif
@@ -100,7 +100,7 @@ void main() {
             break;
         }
         int c = r + 2;
-        vec4 sum = value[c];
+        AO_VALUE sum = value[c];
 #ifdef HAS_IRRADIANCE
         vec4 sum_e = value_e[c];
 #endif
@@ -127,7 +127,7 @@ void main() {
                 weight += w;
             }
         }
-        imageStore(out_ao, pixel, sum / weight);
+        imageStore(out_ao, pixel, vec4(sum / weight));
 #ifdef HAS_IRRADIANCE
         imageStore(out_irradiance, pixel, sum_e / weight);
 #endif
@@ -183,19 +183,19 @@ void main() {
     }
     vec4 w = bilinear * similarity;
     float weight = w.x + w.y + w.z + w.w;
-    vec4 sum = vec4(0.0);
+    AO_VALUE sum = AO_VALUE(0.0);
 #ifdef HAS_IRRADIANCE
     vec4 sum_e = vec4(0.0);
 #endif
     for (int k = 0; k < 4; ++k) {
         ivec2 tap = clamp(base + offsets[k], ivec2(0), half_size - 1);
         float wk = weight > 1e-4 ? w[k] / weight : float(k == nearest);
-        sum += texelFetch(in_ao, tap, 0) * wk;
+        sum += AO_VALUE_OF(texelFetch(in_ao, tap, 0)) * wk;
 #ifdef HAS_IRRADIANCE
         sum_e += texelFetch(in_irradiance, tap, 0) * wk;
 #endif
     }
-    imageStore(out_ao, pixel, sum);
+    imageStore(out_ao, pixel, vec4(sum));
 #ifdef HAS_IRRADIANCE
     imageStore(out_irradiance, pixel, sum_e);
 #endif

@@ -21,6 +21,24 @@ layout(set = 0, binding = 0) uniform Frame { FrameData frame; };
 // arithmetic, are what AO costs.
 layout(set = 0, binding = 1) uniform sampler2D work_surface;
 
+// What the passes hand to each other (crates/passes/src/ao/mod.rs, AoValue):
+// AO_BENT_NORMAL 1: visibility and world bent normal (RGBA16F); 0: the
+// visibility alone (R16F, or RGBA16F where the device lacks that storage
+// format). AO_VALUE is the type a filter blends, AO_VALUE_OF(texel) reads it.
+#ifndef AO_BENT_NORMAL
+#define AO_BENT_NORMAL 1
+#endif
+#ifndef AO_VALUE_FORMAT
+#define AO_VALUE_FORMAT rgba16f
+#endif
+#if AO_BENT_NORMAL
+#define AO_VALUE vec4
+#define AO_VALUE_OF(texel) (texel)
+#else
+#define AO_VALUE float
+#define AO_VALUE_OF(texel) ((texel).r)
+#endif
+
 layout(push_constant) uniform AoPush {
     uvec2 size;      // working resolution in pixels
     float radius;    // world-space radius R of the occlusion definition

@@ -17,13 +17,14 @@
 //
 // AO_FLOOR       the benchmark's floor: the same read and write, no estimate.
 //
-// Output (binding 6, RGBA16F): r = visibility, gba = world bent normal * 0.5 + 0.5
-// (the normal itself where the method has no bent normal).
+// Output (binding 6, ao_common.glsl's AO_VALUE_FORMAT): r = visibility; with
+// AO_BENT_NORMAL, gba = world bent normal * 0.5 + 0.5 (the normal itself
+// where the method has no bent normal).
 #version 460
 #include "ao_common.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
-layout(set = 0, binding = 6, rgba16f) uniform writeonly image2D out_ao;
+layout(set = 0, binding = 6, AO_VALUE_FORMAT) uniform writeonly image2D out_ao;
 
 // The largest screen-space kernel, as a fraction of the image height: very
 // close surfaces would otherwise read far across the screen (and the cache).
@@ -231,6 +232,10 @@ void main() {
 #elif defined(AO_HORIZON)
     visibility = horizon(p, n, pixel, bent);
 #endif
+#if AO_BENT_NORMAL
     vec3 bent_world = normalize(ao_world_direction(bent));
     imageStore(out_ao, pixel, vec4(visibility, ao_encode_direction(bent_world)));
+#else
+    imageStore(out_ao, pixel, vec4(visibility));
+#endif
 }

@@ -22,8 +22,8 @@
 //   B is in the renderer's units (albedo x irradiance, pi times a physical
 //   radiance), so B F is an irradiance in the same units as E_sky.
 //
-// Output: binding 6 (RGBA16F) visibility (cosine-weighted open fraction) and the
-// world bent normal like ssao.glsl; binding 7 (RGBA16F) the irradiance that
+// Output: binding 6 visibility (cosine-weighted open fraction) and, with
+// AO_BENT_NORMAL, the world bent normal like ssao.glsl; binding 7 (RGBA16F) the irradiance that
 // replaces the lighting pass's ambient term, rgb = E_sky + bounce.
 #version 460
 #include "ao_common.glsl"
@@ -32,7 +32,7 @@
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(set = 0, binding = 3) uniform sampler2D direct_radiance;
 layout(set = 0, binding = 4) uniform sampler2D environment;
-layout(set = 0, binding = 6, rgba16f) uniform writeonly image2D out_ao;
+layout(set = 0, binding = 6, AO_VALUE_FORMAT) uniform writeonly image2D out_ao;
 layout(set = 0, binding = 7, rgba16f) uniform writeonly image2D out_irradiance;
 
 const uint SSDO_BOUNCE = 1u;   // pc.aux bit: add the indirect bounce
@@ -116,6 +116,10 @@ void main() {
     vec3 irradiance = sky * solid_angle + indirect * pc.aux_f;
     float visibility = total_cos > 0.0 ? open_cos / total_cos : 1.0;
     vec3 bent = dot(open, open) > 1e-10 ? normalize(open) : n;
+#if AO_BENT_NORMAL
     imageStore(out_ao, pixel, vec4(visibility, ao_encode_direction(normalize(ao_world_direction(bent)))));
+#else
+    imageStore(out_ao, pixel, vec4(visibility));
+#endif
     imageStore(out_irradiance, pixel, vec4(irradiance, 1.0));
 }

@@ -531,6 +531,42 @@ fn goldens_per_method() {
     assert_no_validation_messages(&gpu);
 }
 
+/// Without bent normals the passes hand each other the visibility alone
+/// (R16F, fewer bytes and no bent-normal filtering): the visibility must be
+/// the one the bent-normal layout gives, for every method and resolution.
+#[test]
+fn visibility_alone_matches_the_bent_normal_layout() {
+    let gpu = validated_gpu();
+    if !gpu.info().features.storage_image_extended_formats {
+        eprintln!("skipped: the device has no R16F storage images, so one layout serves both");
+        return;
+    }
+    let scene = Scene::builtin("crevices").unwrap();
+    let camera = scene.cameras[0].clone();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    for ao in variants() {
+        let with = capture(&mut renderer, &camera, &settings(128, ao.clone()));
+        let alone = AoSettings {
+            bent_normals: false,
+            ..ao.clone()
+        };
+        let without = capture(&mut renderer, &camera, &settings(128, alone));
+        let pixels = surface_pixels(&with);
+        assert!(!pixels.is_empty());
+        let vis = without.ambient_visibility.as_ref().unwrap();
+        let worst = pixels
+            .iter()
+            .map(|&((x, y), v)| (v - vis[(y * with.width + x) as usize]).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            worst <= 1e-3,
+            "{}: visibility differs by up to {worst} between the layouts",
+            label(&ao)
+        );
+    }
+    assert_no_validation_messages(&gpu);
+}
+
 /// The SH prefilter on the GPU matches the same projection on the CPU.
 #[test]
 fn environment_prefilter_matches_the_cpu() {

@@ -69,6 +69,9 @@ pub struct OptionalFeatures {
     pub sampler_anisotropy: bool,
     /// More than one viewport per draw.
     pub multi_viewport: bool,
+    /// Storage images in the extended formats (R16F and others), which the
+    /// AO passes write when no bent normal travels with the visibility.
+    pub storage_image_extended_formats: bool,
 }
 
 /// Limits that matter to the renderer.
@@ -201,6 +204,7 @@ impl fmt::Display for DeviceInfo {
             ("depth bias clamp", o.depth_bias_clamp),
             ("sampler anisotropy", o.sampler_anisotropy),
             ("multi viewport", o.multi_viewport),
+            ("ext. storage formats", o.storage_image_extended_formats),
         ] {
             writeln!(f, "  {name:<22} {}", yes_no(on))?;
         }
@@ -581,6 +585,8 @@ impl Gpu {
             depth_bias_clamp: enabled_features.depth_bias_clamp && supported.depth_bias_clamp,
             sampler_anisotropy: enabled_features.sampler_anisotropy && supported.sampler_anisotropy,
             multi_viewport: enabled_features.multi_viewport && supported.multi_viewport,
+            storage_image_extended_formats: enabled_features.storage_image_extended_formats
+                && supported.storage_image_extended_formats,
         };
         let log = ValidationLog::default();
         let debug_instance = if debug_utils && capture_messages {
@@ -901,6 +907,7 @@ impl Gpu {
             depth_bias_clamp: core.depth_bias_clamp != 0,
             sampler_anisotropy: core.sampler_anisotropy != 0,
             multi_viewport: core.multi_viewport != 0,
+            storage_image_extended_formats: core.shader_storage_image_extended_formats != 0,
         };
 
         let mut props11 = vk::PhysicalDeviceVulkan11Properties::default();
@@ -992,7 +999,8 @@ impl Gpu {
             .depth_bias_clamp(features.depth_bias_clamp)
             .sampler_anisotropy(features.sampler_anisotropy)
             .multi_viewport(features.multi_viewport)
-            .geometry_shader(features.geometry_shader);
+            .geometry_shader(features.geometry_shader)
+            .shader_storage_image_extended_formats(features.storage_image_extended_formats);
         let mut e12 = vk::PhysicalDeviceVulkan12Features::default().timeline_semaphore(true);
         let mut e13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)

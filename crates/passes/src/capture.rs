@@ -197,7 +197,7 @@ pub(crate) fn decode(
             out.shadow_visibility = Some(lights);
         }
         CaptureTarget::AmbientVisibility => {
-            // One value per pixel in the red channel of an RGBA16F image.
+            // One value per pixel in the red channel of an RGBA16F or R16F image.
             let stride = bytes.len() / pixels.max(1);
             out.ambient_visibility = Some(
                 (0..pixels)

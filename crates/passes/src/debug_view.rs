@@ -245,7 +245,7 @@ pub fn debug_view<'a>(
             Some(ambient.ok_or_else(|| {
                 missing(
                     view,
-                    "bent normals (use an AO method that gives them: hemisphere, horizon or ssdo)",
+                    "bent normals (use an AO method that gives them: hemisphere, horizon or ssdo, with bent normals on)",
                 )
             })?)
         }

@@ -27,6 +27,8 @@ pub const HDR_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 /// rounding step of 1/255 into every pass of the AO chain, which measurably
 /// raised its error against the reference. Compute passes write it as a
 /// storage image, which this format supports without optional features.
+/// Where the lighting does not use the bent normal, the AO passes write the
+/// visibility alone in R16F instead ([`crate::ao::AoValue`]).
 pub const AMBIENT_VISIBILITY_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 
 /// How the ambient term is computed (push constants of the lighting pass).
@@ -69,7 +71,7 @@ pub struct LightingInputs {
     /// Per-light visibility, 4 lights per RGBA layer (light i: layer i/4, channel i%4).
     pub shadow_mask: Option<Handle<Image>>,
     /// Ambient visibility (1 − occlusion) in the red channel, bent normal in
-    /// the others ([`AMBIENT_VISIBILITY_FORMAT`]).
+    /// the others ([`AMBIENT_VISIBILITY_FORMAT`]) or none (R16F).
     pub ambient_visibility: Option<Handle<Image>>,
     /// The environment's irradiance SH coefficients (9 × vec4); required by
     /// every variant that evaluates the environment.

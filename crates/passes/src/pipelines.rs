@@ -76,6 +76,11 @@ pub struct PipelineSet {
 }
 
 impl PipelineSet {
+    /// The device the pipelines are built for.
+    pub fn gpu(&self) -> &Gpu {
+        &self.gpu
+    }
+
     /// An empty set with the embedded shaders and the on-disk caches.
     pub fn new(gpu: &Gpu) -> Result<Self, PassesError> {
         let cache_dir = penumbra_device::shader::default_cache_dir();

@@ -454,7 +454,19 @@ impl Renderer {
         } else {
             self.plan_shadows(camera, settings, slot_index)?
         };
-        self.prepare_readbacks(slot_index, captures, (w, h))?;
+        // The ambient visibility a capture reads: the override's or this
+        // frame's AO value.
+        let ambient_format = if self
+            .visibility_override
+            .as_ref()
+            .is_some_and(|o| o.size == (w, h) && o.ambient.is_some())
+        {
+            lighting::AMBIENT_VISIBILITY_FORMAT
+        } else {
+            let extended = self.gpu.info().features.storage_image_extended_formats;
+            ao::AoValue::choose(&settings.ao, extended).format()
+        };
+        self.prepare_readbacks(slot_index, captures, (w, h), ambient_format)?;
 
         let slot = &self.slots[slot_index];
         let mut g = Graph::new();
@@ -639,7 +651,7 @@ impl Renderer {
                 shadow: shadow_debug,
                 shadow_mask: inputs.shadow_mask,
                 ambient_visibility: inputs.ambient_visibility,
-                bent_normals: settings.ao.method.has_bent_normal(),
+                bent_normals: settings.ao.ambient_params().bent_normal,
                 light_count: self.lights.len() as u32,
                 has_directional: self
                     .scene_lights
@@ -898,12 +910,14 @@ impl Renderer {
     }
 
     /// Makes sure slot `slot_index` has a host buffer of the right size for
-    /// every capture target (before the graph borrows the slot).
+    /// every capture target (before the graph borrows the slot); the ambient
+    /// visibility is in `ambient_format`.
     fn prepare_readbacks(
         &mut self,
         slot_index: usize,
         captures: &[CaptureTarget],
         (w, h): (u32, u32),
+        ambient_format: vk::Format,
     ) -> Result<(), PassesError> {
         let layers = (self.lights.len() as u32).div_ceil(4).max(1);
         let slot = &mut self.slots[slot_index];
@@ -913,7 +927,7 @@ impl Renderer {
                 CaptureTarget::Depth => (gbuffer::DEPTH_FORMAT, 1),
                 CaptureTarget::Normal => (gbuffer::NORMAL_FORMAT, 1),
                 CaptureTarget::ShadowMask => (shadow::resolve::MASK_FORMAT, layers),
-                CaptureTarget::AmbientVisibility => (lighting::AMBIENT_VISIBILITY_FORMAT, 1),
+                CaptureTarget::AmbientVisibility => (ambient_format, 1),
             };
             let bytes = capture_bytes(format, w, h, layers);
             if slot

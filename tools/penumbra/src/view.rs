@@ -234,7 +234,7 @@ fn view_available(view: DebugView, s: &RenderSettings) -> bool {
             s.shadows.filter.enabled()
         }
         DebugView::Ao => s.ao.method != AoMethod::Off,
-        DebugView::BentNormals => s.ao.method.has_bent_normal(),
+        DebugView::BentNormals => s.ao.ambient_params().bent_normal,
     }
 }
 

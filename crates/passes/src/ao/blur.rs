@@ -3,9 +3,7 @@
 //! its nearest-depth half-resolution downsample), the depth-aware separable
 //! blur, and the depth-aware upsample.
 
-use super::{
-    ao_image, compute_pass, AoPush, AoSettings, Dispatch, IRRADIANCE_FORMAT, VISIBILITY_FORMAT,
-};
+use super::{ao_image, compute_pass, AoPush, AoSettings, AoValue, Dispatch, IRRADIANCE_FORMAT};
 use crate::gbuffer::{GBuffer, NORMAL_FORMAT};
 use crate::pipelines::{PipelineSet, ShaderVariant};
 use crate::renderer::FrameInputs;
@@ -18,6 +16,8 @@ use penumbra_frame::{Graph, Handle, Image};
 pub struct WorkBuffers {
     /// The packed surface.
     pub surface: Handle<Image>,
+    /// What the AO passes hand to each other.
+    pub value: AoValue,
 }
 
 /// Half of `size`, rounded up (every full-res pixel has a parent).
@@ -44,8 +44,9 @@ pub const BLUR_RUN: u32 = 8;
 /// ao_blur.glsl's AO_BLUR).
 const BLUR_GROUP: u32 = 64;
 
-/// The variant of `filter`, with SSDO's irradiance filtered too when `irradiance`.
-pub fn variant(filter: Filter, irradiance: bool) -> ShaderVariant {
+/// The variant of `filter` for `value`, with SSDO's irradiance filtered too
+/// when `irradiance`.
+pub fn variant(filter: Filter, irradiance: bool, value: AoValue) -> ShaderVariant {
     let define = match filter {
         Filter::Blur => "AO_BLUR",
         Filter::Downsample => "AO_DOWNSAMPLE",
@@ -56,20 +57,23 @@ pub fn variant(filter: Filter, irradiance: bool) -> ShaderVariant {
     if filter == Filter::Blur {
         defines.push(("BLUR_RUN", &run));
     }
-    if irradiance && matches!(filter, Filter::Blur | Filter::Upsample) {
-        defines.push(("HAS_IRRADIANCE", "1"));
+    if matches!(filter, Filter::Blur | Filter::Upsample) {
+        defines.extend(value.defines());
+        if irradiance {
+            defines.push(("HAS_IRRADIANCE", "1"));
+        }
     }
     ShaderVariant::new("ao_blur.glsl", &defines)
 }
 
-/// Every filter variant.
-pub fn variants() -> Vec<ShaderVariant> {
+/// Every filter variant for `value`.
+pub fn variants(value: AoValue) -> Vec<ShaderVariant> {
     vec![
-        variant(Filter::Blur, false),
-        variant(Filter::Blur, true),
-        variant(Filter::Downsample, false),
-        variant(Filter::Upsample, false),
-        variant(Filter::Upsample, true),
+        variant(Filter::Blur, false, value),
+        variant(Filter::Blur, true, value),
+        variant(Filter::Downsample, false, value),
+        variant(Filter::Upsample, false, value),
+        variant(Filter::Upsample, true, value),
     ]
 }
 
@@ -84,10 +88,17 @@ pub fn surface<'a>(
     pipelines: &'a PipelineSet,
     settings: &AoSettings,
 ) -> (WorkBuffers, (u32, u32)) {
+    let extended = pipelines
+        .gpu()
+        .info()
+        .features
+        .storage_image_extended_formats;
+    let value = AoValue::choose(settings, extended);
     if !half {
         return (
             WorkBuffers {
                 surface: gbuffer.normal,
+                value,
             },
             frame.size,
         );
@@ -100,12 +111,18 @@ pub fn surface<'a>(
         frame,
         pipelines,
         "ao.downsample",
-        variant(Filter::Downsample, false),
+        variant(Filter::Downsample, false, value),
         &[(4, gbuffer.normal, nearest)],
         &[(6, surface)],
         AoPush::new(size, settings),
     );
-    (WorkBuffers { surface: out[0] }, size)
+    (
+        WorkBuffers {
+            surface: out[0],
+            value,
+        },
+        size,
+    )
 }
 
 /// Adds one direction (`axis` 0: x, 1: y) of the bilateral blur.
@@ -122,7 +139,7 @@ pub fn blur<'a>(
 ) -> (Handle<Image>, Option<Handle<Image>>) {
     let name = if axis == 0 { "ao.blur.x" } else { "ao.blur.y" };
     let nearest = frame.samplers.nearest.raw();
-    let out_visibility = ao_image(g, name, VISIBILITY_FORMAT, size);
+    let out_visibility = ao_image(g, name, work.value.format(), size);
     let mut sampled = vec![(1, work.surface, nearest), (3, visibility, nearest)];
     let mut outputs = vec![(6, out_visibility)];
     if let Some(e) = irradiance {
@@ -146,7 +163,7 @@ pub fn blur<'a>(
         frame,
         pipelines,
         name,
-        variant(Filter::Blur, irradiance.is_some()),
+        variant(Filter::Blur, irradiance.is_some(), work.value),
         &sampled,
         &outputs,
         Dispatch {
@@ -171,7 +188,7 @@ pub fn upsample<'a>(
     let nearest = frame.samplers.nearest.raw();
     // Filtered where one surface covers all four half-res texels.
     let linear = frame.samplers.linear.raw();
-    let out_visibility = ao_image(g, "ao.visibility", VISIBILITY_FORMAT, size);
+    let out_visibility = ao_image(g, "ao.visibility", work.value.format(), size);
     let mut sampled = vec![
         (1, work.surface, nearest),
         (3, visibility, linear),
@@ -187,7 +204,7 @@ pub fn upsample<'a>(
         frame,
         pipelines,
         "ao.upsample",
-        variant(Filter::Upsample, irradiance.is_some()),
+        variant(Filter::Upsample, irradiance.is_some(), work.value),
         &sampled,
         &outputs,
         AoPush::new(size, settings),

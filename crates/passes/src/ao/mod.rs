@@ -57,9 +57,12 @@
 //! # Passes of a frame (in order)
 //! `ao.downsample` (half resolution only: the G-buffer's normal image, which
 //! holds the view-space z beside the normal so that every tap is one fetch,
-//! at half resolution); `lighting.direct` (SSDO with bounce only), `ao.ssao` or `ao.ssdo`, `ao.blur.x`, `ao.blur.y` (with
-//! blur), `ao.upsample` (half resolution only). Their output feeds the
-//! lighting pass through [`LightingInputs`].
+//! at half resolution); `lighting.direct` (SSDO with bounce only), `ao.ssao`
+//! or `ao.ssdo`, `ao.blur.x`, `ao.blur.y` (with blur), `ao.upsample` (half
+//! resolution only). Their output feeds the lighting pass through
+//! [`LightingInputs`]. They hand each other the visibility with the bent
+//! normal, or, where the lighting does not use it, the visibility alone
+//! ([`AoValue`]): on lavapipe that cuts the blur by a quarter.
 
 #![warn(missing_docs)]
 
@@ -329,14 +332,24 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     )?))
 }
 
-/// Builds every AO, SSDO, filter and environment pipeline up front.
+/// Builds every AO, SSDO, filter and environment pipeline up front, for
+/// each value layout the device can use.
 pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesError> {
     let ao_layout = layout(gpu)?;
-    for variant in ssao::variants()
-        .into_iter()
-        .chain([ssdo::variant()])
-        .chain(blur::variants())
-    {
+    let mut variants: Vec<ShaderVariant> = Vec::new();
+    for value in AoValue::available(gpu) {
+        for variant in ssao::variants(value)
+            .into_iter()
+            .chain([ssdo::variant(value)])
+            .chain(blur::variants(value))
+        {
+            // The downsample does not depend on the value.
+            if !variants.contains(&variant) {
+                variants.push(variant);
+            }
+        }
+    }
+    for variant in variants {
         set.add_compute(variant, &ao_layout)?;
     }
     environment::build_pipelines(set, gpu)
@@ -571,12 +584,79 @@ fn ao_image(g: &mut Graph<'_>, name: &str, format: vk::Format, size: (u32, u32))
     g.create_image(name, ImageDesc::d2(format, size.0, size.1))
 }
 
-/// The visibility image format (re-exported for the pass modules).
-const VISIBILITY_FORMAT: vk::Format = AMBIENT_VISIBILITY_FORMAT;
+/// What the AO passes hand to each other and to the lighting pass per pixel
+/// (shader defines `AO_BENT_NORMAL`, `AO_VALUE_FORMAT`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum AoValue {
+    /// Visibility in red and the world bent normal (× 0.5 + 0.5) in green,
+    /// blue and alpha: [`AMBIENT_VISIBILITY_FORMAT`].
+    WithBentNormal,
+    /// Visibility alone, R16F: a quarter of the bytes each pass stores and
+    /// loads, and no bent normal computed or filtered. Needs storage images
+    /// in the extended formats.
+    Visibility,
+}
+
+impl AoValue {
+    /// The value for `settings` on a device with or without storage images
+    /// in the extended formats: the bent normal travels only when the
+    /// lighting uses it; without the formats it always does (the passes then
+    /// compute a bent normal nobody reads, which is only slower).
+    pub fn choose(settings: &AoSettings, extended_storage_formats: bool) -> Self {
+        if settings.ambient_params().bent_normal || !extended_storage_formats {
+            Self::WithBentNormal
+        } else {
+            Self::Visibility
+        }
+    }
+
+    /// The values the passes can use on `gpu`.
+    pub fn available(gpu: &Gpu) -> Vec<Self> {
+        if gpu.info().features.storage_image_extended_formats {
+            vec![Self::WithBentNormal, Self::Visibility]
+        } else {
+            vec![Self::WithBentNormal]
+        }
+    }
+
+    /// The images' format.
+    pub fn format(self) -> vk::Format {
+        match self {
+            Self::WithBentNormal => AMBIENT_VISIBILITY_FORMAT,
+            Self::Visibility => vk::Format::R16_SFLOAT,
+        }
+    }
+
+    /// The shader defines that select it.
+    pub fn defines(self) -> [(&'static str, &'static str); 2] {
+        match self {
+            Self::WithBentNormal => [("AO_BENT_NORMAL", "1"), ("AO_VALUE_FORMAT", "rgba16f")],
+            Self::Visibility => [("AO_BENT_NORMAL", "0"), ("AO_VALUE_FORMAT", "r16f")],
+        }
+    }
+}
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_bent_normal_travels_only_when_the_lighting_uses_it() {
+        let hemisphere = AoSettings::with_method(AoMethod::Hemisphere);
+        let without = AoSettings {
+            bent_normals: false,
+            ..hemisphere.clone()
+        };
+        let disc = AoSettings::with_method(AoMethod::Disc);
+        assert_eq!(AoValue::choose(&hemisphere, true), AoValue::WithBentNormal);
+        assert_eq!(AoValue::choose(&without, true), AoValue::Visibility);
+        assert_eq!(AoValue::choose(&disc, true), AoValue::Visibility);
+        // Without R16F storage images one layout serves every case.
+        for s in [&hemisphere, &without, &disc] {
+            assert_eq!(AoValue::choose(s, false), AoValue::WithBentNormal);
+        }
+        assert_eq!(AoValue::Visibility.format(), vk::Format::R16_SFLOAT);
+    }
 
     #[test]
     fn defaults_validate_and_bad_values_are_named() {

@@ -2,7 +2,7 @@
 //! of the ambient visibility at the working resolution, one variant per method.
 
 use super::blur::WorkBuffers;
-use super::{ao_image, compute_pass, AoMethod, AoPush, AoSettings, VISIBILITY_FORMAT};
+use super::{ao_image, compute_pass, AoMethod, AoPush, AoSettings, AoValue};
 use crate::pipelines::{PipelineSet, ShaderVariant};
 use crate::renderer::FrameInputs;
 use penumbra_frame::{Graph, Handle, Image};
@@ -10,27 +10,30 @@ use penumbra_frame::{Graph, Handle, Image};
 /// The SSAO methods with a variant of shaders/ssao.glsl.
 pub const METHODS: [AoMethod; 3] = [AoMethod::Hemisphere, AoMethod::Disc, AoMethod::Horizon];
 
-/// The variant of `method` (hemisphere for methods without one of their own).
-pub fn variant(method: AoMethod) -> ShaderVariant {
+/// The variant of `method` (hemisphere for methods without one of their
+/// own) writing `value`.
+pub fn variant(method: AoMethod, value: AoValue) -> ShaderVariant {
     let define = match method {
         AoMethod::Disc => "AO_DISC",
         AoMethod::Horizon => "AO_HORIZON",
         _ => "AO_HEMISPHERE",
     };
-    ShaderVariant::new("ssao.glsl", &[(define, "1")])
+    let [bent, format] = value.defines();
+    ShaderVariant::new("ssao.glsl", &[(define, "1"), bent, format])
 }
 
 /// The floor variant: the same surface read and visibility write, no estimate.
-pub fn floor_variant() -> ShaderVariant {
-    ShaderVariant::new("ssao.glsl", &[("AO_FLOOR", "1")])
+pub fn floor_variant(value: AoValue) -> ShaderVariant {
+    let [bent, format] = value.defines();
+    ShaderVariant::new("ssao.glsl", &[("AO_FLOOR", "1"), bent, format])
 }
 
-/// Every SSAO variant and the floor.
-pub fn variants() -> Vec<ShaderVariant> {
+/// Every SSAO variant and the floor for `value`.
+pub fn variants(value: AoValue) -> Vec<ShaderVariant> {
     METHODS
         .iter()
-        .map(|&m| variant(m))
-        .chain([floor_variant()])
+        .map(|&m| variant(m, value))
+        .chain([floor_variant(value)])
         .collect()
 }
 
@@ -45,13 +48,13 @@ pub fn floor<'a>(
     settings: &AoSettings,
     pipelines: &'a PipelineSet,
 ) {
-    let out = ao_image(g, "ao.floor.visibility", VISIBILITY_FORMAT, size);
+    let out = ao_image(g, "ao.floor.visibility", work.value.format(), size);
     let out = compute_pass(
         g,
         frame,
         pipelines,
         "ao.floor",
-        floor_variant(),
+        floor_variant(work.value),
         &[(1, work.surface, frame.samplers.nearest.raw())],
         &[(6, out)],
         AoPush::new(size, settings),
@@ -60,7 +63,8 @@ pub fn floor<'a>(
 }
 
 /// Adds the SSAO pass over `size` pixels of `work`; returns the visibility
-/// (red) and bent normal (gba) image at that size.
+/// (red) and, with [`AoValue::WithBentNormal`], bent normal (gba) image at
+/// that size.
 pub fn ssao<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
@@ -70,7 +74,7 @@ pub fn ssao<'a>(
     settings: &AoSettings,
     pipelines: &'a PipelineSet,
 ) -> Handle<Image> {
-    let out = ao_image(g, "ao.raw", VISIBILITY_FORMAT, size);
+    let out = ao_image(g, "ao.raw", work.value.format(), size);
     let nearest = frame.samplers.nearest.raw();
     let push = AoPush {
         aux: settings.slices,
@@ -82,7 +86,7 @@ pub fn ssao<'a>(
         frame,
         pipelines,
         "ao.ssao",
-        variant(method),
+        variant(method, work.value),
         &[(1, work.surface, nearest)],
         &[(6, out)],
         push,

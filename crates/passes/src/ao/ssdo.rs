@@ -4,8 +4,8 @@
 
 use super::blur::WorkBuffers;
 use super::{
-    ao_image, compute_pass, AmbientSource, AoPush, AoSettings, Environment, IRRADIANCE_FORMAT,
-    VISIBILITY_FORMAT,
+    ao_image, compute_pass, AmbientSource, AoPush, AoSettings, AoValue, Environment,
+    IRRADIANCE_FORMAT,
 };
 use crate::gbuffer::GBuffer;
 use crate::pipelines::{PipelineSet, ShaderVariant};
@@ -17,9 +17,9 @@ const FLAG_BOUNCE: u32 = 1;
 /// `pc.aux` bit: uniform ambient instead of the environment.
 const FLAG_UNIFORM: u32 = 2;
 
-/// The SSDO variant.
-pub fn variant() -> ShaderVariant {
-    ShaderVariant::new("ssdo.glsl", &[])
+/// The SSDO variant writing `value`.
+pub fn variant(value: AoValue) -> ShaderVariant {
+    ShaderVariant::new("ssdo.glsl", &value.defines())
 }
 
 /// Adds the SSDO pass over `size` pixels of `work`. `direct` is the
@@ -37,7 +37,7 @@ pub fn ssdo<'a>(
     settings: &AoSettings,
     pipelines: &'a PipelineSet,
 ) -> (Handle<Image>, Handle<Image>) {
-    let visibility = ao_image(g, "ssdo.visibility", VISIBILITY_FORMAT, size);
+    let visibility = ao_image(g, "ssdo.visibility", work.value.format(), size);
     let irradiance = ao_image(g, "ssdo.irradiance", IRRADIANCE_FORMAT, size);
     let sky = environment.import_image(g);
     let nearest = frame.samplers.nearest.raw();
@@ -63,7 +63,7 @@ pub fn ssdo<'a>(
         frame,
         pipelines,
         "ao.ssdo",
-        variant(),
+        variant(work.value),
         &[
             (1, work.surface, nearest),
             (3, direct, nearest),
