@@ -6,9 +6,10 @@
 //                survive and the half-res surface is a real one. (At full
 //                resolution the AO passes read the G-buffer's image itself.)
 // AO_BLUR        one direction (pc.aux: 0 x, 1 y) of the separable bilateral
-//                blur, a run of BLUR_RUN pixels per invocation: taps -2..2 weighted 1/2, 1, 1, 1, 1/2, which
-//                sums every residue modulo 4 equally and so cancels the 4x4
-//                dither of the estimators exactly, times a Gaussian in the tap's distance
+//                blur, a run of BLUR_RUN pixels per invocation: taps -2..2
+//                weighted 1/2, 1, 1, 1, 1/2, which sums every residue
+//                modulo 4 equally and so cancels the 4x4 dither of the
+//                estimators exactly, times a Gaussian in the tap's distance
 //                from the centre's tangent plane (relative to the view
 //                distance): neighbours on the same surface blend at any
 //                slope, across a depth edge they do not.
@@ -65,8 +66,8 @@ void main() {
 // Each invocation filters a run of BLUR_RUN pixels along the blur axis (a
 // define set by crates/passes/src/ao/blur.rs, which dispatches to match), so
 // the run's BLUR_RUN + 4 taps are fetched and turned into positions once
-// instead of five times: on lavapipe the fetches are what the blur costs.
-// (One pass for both directions through shared memory was slower there.)
+// instead of five times. (One pass for both directions through shared
+// memory was slower on lavapipe.)
 const int BLUR_TAPS = BLUR_RUN + 4;
 
 void main() {

@@ -16,15 +16,13 @@ const float AO_PI = 3.14159265358979;
 layout(set = 0, binding = 0) uniform Frame { FrameData frame; };
 // The working-resolution surface: the G-buffer's normal image at full
 // resolution, ao.downsample's copy at half: xyz = world unit normal, w =
-// view-space z (negative; 0 where no surface is, see ao_is_surface). Depth
-// and normal in one fetch per tap: on lavapipe the fetches, not the
-// arithmetic, are what AO costs.
+// view-space z (negative; 0 where no surface is, see ao_is_surface): depth
+// and normal in one fetch per tap, and no pass to pack them.
 layout(set = 0, binding = 1) uniform sampler2D work_surface;
 
 // What the passes hand to each other (crates/passes/src/ao/mod.rs, AoValue):
 // AO_BENT_NORMAL 1: visibility and world bent normal (RGBA16F); 0: the
-// visibility alone (R16F, or RGBA16F where the device lacks that storage
-// format). AO_VALUE is the type a filter blends, AO_VALUE_OF(texel) reads it.
+// visibility alone (R16F). AO_VALUE is the type a filter blends, AO_VALUE_OF(texel) reads it.
 #ifndef AO_BENT_NORMAL
 #define AO_BENT_NORMAL 1
 #endif

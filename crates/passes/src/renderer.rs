@@ -463,8 +463,7 @@ impl Renderer {
         {
             lighting::AMBIENT_VISIBILITY_FORMAT
         } else {
-            let extended = self.gpu.info().features.storage_image_extended_formats;
-            ao::AoValue::choose(&settings.ao, extended).format()
+            ao::AoValue::for_device(&settings.ao, &self.gpu).format()
         };
         self.prepare_readbacks(slot_index, captures, (w, h), ambient_format)?;
 

@@ -14,7 +14,7 @@ use penumbra_frame::{Graph, Handle, Image};
 /// normal, w = view-space z (negative; 0 where no surface is).
 #[derive(Debug, Clone, Copy)]
 pub struct WorkBuffers {
-    /// The packed surface.
+    /// The G-buffer's normal image (full resolution) or its downsample.
     pub surface: Handle<Image>,
     /// What the AO passes hand to each other.
     pub value: AoValue,
@@ -88,12 +88,7 @@ pub fn surface<'a>(
     pipelines: &'a PipelineSet,
     settings: &AoSettings,
 ) -> (WorkBuffers, (u32, u32)) {
-    let extended = pipelines
-        .gpu()
-        .info()
-        .features
-        .storage_image_extended_formats;
-    let value = AoValue::choose(settings, extended);
+    let value = AoValue::for_device(settings, pipelines.gpu());
     if !half {
         return (
             WorkBuffers {

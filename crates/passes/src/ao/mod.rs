@@ -610,6 +610,12 @@ impl AoValue {
         }
     }
 
+    /// The value for `settings` on `gpu` ([`AoValue::choose`] with its
+    /// features).
+    pub fn for_device(settings: &AoSettings, gpu: &Gpu) -> Self {
+        Self::choose(settings, gpu.info().features.storage_image_extended_formats)
+    }
+
     /// The values the passes can use on `gpu`.
     pub fn available(gpu: &Gpu) -> Vec<Self> {
         if gpu.info().features.storage_image_extended_formats {
