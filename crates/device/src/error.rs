@@ -77,6 +77,18 @@ pub enum DeviceError {
         /// Bytes supplied or requested.
         actual: u64,
     },
+    /// A resource cannot be bound into a memory block at the requested
+    /// offset: binding it would break a rule of `vkBind*Memory`.
+    #[error("cannot bind `{name}` into memory block `{block}`: {problem}")]
+    Bind {
+        /// Debug name of the resource.
+        name: String,
+        /// Debug name of the memory block.
+        block: String,
+        /// The rule the binding would break.
+        #[source]
+        problem: BindProblem,
+    },
     /// A shader source file is not known to the shader library.
     #[error("shader source `{file}` not found (included from `{from}`)")]
     ShaderNotFound {
@@ -105,6 +117,47 @@ pub enum DeviceError {
         /// The underlying error.
         #[source]
         source: std::io::Error,
+    },
+}
+
+/// Why a resource cannot be bound into a [`crate::MemoryBlock`] at an offset.
+/// Each case is a precondition of `vkBindBufferMemory`/`vkBindImageMemory`
+/// whose violation would let the resource reach memory it does not own.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BindProblem {
+    /// The resource already has memory (its own, a block's or its owner's).
+    #[error("it is already bound to memory")]
+    AlreadyBound,
+    /// The block's memory was released.
+    #[error("the memory block was released")]
+    BlockReleased,
+    /// The offset breaks the resource's alignment requirement.
+    #[error("offset {offset} (byte {absolute} of its device memory) is not a multiple of the required alignment {alignment}")]
+    Misaligned {
+        /// Offset inside the block.
+        offset: u64,
+        /// The same offset inside the `VkDeviceMemory` the block lives in.
+        absolute: u64,
+        /// The resource's required alignment.
+        alignment: u64,
+    },
+    /// The resource would extend past the end of the block.
+    #[error("{size} bytes at offset {offset} do not fit in the block's {block_size} bytes")]
+    OutOfRange {
+        /// Offset inside the block.
+        offset: u64,
+        /// Bytes the resource requires.
+        size: u64,
+        /// Bytes in the block.
+        block_size: u64,
+    },
+    /// The block may live in a memory type the resource does not accept.
+    #[error("the block's memory types {block_types:#b} are not all among the resource's {resource_types:#b}")]
+    MemoryType {
+        /// Memory types the block was allocated from.
+        block_types: u32,
+        /// Memory types the resource accepts.
+        resource_types: u32,
     },
 }
 

@@ -29,7 +29,7 @@ mod validation;
 
 pub use ash;
 pub use descriptors::{DescriptorArena, DescriptorWriter};
-pub use error::{DeviceError, Result};
+pub use error::{BindProblem, DeviceError, Result};
 pub use gpu::{
     label_text, DeviceInfo, DeviceOptions, Gpu, KeyLimits, OptionalFeatures, RawDevice, DEVICE_ENV,
     VALIDATION_ENV,

@@ -2,12 +2,12 @@
 //! resource defers its destruction until the GPU has finished the work that
 //! was submitted before the drop.
 
-use crate::error::{DeviceError, Result, VkResultExt};
+use crate::error::{BindProblem, DeviceError, Result, VkResultExt};
 use crate::gpu::{Garbage, Gpu, Shared};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, MutexGuard};
 
 /// Where a resource's memory lives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,6 +64,11 @@ pub struct Buffer {
     shared: Arc<Shared>,
     raw: vk::Buffer,
     allocation: Option<Allocation>,
+    /// What the buffer needs of the memory it is bound to.
+    requirements: vk::MemoryRequirements,
+    /// The block an unbound buffer was bound into, kept alive while the
+    /// buffer lives so its memory is never freed under it.
+    block: Mutex<Option<Arc<BlockMemory>>>,
     size: u64,
     name: String,
 }
@@ -118,6 +123,8 @@ impl Buffer {
             shared: shared.clone(),
             raw,
             allocation: Some(allocation),
+            requirements,
+            block: Mutex::new(None),
             size,
             name: name.to_string(),
         })
@@ -138,32 +145,43 @@ impl Buffer {
             .usage(usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         let raw = unsafe { shared.device.create_buffer(&info, None) }.vk("vkCreateBuffer", name)?;
+        let requirements = unsafe { shared.device.get_buffer_memory_requirements(raw) };
         shared.set_name(raw, name);
         Ok(Self {
             shared: shared.clone(),
             raw,
             allocation: None,
+            requirements,
+            block: Mutex::new(None),
             size,
             name: name.to_string(),
         })
     }
 
-    /// Binds an unbound buffer into `block` at `offset`.
+    /// Binds an unbound buffer into `block` at `offset`. Refuses, with
+    /// [`DeviceError::Bind`], a buffer that already has memory, an offset
+    /// that breaks the buffer's alignment, a range past the block's end and
+    /// a block whose memory type the buffer may not accept. The block's
+    /// memory then lives at least as long as the buffer.
     pub fn bind(&self, block: &MemoryBlock, offset: u64) -> Result<()> {
-        let Some(memory) = block.allocation.as_ref() else {
-            return Err(DeviceError::InvalidDescription {
-                name: self.name.clone(),
-                reason: "memory block was released".into(),
-            });
-        };
+        let mut slot = lock(&self.block);
+        let already = self.allocation.is_some() || slot.is_some();
+        let (memory, at) = block.place(&self.name, &self.requirements, already, offset)?;
+        // SAFETY: `place` checked what vkBindBufferMemory requires: the
+        // buffer has no memory yet, `at` (the allocation's offset plus ours)
+        // is aligned and leaves the buffer's size inside the block, and the
+        // block's memory type suits it. The buffer is alive (we own it) and
+        // the allocation is not freed while the buffer lives: the buffer
+        // keeps the block's memory alive from here on (`slot`).
         unsafe {
-            self.shared.device.bind_buffer_memory(
-                self.raw,
-                memory.memory(),
-                memory.offset() + offset,
-            )
+            let raw_memory = memory.memory();
+            self.shared
+                .device
+                .bind_buffer_memory(self.raw, raw_memory, at)
         }
-        .vk("vkBindBufferMemory", self.name.clone())
+        .vk("vkBindBufferMemory", self.name.clone())?;
+        *slot = Some(block.inner.clone());
+        Ok(())
     }
 
     /// The Vulkan handle.
@@ -317,6 +335,10 @@ pub struct Image {
     shared: Arc<Shared>,
     raw: vk::Image,
     allocation: Option<Allocation>,
+    /// What the image needs of the memory it is bound to (zero for imports).
+    requirements: vk::MemoryRequirements,
+    /// The block an unbound image was bound into, kept alive with the image.
+    block: Mutex<Option<Arc<BlockMemory>>>,
     owned: bool,
     info: ImageInfo,
     name: String,
@@ -435,6 +457,8 @@ impl Image {
             shared: shared.clone(),
             raw,
             allocation: Some(allocation),
+            requirements,
+            block: Mutex::new(None),
             owned: true,
             info,
             name: name.into(),
@@ -459,6 +483,8 @@ impl Image {
                 shared: shared.clone(),
                 raw,
                 allocation: None,
+                requirements,
+                block: Mutex::new(None),
                 owned: true,
                 info,
                 name: name.into(),
@@ -468,21 +494,30 @@ impl Image {
     }
 
     /// Binds an unbound image into `block` at `offset` (memory aliasing).
+    /// Refuses, with [`DeviceError::Bind`], an image that already has memory
+    /// (its own or, for an import, its owner's), an offset that breaks the
+    /// image's alignment, a range past the block's end and a block whose
+    /// memory type the image may not accept. The block's memory then lives
+    /// at least as long as the image.
     pub fn bind(&self, block: &MemoryBlock, offset: u64) -> Result<()> {
-        let Some(memory) = block.allocation.as_ref() else {
-            return Err(DeviceError::InvalidDescription {
-                name: self.name.clone(),
-                reason: "memory block was released".into(),
-            });
-        };
+        let mut slot = lock(&self.block);
+        let already = self.allocation.is_some() || !self.owned || slot.is_some();
+        let (memory, at) = block.place(&self.name, &self.requirements, already, offset)?;
+        // SAFETY: `place` checked what vkBindImageMemory requires: the image
+        // is ours and has no memory yet, `at` (the allocation's offset plus
+        // ours) is aligned and leaves the image's size inside the block, and
+        // the block's memory type suits it. The image is alive (we own it)
+        // and the allocation is not freed while the image lives: the image
+        // keeps the block's memory alive from here on (`slot`).
         unsafe {
-            self.shared.device.bind_image_memory(
-                self.raw,
-                memory.memory(),
-                memory.offset() + offset,
-            )
+            let raw_memory = memory.memory();
+            self.shared
+                .device
+                .bind_image_memory(self.raw, raw_memory, at)
         }
-        .vk("vkBindImageMemory", self.name.clone())
+        .vk("vkBindImageMemory", self.name.clone())?;
+        *slot = Some(block.inner.clone());
+        Ok(())
     }
 
     /// Wraps an image owned by the application (not destroyed on drop).
@@ -491,6 +526,8 @@ impl Image {
             shared: gpu.shared.clone(),
             raw,
             allocation: None,
+            requirements: vk::MemoryRequirements::default(),
+            block: Mutex::new(None),
             owned: false,
             info,
             name: name.into(),
@@ -522,11 +559,24 @@ impl Drop for Image {
     }
 }
 
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// A block of device memory that transient resources are bound into at offsets.
+/// Resources bound into it share its memory, which is freed (after the GPU
+/// is done) when the block and every resource bound into it are dropped.
 pub struct MemoryBlock {
+    inner: Arc<BlockMemory>,
+}
+
+/// The memory of a [`MemoryBlock`], shared with the resources bound into it.
+struct BlockMemory {
     shared: Arc<Shared>,
     allocation: Option<Allocation>,
     size: u64,
+    type_bits: u32,
+    name: String,
 }
 
 impl MemoryBlock {
@@ -539,24 +589,106 @@ impl MemoryBlock {
         };
         let allocation = allocate(&gpu.shared, name, requirements, Memory::GpuOnly, false)?;
         Ok(Self {
-            shared: gpu.shared.clone(),
-            allocation: Some(allocation),
-            size,
+            inner: Arc::new(BlockMemory {
+                shared: gpu.shared.clone(),
+                allocation: Some(allocation),
+                size,
+                type_bits,
+                name: name.into(),
+            }),
         })
     }
 
     /// Size in bytes.
     pub fn size(&self) -> u64 {
-        self.size
+        self.inner.size
+    }
+
+    /// The memory and the offset in it at which a resource named `name` with
+    /// `requirements` may be bound at `offset` of this block.
+    fn place(
+        &self,
+        name: &str,
+        requirements: &vk::MemoryRequirements,
+        already_bound: bool,
+        offset: u64,
+    ) -> Result<(&Allocation, u64)> {
+        let b = &self.inner;
+        let refuse = |problem| DeviceError::Bind {
+            name: name.into(),
+            block: b.name.clone(),
+            problem,
+        };
+        let memory = b.allocation.as_ref();
+        let base = memory.map(|m| m.offset());
+        let at = check_bind(
+            requirements,
+            already_bound,
+            base,
+            b.size,
+            b.type_bits,
+            offset,
+        )
+        .map_err(refuse)?;
+        Ok((
+            memory.ok_or_else(|| refuse(BindProblem::BlockReleased))?,
+            at,
+        ))
     }
 }
 
-impl Drop for MemoryBlock {
+impl Drop for BlockMemory {
     fn drop(&mut self) {
         if let Some(a) = self.allocation.take() {
             self.shared.defer_destroy(Garbage::Memory(a));
         }
     }
+}
+
+/// Checks a binding against the rules of `vkBind*Memory`: a resource with
+/// `requirements`, not yet bound, goes at `offset` of a block of `block_size`
+/// bytes that starts at byte `block_base` of its device memory (`None`: the
+/// block was released) and was allocated from memory types `block_types`.
+/// Returns the offset inside the device memory.
+fn check_bind(
+    requirements: &vk::MemoryRequirements,
+    already_bound: bool,
+    block_base: Option<u64>,
+    block_size: u64,
+    block_types: u32,
+    offset: u64,
+) -> std::result::Result<u64, BindProblem> {
+    if already_bound {
+        return Err(BindProblem::AlreadyBound);
+    }
+    let base = block_base.ok_or(BindProblem::BlockReleased)?;
+    let size = requirements.size;
+    if offset.checked_add(size).is_none_or(|end| end > block_size) {
+        return Err(BindProblem::OutOfRange {
+            offset,
+            size,
+            block_size,
+        });
+    }
+    // `offset + size` fits in the block, so this sum fits in the memory.
+    let absolute = base + offset;
+    let alignment = requirements.alignment.max(1);
+    if absolute % alignment != 0 {
+        return Err(BindProblem::Misaligned {
+            offset,
+            absolute,
+            alignment,
+        });
+    }
+    // The allocator picked one type among `block_types`: only a resource
+    // that accepts all of them is sure to accept that one.
+    if block_types & !requirements.memory_type_bits != 0 {
+        return Err(BindProblem::MemoryType {
+            block_types,
+            resource_types: requirements.memory_type_bits,
+        });
+    }
+    Ok(absolute)
 }
 
 /// A view of an image's subresource range.
@@ -686,5 +818,93 @@ impl Sampler {
 impl Drop for Sampler {
     fn drop(&mut self) {
         self.shared.defer_destroy(Garbage::Sampler(self.raw));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 4 KiB that must sit on 256-byte boundaries, in memory types 0 or 1.
+    const REQ: vk::MemoryRequirements = vk::MemoryRequirements {
+        size: 4096,
+        alignment: 256,
+        memory_type_bits: 0b11,
+    };
+
+    #[test]
+    fn aligned_offset_inside_the_block_is_accepted() {
+        assert_eq!(check_bind(&REQ, false, Some(0), 8192, 0b1, 0), Ok(0));
+        assert_eq!(check_bind(&REQ, false, Some(0), 8192, 0b1, 4096), Ok(4096));
+        // The offset is returned inside the device memory the block lives in.
+        assert_eq!(
+            check_bind(&REQ, false, Some(1024), 8192, 0b11, 256),
+            Ok(1280)
+        );
+    }
+
+    #[test]
+    fn misaligned_offset_is_refused() {
+        assert_eq!(
+            check_bind(&REQ, false, Some(0), 8192, 0b1, 100),
+            Err(BindProblem::Misaligned {
+                offset: 100,
+                absolute: 100,
+                alignment: 256
+            })
+        );
+        // Aligned inside the block but not in the memory: the block starts
+        // off the resource's alignment.
+        assert_eq!(
+            check_bind(&REQ, false, Some(64), 8192, 0b1, 256),
+            Err(BindProblem::Misaligned {
+                offset: 256,
+                absolute: 320,
+                alignment: 256
+            })
+        );
+    }
+
+    #[test]
+    fn oversize_offset_is_refused() {
+        let out = |offset| BindProblem::OutOfRange {
+            offset,
+            size: 4096,
+            block_size: 8192,
+        };
+        // One alignment step too far: the last 256 bytes would spill over.
+        assert_eq!(
+            check_bind(&REQ, false, Some(0), 8192, 0b1, 4352),
+            Err(out(4352))
+        );
+        assert_eq!(
+            check_bind(&REQ, false, Some(0), 8192, 0b1, 8192),
+            Err(out(8192))
+        );
+        // An offset near u64::MAX must not wrap around into the block.
+        let huge = u64::MAX - 255;
+        assert_eq!(
+            check_bind(&REQ, false, Some(0), 8192, 0b1, huge),
+            Err(out(huge))
+        );
+    }
+
+    #[test]
+    fn wrong_memory_type_rebinding_and_released_blocks_are_refused() {
+        assert_eq!(
+            check_bind(&REQ, false, Some(0), 8192, 0b100, 0),
+            Err(BindProblem::MemoryType {
+                block_types: 0b100,
+                resource_types: 0b11
+            })
+        );
+        assert_eq!(
+            check_bind(&REQ, true, Some(0), 8192, 0b1, 0),
+            Err(BindProblem::AlreadyBound)
+        );
+        assert_eq!(
+            check_bind(&REQ, false, None, 8192, 0b1, 0),
+            Err(BindProblem::BlockReleased)
+        );
     }
 }
