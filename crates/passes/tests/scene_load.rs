@@ -14,35 +14,36 @@ use serde_json::{json, Value};
 // The shared test models
 // ---------------------------------------------------------------------------
 
-/// `../shared/scenes` beside the workspace, found by walking up from this crate.
-fn shared_scenes() -> Option<PathBuf> {
+/// `../shared/scenes` beside the workspace, found by walking up from this
+/// crate. Missing, the tests fail: a silent skip would pass a CI that lost them.
+fn shared_scenes() -> PathBuf {
     let here = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let found = here
-        .ancestors()
+    here.ancestors()
         .map(|a| a.join("shared").join("scenes"))
-        .find(|p| p.join("valid").is_dir());
-    if found.is_none() {
-        eprintln!("NOTICE: ../shared/scenes not found; skipping the shared-model tests");
-    }
-    found
+        .find(|p| p.join("valid").is_dir())
+        .unwrap_or_else(|| {
+            panic!(
+                "the shared test models were not found: expected shared/scenes/valid \
+                 beside the repository (../shared/scenes), searched upwards from {}",
+                here.display()
+            )
+        })
 }
 
-fn load_shared(relative: &str) -> Option<Result<Scene, SceneError>> {
-    let path = shared_scenes()?.join(relative);
-    Some(Scene::load(path))
+fn load_shared(relative: &str) -> Result<Scene, SceneError> {
+    Scene::load(shared_scenes().join(relative))
 }
 
-fn expect_valid(relative: &str) -> Option<Scene> {
-    let result = load_shared(relative)?;
-    match result {
-        Ok(scene) => Some(scene),
+fn expect_valid(relative: &str) -> Scene {
+    match load_shared(relative) {
+        Ok(scene) => scene,
         Err(e) => panic!("{relative} should load: {e}"),
     }
 }
 
 /// Loads an invalid model, checks the message names the file, returns the error.
-fn expect_invalid(relative: &str) -> Option<SceneError> {
-    let result = load_shared(relative)?;
+fn expect_invalid(relative: &str) -> SceneError {
+    let result = load_shared(relative);
     let error = match result {
         Ok(_) => panic!("{relative} should be rejected"),
         Err(e) => e,
@@ -54,12 +55,12 @@ fn expect_invalid(relative: &str) -> Option<SceneError> {
         "message should name {file_name}: {message}"
     );
     println!("{relative}: {message}");
-    Some(error)
+    error
 }
 
 #[test]
 fn every_valid_model_loads() {
-    let Some(root) = shared_scenes() else { return };
+    let root = shared_scenes();
     let mut count = 0;
     for dir in std::fs::read_dir(root.join("valid")).unwrap() {
         for file in std::fs::read_dir(dir.unwrap().path()).unwrap() {
@@ -78,9 +79,7 @@ fn every_valid_model_loads() {
 
 #[test]
 fn box_textured_has_its_texture() {
-    let Some(scene) = expect_valid("valid/BoxTextured-glTF/BoxTextured.gltf") else {
-        return;
-    };
+    let scene = expect_valid("valid/BoxTextured-glTF/BoxTextured.gltf");
     assert_eq!(scene.meshes.len(), 1);
     assert_eq!(scene.triangle_count(), 12);
     let mesh = &scene.meshes[0];
@@ -98,9 +97,7 @@ fn box_textured_has_its_texture() {
 
 #[test]
 fn engine_glb_flattens_many_nodes() {
-    let Some(scene) = expect_valid("valid/2CylinderEngine-glTF-Binary/2CylinderEngine.glb") else {
-        return;
-    };
+    let scene = expect_valid("valid/2CylinderEngine-glTF-Binary/2CylinderEngine.glb");
     assert!(scene.meshes.len() > 20, "{} meshes", scene.meshes.len());
     assert!(scene.triangle_count() > 50_000);
     for mesh in &scene.meshes {
@@ -115,9 +112,7 @@ fn engine_glb_flattens_many_nodes() {
 
 #[test]
 fn cameras_model_keeps_both_projections() {
-    let Some(scene) = expect_valid("valid/cameras/Cameras.gltf") else {
-        return;
-    };
+    let scene = expect_valid("valid/cameras/Cameras.gltf");
     assert_eq!(scene.cameras.len(), 2);
     assert!(matches!(
         scene.cameras[0].projection,
@@ -135,9 +130,7 @@ fn cameras_model_keeps_both_projections() {
 
 #[test]
 fn skin_is_ignored_with_a_notice() {
-    let Some(scene) = expect_valid("valid/simple_skin/simple_skin.gltf") else {
-        return;
-    };
+    let scene = expect_valid("valid/simple_skin/simple_skin.gltf");
     assert!(
         scene.warnings.iter().any(|w| w.contains("skin")),
         "{:?}",
@@ -148,9 +141,7 @@ fn skin_is_ignored_with_a_notice() {
 
 #[test]
 fn morph_targets_and_animation_are_ignored_with_notices() {
-    let Some(scene) = expect_valid("valid/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf") else {
-        return;
-    };
+    let scene = expect_valid("valid/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf");
     assert!(
         scene.warnings.iter().any(|w| w.contains("morph")),
         "{:?}",
@@ -174,9 +165,7 @@ fn index_out_of_range_is_rejected() {
         "invalid/IndexOutOfRange/IndexOutOfRange.gltf",
         "invalid/IndexOutOfRange/AllIndicesOutOfRange.gltf",
     ] {
-        let Some(error) = expect_invalid(file) else {
-            return;
-        };
+        let error = expect_invalid(file);
         match error {
             SceneError::Accessor(e) => {
                 assert!(matches!(
@@ -197,9 +186,7 @@ fn index_out_of_range_is_rejected() {
 
 #[test]
 fn missing_bin_is_rejected() {
-    let Some(error) = expect_invalid("invalid/MissingBin/BoxTextured.gltf") else {
-        return;
-    };
+    let error = expect_invalid("invalid/MissingBin/BoxTextured.gltf");
     assert!(error.to_string().contains("BoxTextured0.bin"), "{error}");
     assert!(matches!(
         error,
@@ -212,10 +199,7 @@ fn missing_bin_is_rejected() {
 
 #[test]
 fn infinite_values_are_rejected() {
-    let Some(error) = expect_invalid("invalid/BoxWithInfinites-glTF-Binary/BoxWithInfinites.glb")
-    else {
-        return;
-    };
+    let error = expect_invalid("invalid/BoxWithInfinites-glTF-Binary/BoxWithInfinites.glb");
     match error {
         SceneError::Accessor(e) => {
             assert!(matches!(e.problem, AccessorProblem::NonFinite { .. }));
@@ -227,9 +211,7 @@ fn infinite_values_are_rejected() {
 
 #[test]
 fn incorrect_vertex_arrays_are_rejected() {
-    let Some(error) = expect_invalid("invalid/IncorrectVertexArrays/Cube.gltf") else {
-        return;
-    };
+    let error = expect_invalid("invalid/IncorrectVertexArrays/Cube.gltf");
     // The first bad primitive is "TruncatedCube": 35 vertices are not whole triangles.
     assert!(
         matches!(
@@ -389,18 +371,61 @@ fn truncated_buffer_is_rejected() {
 }
 
 #[test]
-fn line_primitive_is_rejected() {
+fn mixed_primitives_draw_the_triangles_and_warn_about_the_rest() {
+    let mut doc = triangle_doc();
+    // The triangle's own accessors drawn as points, lines and a line strip beside it.
+    doc["meshes"] = json!([
+        { "name": "tri", "primitives": [
+            { "attributes": { "POSITION": 0 }, "mode": 0 },
+            { "attributes": { "POSITION": 0 }, "indices": 1 },
+            { "attributes": { "POSITION": 0 }, "mode": 3 }
+        ] },
+        { "name": "guides", "primitives": [
+            { "attributes": { "POSITION": 0 }, "indices": 1, "mode": 1 },
+            { "attributes": { "POSITION": 0 }, "mode": 1 }
+        ] }
+    ]);
+    doc["nodes"] = json!([{ "name": "tri", "mesh": 0 }, { "name": "guides", "mesh": 1 }]);
+    doc["scenes"] = json!([{ "nodes": [0, 1] }]);
+    let scene = load(&doc).unwrap();
+    assert_eq!(scene.meshes.len(), 1, "only the triangle is drawn");
+    assert_eq!(scene.meshes[0].name, "tri/tri#1");
+    assert_eq!(scene.triangle_count(), 1);
+    let skipped: Vec<&String> = scene
+        .warnings
+        .iter()
+        .filter(|w| w.contains("skipped"))
+        .collect();
+    assert_eq!(skipped.len(), 3, "one warning per mode: {skipped:?}");
+    for (mode, count, first) in [
+        ("POINTS", 1, "mesh 0 \"tri\" primitive 0"),
+        ("LINE_STRIP", 1, "mesh 0 \"tri\" primitive 2"),
+        ("LINES", 2, "mesh 1 \"guides\" primitive 0"),
+    ] {
+        let prefix = format!("generated.gltf: {count} {mode} primitive(s) skipped");
+        assert!(
+            skipped
+                .iter()
+                .any(|w| w.starts_with(&prefix) && w.contains(first)),
+            "no warning {prefix:?} naming {first}: {skipped:?}"
+        );
+    }
+}
+
+#[test]
+fn lines_only_give_an_empty_scene_with_a_warning() {
     let mut doc = triangle_doc();
     doc["meshes"][0]["primitives"][0]["mode"] = json!(1);
-    let error = load_err(&doc);
-    assert!(matches!(
-        error,
-        SceneError::Primitive {
-            problem: PrimitiveProblem::UnsupportedMode { mode: "LINES" },
-            ..
-        }
-    ));
-    assert!(error.to_string().contains("mesh 0 \"tri\" primitive 0"));
+    let scene = load(&doc).unwrap();
+    assert!(scene.meshes.is_empty());
+    assert_eq!(
+        scene.warnings,
+        vec![
+            "generated.gltf: 1 LINES primitive(s) skipped (mesh 0 \"tri\" primitive 0): \
+             only triangles are drawn, cast shadows and occlude"
+                .to_owned()
+        ]
+    );
 }
 
 #[test]
@@ -582,16 +607,143 @@ fn dangling_indices_are_rejected_without_panicking() {
     );
 }
 
-#[test]
-fn unsupported_required_extension_is_rejected() {
+/// A Draco-compressed triangle as exporters write it: the accessors keep
+/// their counts and bounds but have no buffer view; the primitive's extension
+/// points at the compressed bytes.
+fn draco_doc() -> Value {
     let mut doc = triangle_doc();
-    doc["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
-    doc["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
-    let error = load_err(&doc);
+    doc["extensionsUsed"] = json!(["KHR_mesh_quantization", "KHR_draco_mesh_compression"]);
+    doc["extensionsRequired"] = json!(["KHR_mesh_quantization", "KHR_draco_mesh_compression"]);
+    doc["accessors"][0]
+        .as_object_mut()
+        .unwrap()
+        .remove("bufferView");
+    doc["accessors"][1]
+        .as_object_mut()
+        .unwrap()
+        .remove("bufferView");
+    doc["meshes"][0]["primitives"][0]["extensions"] = json!({
+        "KHR_draco_mesh_compression": { "bufferView": 0, "attributes": { "POSITION": 0 } }
+    });
+    doc["bufferViews"] = json!([{ "buffer": 0, "byteOffset": 0, "byteLength": 44 }]);
+    doc
+}
+
+#[test]
+fn draco_is_refused_by_naming_the_extension() {
+    let error = load_err(&draco_doc());
+    let message = error.to_string();
     assert!(
-        error.to_string().contains("KHR_draco_mesh_compression"),
-        "{error}"
+        matches!(
+            &error,
+            SceneError::UnsupportedExtension { extension, index: 1, .. }
+                if extension == "KHR_draco_mesh_compression"
+        ),
+        "{message}"
     );
+    assert!(
+        message.starts_with(
+            "generated.gltf: extensionsRequired[1]: the required extension \
+             KHR_draco_mesh_compression is not supported (its meshes are compressed"
+        ),
+        "{message}"
+    );
+    assert!(message.contains("KHR_mesh_quantization"), "{message}");
+
+    // Required but unknown to everyone: named, without a hint.
+    let mut doc = triangle_doc();
+    doc["extensionsRequired"] = json!(["EXT_made_up"]);
+    let message = load_err(&doc).to_string();
+    assert!(
+        message.contains("extensionsRequired[0]: the required extension EXT_made_up"),
+        "{message}"
+    );
+}
+
+#[test]
+fn supported_required_extensions_load() {
+    let mut doc = triangle_doc();
+    doc["extensionsUsed"] = json!(["KHR_lights_punctual", "KHR_mesh_quantization"]);
+    doc["extensionsRequired"] = json!(["KHR_lights_punctual", "KHR_mesh_quantization"]);
+    let scene = load(&doc).unwrap();
+    assert_eq!(scene.triangle_count(), 1);
+}
+
+/// A glTF 1.0 document: collections are objects keyed by id.
+fn gltf1_doc() -> Value {
+    json!({
+        "asset": { "version": "1.0" },
+        "scene": "defaultScene",
+        "scenes": { "defaultScene": { "nodes": ["tri"] } },
+        "nodes": { "tri": { "meshes": ["tri"] } },
+        "meshes": { "tri": { "primitives": [
+            { "attributes": { "POSITION": "positions" }, "indices": "indices", "mode": 4 }
+        ] } },
+        "accessors": {
+            "positions": { "bufferView": "view", "byteOffset": 0, "componentType": 5126,
+                           "count": 3, "type": "VEC3" },
+            "indices": { "bufferView": "view", "byteOffset": 36, "componentType": 5123,
+                         "count": 3, "type": "SCALAR" }
+        },
+        "bufferViews": { "view": { "buffer": "data", "byteOffset": 0, "byteLength": 44 } },
+        "buffers": { "data": { "byteLength": 44, "type": "arraybuffer", "uri": "tri.bin" } }
+    })
+}
+
+fn expect_version_error(error: SceneError, version: &str, evidence: &str) {
+    let message = error.to_string();
+    match &error {
+        SceneError::UnsupportedVersion {
+            version: v,
+            evidence: e,
+            ..
+        } => {
+            assert_eq!(v, version, "{message}");
+            assert!(e.contains(evidence), "{message}");
+        }
+        _ => panic!("expected a version error, got: {message}"),
+    }
+    assert!(
+        message.contains(&format!("glTF {version} is not supported, only glTF 2.0")),
+        "{message}"
+    );
+}
+
+#[test]
+fn gltf_1_is_refused_by_naming_the_version() {
+    expect_version_error(load_err(&gltf1_doc()), "1.0", "asset.version");
+
+    // Without a version, the 1.0 shape gives it away.
+    let mut doc = gltf1_doc();
+    doc.as_object_mut().unwrap().remove("asset");
+    expect_version_error(load_err(&doc), "1.0", "\"accessors\" being an object");
+
+    // Binary glTF 1.0: GLB container version 1.
+    let json = gltf1_doc().to_string();
+    let mut glb = b"glTF".to_vec();
+    glb.extend(1u32.to_le_bytes());
+    glb.extend((20 + json.len() as u32).to_le_bytes());
+    glb.extend((json.len() as u32).to_le_bytes());
+    glb.extend(0u32.to_le_bytes());
+    glb.extend(json.as_bytes());
+    let error = Scene::load_from_slice(&glb, "generated.glb").expect_err("must fail");
+    expect_version_error(error, "1.0", "GLB header");
+}
+
+#[test]
+fn other_versions_are_checked_as_the_spec_says() {
+    let with_asset = |asset: Value| {
+        let mut doc = triangle_doc();
+        doc["asset"] = asset;
+        load(&doc)
+    };
+    // Any 2.x is readable unless minVersion asks for more than 2.0.
+    assert!(with_asset(json!({ "version": "2.1" })).is_ok());
+    assert!(with_asset(json!({ "version": "2.1", "minVersion": "2.0" })).is_ok());
+    let error = with_asset(json!({ "version": "2.1", "minVersion": "2.1" })).unwrap_err();
+    expect_version_error(error, "2.1", "asset.minVersion");
+    let error = with_asset(json!({ "version": "3.0" })).unwrap_err();
+    expect_version_error(error, "3.0", "asset.version");
 }
 
 #[test]
@@ -971,4 +1123,72 @@ fn corrupted_inputs_never_panic() {
             let _ = Scene::load_from_slice(&bytes, "corrupted");
         }
     }
+}
+
+// ---------------------------------------------------------------------------
+// Inputs the fuzzer found (fuzz/, scripts/fuzz.sh)
+// ---------------------------------------------------------------------------
+
+/// The shared models' side files (buffers, images) in one flat folder, as
+/// scripts/fuzz.sh hands them to the fuzzer, so that a crasher which reads
+/// one of them reproduces here.
+fn fuzz_side_files() -> PathBuf {
+    fn copy_from(dir: &Path, into: &Path) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+            if path.is_dir() {
+                copy_from(&path, into);
+            } else if !matches!(ext, "gltf" | "glb" | "md") {
+                std::fs::copy(&path, into.join(path.file_name().unwrap())).unwrap();
+            }
+        }
+    }
+    let into = Path::new(env!("CARGO_TARGET_TMPDIR")).join("fuzz-side-files");
+    std::fs::create_dir_all(&into).unwrap();
+    copy_from(&shared_scenes(), &into);
+    into
+}
+
+/// Every input kept in `tests/fuzz-regressions/` gives a scene or an error that
+/// starts with the input's name; none may panic.
+#[test]
+fn fuzz_regressions_give_scenes_or_clear_errors() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz-regressions");
+    let base = fuzz_side_files();
+    let mut inputs: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_none_or(|e| e != "md"))
+        .collect();
+    inputs.sort();
+    assert!(!inputs.is_empty(), "no inputs in {}", dir.display());
+    let mut failures = Vec::new();
+    for path in &inputs {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let bytes = std::fs::read(path).unwrap();
+        let loaded =
+            std::panic::catch_unwind(|| Scene::load_from_slice_with_base(&bytes, &name, &base));
+        match loaded {
+            Ok(Ok(_)) => println!("{name}: loads"),
+            Ok(Err(e)) => {
+                let message = e.to_string();
+                println!("{message}");
+                if !message.starts_with(&format!("{name}: ")) {
+                    failures.push(format!(
+                        "{name}: the error does not name the input: {message}"
+                    ));
+                }
+            }
+            Err(panic) => {
+                let what = panic
+                    .downcast_ref::<String>()
+                    .map(String::as_str)
+                    .or_else(|| panic.downcast_ref::<&str>().copied())
+                    .unwrap_or("(no message)");
+                failures.push(format!("{name}: panicked: {what}"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

@@ -65,6 +65,31 @@ pub enum SceneError {
         source: std::io::Error,
     },
 
+    /// The file is glTF, but not version 2 (glTF 1.0 is a different format:
+    /// objects where 2.0 has arrays, GLSL shaders instead of PBR materials).
+    #[error("{file}: glTF {version} is not supported, only glTF 2.0 (from {evidence}); convert the file to glTF 2.0 first")]
+    UnsupportedVersion {
+        /// The file.
+        file: String,
+        /// The version the file declares or implies, e.g. `1.0`.
+        version: String,
+        /// Where the version was read: `asset.version`, `asset.minVersion`,
+        /// the GLB header, or the 1.0-style element that gave it away.
+        evidence: String,
+    },
+
+    /// The file requires an extension this loader cannot honour (e.g. Draco
+    /// mesh compression): drawing it without the extension would be wrong.
+    #[error("{file}: extensionsRequired[{index}]: the required extension {extension} is not supported{}; supported required extensions: {}", extension_hint(extension), SUPPORTED_REQUIRED.join(", "))]
+    UnsupportedExtension {
+        /// The file.
+        file: String,
+        /// The extension's name, e.g. `KHR_draco_mesh_compression`.
+        extension: String,
+        /// Its position in `extensionsRequired`.
+        index: usize,
+    },
+
     /// The bytes are not a well-formed GLB container.
     #[error("{file}: not a valid GLB container: {reason}")]
     Container {
@@ -205,6 +230,22 @@ pub struct AccessorError {
     pub accessor: usize,
     /// What is wrong.
     pub problem: AccessorProblem,
+}
+
+/// Extensions a file may list in `extensionsRequired` and still load.
+pub(crate) const SUPPORTED_REQUIRED: &[&str] = &["KHR_lights_punctual", "KHR_mesh_quantization"];
+
+/// What a known unsupported extension does, so the user knows what to convert.
+fn extension_hint(extension: &str) -> &'static str {
+    match extension {
+        "KHR_draco_mesh_compression" | "EXT_meshopt_compression" => {
+            " (its meshes are compressed: decompress the file first)"
+        }
+        "KHR_texture_basisu" | "EXT_texture_webp" | "MSFT_texture_dds" => {
+            " (its textures use a format this loader cannot decode)"
+        }
+        _ => "",
+    }
 }
 
 fn more_suffix(more: usize) -> String {
@@ -356,13 +397,6 @@ pub enum AccessorProblem {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PrimitiveProblem {
-    /// Points and lines cannot cast shadows or occlude; they are rejected rather
-    /// than silently dropped so that a missing object is never a surprise.
-    #[error("primitive mode {mode} is not supported (only triangles, triangle strips and triangle fans)")]
-    UnsupportedMode {
-        /// The glTF mode name.
-        mode: &'static str,
-    },
     /// A triangle list whose vertex or index count is not a multiple of three.
     #[error("{count} {what} do not make whole triangles (not a multiple of 3)")]
     NotTriangles {

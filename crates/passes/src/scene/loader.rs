@@ -7,8 +7,13 @@
 //! - POSITION accessors without `min`/`max` break a spec rule that matters to
 //!   nobody who computes bounds from the data (this loader does), so that one
 //!   rule only warns; every other validation failure is an error.
+//! - The version and `extensionsRequired` are read before anything else, so
+//!   a glTF 1.0 file or one that needs an unsupported extension (Draco) is
+//!   refused by naming that, not by the type errors or missing data that the
+//!   full validation would report first.
 //! - Triangle strips and fans are converted to lists; points and lines are
-//!   errors ([`PrimitiveProblem::UnsupportedMode`]).
+//!   skipped with one warning per mode: they cast no shadow and occlude
+//!   nothing, and refusing a whole file for its guide lines helps nobody.
 //! - A triangle list whose count is not a multiple of 3 is an error, not truncated.
 //! - Primitives without POSITION (the spec says: skip), with no triangles, or
 //!   with zero total area are skipped with a warning; so are instances under a
@@ -31,7 +36,7 @@ use gltf::Semantic;
 use super::accessor::{read_indices, read_vectors, Site};
 use super::error::{
     AccessorError, AccessorProblem, ElementRef, NodeProblem, PrimitiveProblem, PrimitiveRef,
-    SceneError,
+    SceneError, SUPPORTED_REQUIRED,
 };
 use super::source::{read_file_prefix, resolve_uri, split_container, Buffers, UriTarget};
 use super::{Aabb, Camera, Light, LightKind, Material, Mesh, Projection, Scene, Texture};
@@ -85,11 +90,13 @@ struct Local {
 /// Loads a glTF or GLB document from `bytes`; `base` resolves external files.
 pub(crate) fn load(bytes: &[u8], file: &str, base: Option<&Path>) -> Result<Scene, SceneError> {
     let container = split_container(bytes, file)?;
-    let root: json::Root =
-        json::deserialize::from_slice(container.json).map_err(|e| SceneError::Json {
+    check_preamble(container.json, file)?;
+    let root: json::Root = json::deserialize::from_slice(container.json).map_err(|e| {
+        version_from_shape(container.json, file).unwrap_or_else(|| SceneError::Json {
             file: file.to_owned(),
             message: e.to_string(),
-        })?;
+        })
+    })?;
     let mut warnings = Warnings {
         file: file.to_owned(),
         lines: Vec::new(),
@@ -117,6 +124,95 @@ pub(crate) fn load(bytes: &[u8], file: &str, base: Option<&Path>) -> Result<Scen
     let mut scene = loader.scene;
     scene.warnings = loader.warnings.lines;
     Ok(scene)
+}
+
+/// The few top-level properties that decide whether the rest can be read at all.
+#[derive(serde::Deserialize)]
+struct Preamble {
+    asset: Option<serde_json::Value>,
+    #[serde(rename = "extensionsRequired")]
+    extensions_required: Option<serde_json::Value>,
+}
+
+/// `<major>.<minor>` (or a bare `<major>`) as numbers; `None` for anything else.
+fn parse_version(version: &str) -> Option<(u32, u32)> {
+    let (major, minor) = version
+        .trim()
+        .split_once('.')
+        .unwrap_or((version.trim(), "0"));
+    Some((major.parse().ok()?, minor.parse().ok()?))
+}
+
+/// Refuses other glTF versions and unsupported required extensions by name.
+/// JSON that does not parse, or has the wrong types here, is left to the full
+/// parser, whose messages give line and column.
+fn check_preamble(json: &[u8], file: &str) -> Result<(), SceneError> {
+    let Ok(preamble) = serde_json::from_slice::<Preamble>(json) else {
+        return Ok(());
+    };
+    let asset = preamble.asset.as_ref();
+    for key in ["version", "minVersion"] {
+        let version = match asset.and_then(|a| a.get(key)) {
+            Some(serde_json::Value::String(v)) => v.clone(),
+            // glTF 1.0 exporters sometimes wrote the version as a number.
+            Some(serde_json::Value::Number(n)) => n.to_string(),
+            _ => continue,
+        };
+        // The spec: any 2.x is readable by a 2.0 loader unless its minVersion
+        // asks for more than 2.0.
+        let readable = match key {
+            "version" => parse_version(&version).is_some_and(|(major, _)| major == 2),
+            _ => parse_version(&version).is_none_or(|v| v <= (2, 0)),
+        };
+        if !readable {
+            return Err(SceneError::UnsupportedVersion {
+                file: file.to_owned(),
+                version,
+                evidence: format!("asset.{key}"),
+            });
+        }
+    }
+    if let Some(serde_json::Value::Array(required)) = &preamble.extensions_required {
+        for (index, extension) in required.iter().enumerate() {
+            if let Some(extension) = extension.as_str() {
+                if !SUPPORTED_REQUIRED.contains(&extension) {
+                    return Err(SceneError::UnsupportedExtension {
+                        file: file.to_owned(),
+                        extension: extension.to_owned(),
+                        index,
+                    });
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// After a parse failure: a document without a version whose collections are
+/// objects (glTF 1.0 keys them by id; 2.0 uses arrays) is glTF 1.0.
+fn version_from_shape(json: &[u8], file: &str) -> Option<SceneError> {
+    const COLLECTIONS: &[&str] = &[
+        "accessors",
+        "bufferViews",
+        "buffers",
+        "meshes",
+        "nodes",
+        "scenes",
+        "materials",
+    ];
+    let value: serde_json::Value = serde_json::from_slice(json).ok()?;
+    let has_version = value.get("asset").and_then(|a| a.get("version")).is_some();
+    if has_version {
+        return None;
+    }
+    let key = COLLECTIONS
+        .iter()
+        .find(|k| value.get(**k).is_some_and(serde_json::Value::is_object))?;
+    Some(SceneError::UnsupportedVersion {
+        file: file.to_owned(),
+        version: "1.0".to_owned(),
+        evidence: format!("\"{key}\" being an object, as in glTF 1.0"),
+    })
 }
 
 /// The gltf crate's validation indexes `accessors` with a primitive's POSITION
@@ -184,6 +280,13 @@ fn validate(root: &json::Root, file: &str, warnings: &mut Warnings) -> Result<()
             more,
         }),
     }
+}
+
+fn is_triangles(mode: Mode) -> bool {
+    matches!(
+        mode,
+        Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+    )
 }
 
 fn mode_name(mode: Mode) -> &'static str {
@@ -370,6 +473,39 @@ impl<'a> Loader<'a> {
                 format!("{skins} skin(s) ignored: skinned meshes are drawn in their bind pose")
             });
         }
+        // Points and lines are skipped: one line per mode says how many and where.
+        let mut skipped: Vec<(Mode, usize, PrimitiveRef)> = Vec::new();
+        for mesh in document.meshes() {
+            for (index, primitive) in mesh.primitives().enumerate() {
+                let mode = primitive.mode();
+                if is_triangles(mode) {
+                    continue;
+                }
+                match skipped.iter_mut().find(|(m, ..)| *m == mode) {
+                    Some((_, count, _)) => *count += 1,
+                    None => skipped.push((
+                        mode,
+                        1,
+                        PrimitiveRef {
+                            mesh: ElementRef::new(mesh.index(), mesh.name()),
+                            primitive: index,
+                        },
+                    )),
+                }
+            }
+        }
+        for (mode, count, first) in skipped {
+            let mode = mode_name(mode);
+            let first = if count == 1 {
+                format!("{first}")
+            } else {
+                format!("the first is {first}")
+            };
+            self.warnings.warn(format!(
+                "{count} {mode} primitive(s) skipped ({first}): only triangles are drawn, \
+                 cast shadows and occlude"
+            ));
+        }
         for extension in document.extensions_used() {
             if !SUPPORTED_EXTENSIONS.contains(&extension) {
                 self.warnings
@@ -539,17 +675,9 @@ impl<'a> Loader<'a> {
             primitive: index,
         };
         let mode = primitive.mode();
-        if !matches!(
-            mode,
-            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
-        ) {
-            return Err(SceneError::Primitive {
-                file: file.to_owned(),
-                at,
-                problem: PrimitiveProblem::UnsupportedMode {
-                    mode: mode_name(mode),
-                },
-            });
+        if !is_triangles(mode) {
+            // Reported once per mode by `notices`.
+            return Ok(None);
         }
         if primitive.morph_targets().next().is_some() {
             self.warnings.once("morph targets", || {

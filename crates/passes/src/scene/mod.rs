@@ -16,8 +16,11 @@
 //! What is ignored, each with one warning per kind per file: skins (meshes are
 //! drawn in their bind pose), morph targets (base shape), animations,
 //! extensions other than `KHR_lights_punctual` (including material extensions),
-//! and material properties other than the base colour. Warnings go to
-//! `tracing` and are also kept in [`Scene::warnings`].
+//! material properties other than the base colour, and point and line
+//! primitives (only triangles are drawn). Warnings go to
+//! `tracing` and are also kept in [`Scene::warnings`]. A file that *requires*
+//! an extension this loader lacks (Draco compression, say), or is not glTF
+//! 2.0, is refused with an error that names the extension or the version.
 
 #![warn(missing_docs)]
 
@@ -369,6 +372,19 @@ impl Scene {
     /// `name_for_errors` names the source in errors and becomes [`Scene::name`].
     pub fn load_from_slice(bytes: &[u8], name_for_errors: &str) -> Result<Scene, SceneError> {
         loader::load(bytes, name_for_errors, None)
+    }
+
+    /// Loads glTF or GLB from memory, resolving external buffers and images
+    /// against the directory `base` (as [`Scene::load`] does against the
+    /// file's own directory): for glTF read from an archive or a network
+    /// stream whose side files lie elsewhere. `name_for_errors` names the
+    /// source in errors and becomes [`Scene::name`].
+    pub fn load_from_slice_with_base(
+        bytes: &[u8],
+        name_for_errors: &str,
+        base: &Path,
+    ) -> Result<Scene, SceneError> {
+        loader::load(bytes, name_for_errors, Some(base))
     }
 
     /// One of the project's own scenes, compiled into the library so that the

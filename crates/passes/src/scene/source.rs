@@ -48,6 +48,14 @@ pub(crate) fn split_container<'a>(
     };
     let header = |at| read_u32(bytes, at).ok_or_else(|| fail("truncated 12-byte header".into()));
     let version = header(4)?;
+    if version == 1 {
+        // GLB version 1 is the KHR_binary_glTF container of glTF 1.0.
+        return Err(SceneError::UnsupportedVersion {
+            file: file.to_owned(),
+            version: "1.0".to_owned(),
+            evidence: "the GLB header's container version 1".to_owned(),
+        });
+    }
     if version != 2 {
         return Err(fail(format!("version {version}, only 2 is supported")));
     }
