@@ -246,7 +246,8 @@ struct RenderArgs {
     /// Exposure (radiance multiplier before the tone curve).
     #[arg(long, default_value_t = RenderSettings::default().exposure)]
     exposure: f32,
-    /// Print per-pass timings (median over the frames) as JSON on stdout.
+    /// Print per-pass timings (median over the frames), the shadow atlas and
+    /// the shadow resolve variant (`shadow_resolve`: filter, shader defines) as JSON on stdout.
     #[arg(long)]
     stats: bool,
     /// Write a Chrome trace (JSON; opens in Perfetto or chrome://tracing) of
@@ -444,6 +445,21 @@ fn render(options: &DeviceOptions, args: &RenderArgs) -> Result<()> {
     }
     if args.stats {
         let profile = renderer.executor().profile();
+        // The resolve variant the frames bound (the renderer derives it from
+        // the same settings and device), so a reader can tell which filter
+        // ran, not only that a resolve pass did.
+        let resolve = settings.shadows.filter.enabled().then(|| {
+            let variant = penumbra_passes::shadow::resolve::variant(
+                settings.shadows.filter,
+                settings.shadows.bias.mode,
+                penumbra_passes::shadow::resolve::Subgroups::of(&gpu),
+            );
+            serde_json::json!({
+                "filter": settings.shadows.filter.label(),
+                "variant": variant.label(),
+                "built": renderer.pipelines().get(&variant).is_ok(),
+            })
+        });
         let json = serde_json::json!({
             "profile": profile.to_json(),
             "pipelines": renderer.pipelines().len(),
@@ -451,6 +467,7 @@ fn render(options: &DeviceOptions, args: &RenderArgs) -> Result<()> {
             "transient_bytes": renderer.executor().memory_stats().transient_bytes,
             "transient_bytes_saved": renderer.executor().memory_stats().bytes_saved,
             "shadows": renderer.shadow_stats(),
+            "shadow_resolve": resolve,
         });
         println!("{}", serde_json::to_string_pretty(&json)?);
     }

@@ -54,10 +54,14 @@ fn render_writes_png_stats_and_trace() {
 }
 
 /// The main job's defaults show what the renderer is for: soft shadows
-/// and ambient occlusion, not a bare lit image.
+/// and ambient occlusion, not a bare lit image. The stats name the PCSS
+/// resolve variant, and the shadows behave as only PCSS does here: their
+/// penumbrae widen with the light's size (every other filter ignores it).
 #[test]
 fn the_default_render_has_soft_shadows_and_occlusion() {
-    let png = std::env::temp_dir().join(format!("penumbra-default-{}.png", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("penumbra-default-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("default.png");
     let out = penumbra()
         .args([
             "--validation",
@@ -86,7 +90,54 @@ fn the_default_render_has_soft_shadows_and_occlusion() {
     for pass in ["shadow.resolve", "ao.ssao"] {
         assert!(names.contains(&pass), "no {pass} in {names:?}");
     }
-    let _ = std::fs::remove_file(png);
+    let resolve = &stats["shadow_resolve"];
+    let filter = resolve["filter"].as_str().unwrap_or_default();
+    let variant = resolve["variant"].as_str().unwrap_or_default();
+    assert!(filter.starts_with("pcss"), "default filter: {resolve}");
+    // FILTER_MODE 5 is the PCSS branch of shadow_resolve.glsl.
+    assert!(
+        variant.contains("FILTER_MODE=5") && resolve["built"] == true,
+        "default resolve variant: {resolve}"
+    );
+
+    // Visibility of the sun, as the default filter resolves it, for the
+    // scene's sun and for one 60 times wider (16 degrees).
+    let penumbra_pixels = |scale: &str| {
+        let mask = dir.join(format!("visibility-{scale}.png"));
+        let out = penumbra()
+            .args([
+                "--validation",
+                "render",
+                "demo",
+                "--size",
+                "128x96",
+                "--view",
+                "visibility",
+                "--light-radius-scale",
+                scale,
+            ])
+            .arg("--out")
+            .arg(&mask)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let grey = image::open(&mask).unwrap().to_luma8();
+        // Neither lit nor in umbra, with a margin for rounding.
+        grey.pixels().filter(|p| (8..248).contains(&p.0[0])).count()
+    };
+    let (sun, wide) = (penumbra_pixels("1"), penumbra_pixels("60"));
+    // Measured: 693 and 1568 pixels; a filter that ignores the light's
+    // size gives the same count twice.
+    assert!(
+        wide as f64 >= 1.5 * sun as f64,
+        "penumbra pixels {sun} with the sun, {wide} with a 60x wider sun: \
+         the default filter does not follow the light's size"
+    );
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
