@@ -1,7 +1,7 @@
 //! Per-frame descriptor sets from growable pools that are reset as a whole.
 
 use crate::error::{Result, VkResultExt};
-use crate::gpu::{Gpu, Shared};
+use crate::gpu::{Garbage, Gpu, Shared};
 use ash::vk;
 use std::sync::Arc;
 
@@ -43,6 +43,8 @@ impl DescriptorArena {
         let info = vk::DescriptorPoolCreateInfo::default()
             .max_sets(SETS_PER_POOL)
             .pool_sizes(&sizes);
+        // SAFETY: the device is alive while `shared` is; `info` borrows `sizes`, a local alive for
+        // the call.
         let pool = unsafe { self.shared.device.create_descriptor_pool(&info, None) }
             .vk("vkCreateDescriptorPool", self.name.clone())?;
         self.shared
@@ -61,6 +63,10 @@ impl DescriptorArena {
             let info = vk::DescriptorSetAllocateInfo::default()
                 .descriptor_pool(self.pools[self.current])
                 .set_layouts(&layouts);
+            // SAFETY: `info` names one of our live pools and borrows `layouts` for the call; the
+            // caller passes a live descriptor set layout of this device (the layout of the
+            // pipeline the set will be bound with). `&mut self` keeps other threads out of the
+            // pool, as Vulkan requires.
             match unsafe { self.shared.device.allocate_descriptor_sets(&info) } {
                 Ok(sets) => return Ok(sets[0]),
                 Err(vk::Result::ERROR_OUT_OF_POOL_MEMORY | vk::Result::ERROR_FRAGMENTED_POOL)
@@ -76,6 +82,9 @@ impl DescriptorArena {
     /// Frees every set; the caller guarantees the GPU no longer uses them.
     pub fn reset(&mut self) -> Result<()> {
         for &pool in &self.pools {
+            // SAFETY: every pool is ours and `&mut self` keeps other threads out of it; `reset`'s
+            // documented contract is that the GPU no longer uses the sets (the renderer resets a
+            // frame slot's arena only after that slot's frame finished).
             unsafe {
                 self.shared
                     .device
@@ -90,9 +99,10 @@ impl DescriptorArena {
 
 impl Drop for DescriptorArena {
     fn drop(&mut self) {
-        // Arenas are dropped by their owner after its frames completed.
+        // Deferred like every other object, so an arena dropped while its
+        // last frame is in flight does not free sets the GPU still reads.
         for pool in self.pools.drain(..) {
-            unsafe { self.shared.device.destroy_descriptor_pool(pool, None) };
+            self.shared.defer_destroy(Garbage::DescriptorPool(pool));
         }
     }
 }
@@ -182,6 +192,11 @@ impl DescriptorWriter {
                     .buffer_info(std::slice::from_ref(info)),
             );
         }
+        // SAFETY: every write borrows one element of `self.images` or `self.buffers`, which
+        // outlive the call; the caller passes a set of this device whose layout has these bindings
+        // with these types, and live views, samplers and buffers (the contract of
+        // `DescriptorWriter`: the passes write sets they just allocated, with resources of the
+        // frame).
         unsafe { device.update_descriptor_sets(&writes, &[]) };
     }
 }

@@ -225,6 +225,7 @@ pub(crate) enum Garbage {
     PipelineLayout(vk::PipelineLayout),
     DescriptorSetLayout(vk::DescriptorSetLayout),
     QueryPool(vk::QueryPool),
+    DescriptorPool(vk::DescriptorPool),
     Memory(Allocation),
 }
 
@@ -270,6 +271,8 @@ impl Shared {
     }
 
     fn completed(&self) -> u64 {
+        // SAFETY: `timeline` is the timeline semaphore `finish_parts` created on `device`; only
+        // `Shared::drop` destroys it, so it is alive while `self` is.
         unsafe { self.device.get_semaphore_counter_value(self.timeline) }.unwrap_or(0)
     }
 
@@ -296,7 +299,9 @@ impl Shared {
             }
         };
         // SAFETY: the timeline shows the GPU finished every submission that
-        // could reference the object.
+        // could reference the object (it was queued with the last submitted
+        // value when its owner dropped it), and each object is queued once,
+        // by the one owner that created it, so it is destroyed exactly once.
         unsafe {
             match object {
                 Garbage::Buffer(b, a) => {
@@ -313,6 +318,7 @@ impl Shared {
                 Garbage::PipelineLayout(p) => d.destroy_pipeline_layout(p, None),
                 Garbage::DescriptorSetLayout(l) => d.destroy_descriptor_set_layout(l, None),
                 Garbage::QueryPool(q) => d.destroy_query_pool(q, None),
+                Garbage::DescriptorPool(p) => d.destroy_descriptor_pool(p, None),
                 Garbage::Memory(a) => free(Some(a)),
             }
         }
@@ -329,6 +335,8 @@ impl Shared {
             .object_handle(handle)
             .object_name(&name);
         // Naming is best effort: a failure only loses a debug label.
+        // SAFETY: every caller passes a handle it just created on this device, and `info` borrows
+        // `name`, a CString that outlives the call.
         let _ = unsafe { debug.set_debug_utils_object_name(&info) };
     }
 }
@@ -336,6 +344,8 @@ impl Shared {
 impl Drop for Shared {
     fn drop(&mut self) {
         if self.owns_device {
+            // SAFETY: we own the device and the last `Arc<Shared>` is dropping, so no other thread
+            // can be using it.
             unsafe {
                 let _ = self.device.device_wait_idle();
             }
@@ -347,6 +357,8 @@ impl Drop for Shared {
             let info = vk::SemaphoreWaitInfo::default()
                 .semaphores(&semaphores)
                 .values(&values);
+            // SAFETY: the timeline is ours and alive until the end of this drop; `info` borrows
+            // local arrays that outlive the wait.
             let _ = unsafe { self.device.wait_semaphores(&info, u64::MAX) };
         }
         self.collect(u64::MAX);
@@ -361,6 +373,11 @@ impl Drop for Shared {
             }
             drop(allocator);
         }
+        // SAFETY: the waits above mean the GPU is done with everything we submitted and
+        // `collect(u64::MAX)` destroyed every deferred object; the allocator is dropped, so
+        // nothing uses the pool, the timeline or (when we own them) the device and instance any
+        // more. Children go before their parents: pool and semaphore, device, messenger, instance.
+        // The messenger's user data, `self.log`, is a field still alive here.
         unsafe {
             self.device
                 .destroy_command_pool(*lock(&self.once_pool), None);
@@ -525,6 +542,8 @@ impl Gpu {
             debug_utils,
             capture_messages,
         } = raw;
+        // SAFETY: the caller of `from_raw` guarantees (its # Safety) that `instance` and
+        // `physical_device` are valid handles of one instance; the call only reads properties.
         let props = unsafe { instance.get_physical_device_properties(physical_device) };
         let name = props
             .device_name_as_c_str()
@@ -541,6 +560,9 @@ impl Gpu {
         let mut f2 = vk::PhysicalDeviceFeatures2::default()
             .push_next(&mut f12)
             .push_next(&mut f13);
+        // SAFETY: the caller of `from_raw` guarantees (its # Safety) that `instance` and
+        // `physical_device` are valid handles of one instance; `f2`'s chain points to `f12` and
+        // `f13`, locals alive for the call.
         unsafe { instance.get_physical_device_features2(physical_device, &mut f2) };
         if f13.dynamic_rendering == 0 || f13.synchronization2 == 0 || f12.timeline_semaphore == 0 {
             return Err(unsuitable(
@@ -548,6 +570,8 @@ impl Gpu {
             ));
         }
         let families =
+            // SAFETY: the caller of `from_raw` guarantees (its # Safety) that `instance` and
+            // `physical_device` are valid handles of one instance; the call only reads properties.
             unsafe { instance.get_physical_device_queue_family_properties(physical_device) };
         let graphics = families.get(queue_family as usize).is_some_and(|q| {
             q.queue_flags
@@ -566,6 +590,7 @@ impl Gpu {
             false,
             Vec::new(),
         )?;
+        // SAFETY: `instance` is valid (the caller's `from_raw` contract).
         info.index = unsafe { instance.enumerate_physical_devices() }
             .ok()
             .and_then(|all| all.iter().position(|&p| p == physical_device))
@@ -592,6 +617,10 @@ impl Gpu {
         let debug_instance = if debug_utils && capture_messages {
             let loader = ash::ext::debug_utils::Instance::new(&entry, &instance);
             let messenger =
+                // SAFETY: `instance` is valid (the caller's `from_raw` contract) and was created
+                // with debug utils (`debug_utils`); the messenger's user data points into `log`,
+                // which is moved into `Shared` and so outlives the messenger, destroyed in
+                // `Shared::drop` or below.
                 unsafe { loader.create_debug_utils_messenger(&messenger_info(&log), None) }
                     .vk("vkCreateDebugUtilsMessengerEXT", "application instance")?;
             info.validation = true;
@@ -623,6 +652,8 @@ impl Gpu {
             )),
             Err(e) => {
                 if let Some((loader, messenger)) = debug_instance {
+                    // SAFETY: `messenger` was created above on this instance and nothing else has
+                    // seen it yet.
                     unsafe { loader.destroy_debug_utils_messenger(messenger, None) };
                 }
                 Err(e)
@@ -679,12 +710,15 @@ impl Gpu {
     /// creates it with the Vulkan 1.3 features the renderer requires.
     pub fn new(options: &DeviceOptions) -> Result<Self> {
         let entry =
+            // SAFETY: loading libvulkan runs its initialisers; the loader is the system's Vulkan
+            // loader, which supports being loaded into a process like this.
             unsafe { ash::Entry::load() }.map_err(|e| DeviceError::Loader(e.to_string()))?;
         let validation = options
             .validation
             .or_else(|| env_flag(VALIDATION_ENV))
             .unwrap_or(false);
 
+        // SAFETY: `entry` holds the loaded global entry points; the call takes no handles.
         let layers = unsafe { entry.enumerate_instance_layer_properties() }
             .vk("vkEnumerateInstanceLayerProperties", "instance")?;
         let has_layer = layers
@@ -693,6 +727,8 @@ impl Gpu {
         if validation && !has_layer {
             return Err(DeviceError::ValidationLayerMissing);
         }
+        // SAFETY: `entry` holds the loaded global entry points; `None` asks for the
+        // implementation's own extensions.
         let instance_exts = unsafe { entry.enumerate_instance_extension_properties(None) }
             .vk("vkEnumerateInstanceExtensionProperties", "instance")?;
         let debug_utils = has_extension(&instance_exts, ash::ext::debug_utils::NAME);
@@ -737,13 +773,22 @@ impl Gpu {
             create = create.push_next(&mut features).push_next(&mut messenger_ci);
         }
         let instance =
+            // SAFETY: `create` and its chain borrow locals (`app`, the name arrays, `features`,
+            // `messenger_ci`) that outlive the call; every layer and extension named was checked
+            // to be present above; `messenger_ci`'s user data points into `log`, which lives on in
+            // `Shared` until the instance is destroyed.
             unsafe { entry.create_instance(&create, None) }.vk("vkCreateInstance", "instance")?;
 
         let debug_instance = if debug_utils && validation {
             let loader = ash::ext::debug_utils::Instance::new(&entry, &instance);
+            // SAFETY: `instance` was just created with `VK_EXT_debug_utils` enabled
+            // (`debug_utils`); the user data points into `log`, which `Shared` keeps until the
+            // messenger is destroyed.
             match unsafe { loader.create_debug_utils_messenger(&messenger_info(&log), None) } {
                 Ok(m) => Some((loader, m)),
                 Err(e) => {
+                    // SAFETY: the instance was created above, nothing created from it survives
+                    // (the messenger failed) and no other thread has it.
                     unsafe { instance.destroy_instance(None) };
                     return Err(e).vk("vkCreateDebugUtilsMessengerEXT", "instance");
                 }
@@ -763,6 +808,9 @@ impl Gpu {
         match result {
             Ok(parts) => Ok(Self::assemble(entry, instance, debug_instance, parts, true)),
             Err(e) => {
+                // SAFETY: creating the device failed, so nothing else was made from this instance;
+                // the messenger and the instance were created above and are destroyed once, child
+                // first.
                 unsafe {
                     if let Some((d, m)) = debug_instance {
                         d.destroy_debug_utils_messenger(m, None);
@@ -779,11 +827,14 @@ impl Gpu {
         wanted: Option<&str>,
         required_extensions: &[&'static CStr],
     ) -> Result<(Candidate, Vec<String>)> {
+        // SAFETY: `instance` is the live instance `new` created and passed down.
         let physicals = unsafe { instance.enumerate_physical_devices() }
             .vk("vkEnumeratePhysicalDevices", "instance")?;
         let mut suitable = Vec::new();
         let mut rejected = Vec::new();
         for (index, &physical) in physicals.iter().enumerate() {
+            // SAFETY: `physical` was just enumerated from the live `instance`; the call only
+            // reads.
             let props = unsafe { instance.get_physical_device_properties(physical) };
             let name = props
                 .device_name_as_c_str()
@@ -794,13 +845,18 @@ impl Gpu {
             let mut f2 = vk::PhysicalDeviceFeatures2::default()
                 .push_next(&mut f12)
                 .push_next(&mut f13);
+            // SAFETY: `physical` was enumerated from the live `instance`; `f2`'s chain points to
+            // `f12` and `f13`, locals alive for the call.
             unsafe { instance.get_physical_device_features2(physical, &mut f2) };
             let families =
+                // SAFETY: `physical` was enumerated from the live `instance`; the call only reads.
                 unsafe { instance.get_physical_device_queue_family_properties(physical) };
             let family = families.iter().position(|q| {
                 q.queue_flags
                     .contains(vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE)
             });
+            // SAFETY: `physical` was enumerated from the live `instance`; `None`-layer query of
+            // its extensions.
             let exts = unsafe { instance.enumerate_device_extension_properties(physical) }
                 .unwrap_or_default();
             let missing = required_extensions
@@ -881,11 +937,14 @@ impl Gpu {
         validation: bool,
         alternatives: Vec<String>,
     ) -> Result<DeviceInfo> {
+        // SAFETY: `physical` belongs to the live `instance` (chosen by `select`, or the `from_raw`
+        // caller's handle).
         let props0 = unsafe { instance.get_physical_device_properties(physical) };
         let name = props0
             .device_name_as_c_str()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
+        // SAFETY: `physical` belongs to the live `instance`; the call only reads.
         let exts = unsafe { instance.enumerate_device_extension_properties(physical) }
             .vk("vkEnumerateDeviceExtensionProperties", name.clone())?;
         let mut f11 = vk::PhysicalDeviceVulkan11Features::default();
@@ -893,6 +952,8 @@ impl Gpu {
         let mut f2 = vk::PhysicalDeviceFeatures2::default()
             .push_next(&mut f11)
             .push_next(&mut f12);
+        // SAFETY: `physical` belongs to the live `instance`; `f2`'s chain points to `f11` and
+        // `f12`, locals alive for the call.
         unsafe { instance.get_physical_device_features2(physical, &mut f2) };
         let core = f2.features;
         let features = OptionalFeatures {
@@ -915,9 +976,14 @@ impl Gpu {
         let mut props2 = vk::PhysicalDeviceProperties2::default()
             .push_next(&mut props11)
             .push_next(&mut props12);
+        // SAFETY: `physical` belongs to the live `instance` and supports Vulkan 1.3 (checked
+        // before `describe` is called), so the 1.1 and 1.2 property structs in `props2`'s chain
+        // are known to it; they are locals alive for the call.
         unsafe { instance.get_physical_device_properties2(physical, &mut props2) };
         let props = props2.properties;
+        // SAFETY: `physical` belongs to the live `instance`; the call only reads.
         let families = unsafe { instance.get_physical_device_queue_family_properties(physical) };
+        // SAFETY: the same physical device of the live `instance`; the call only reads.
         let mem = unsafe { instance.get_physical_device_memory_properties(physical) };
         let limits = KeyLimits {
             max_image_dimension_2d: props.limits.max_image_dimension2_d,
@@ -1008,6 +1074,8 @@ impl Gpu {
             .maintenance4(true);
         let mut f13 = vk::PhysicalDeviceVulkan13Features::default();
         let mut q2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f13);
+        // SAFETY: `physical` was chosen from the live `instance`; `q2`'s chain points to `f13`, a
+        // local alive for the call.
         unsafe { instance.get_physical_device_features2(physical, &mut q2) };
         if f13.maintenance4 == 0 {
             e13 = e13.maintenance4(false);
@@ -1027,8 +1095,13 @@ impl Gpu {
             .enabled_features(&enabled_core)
             .push_next(&mut e12)
             .push_next(&mut e13);
+        // SAFETY: `physical` supports Vulkan 1.3 with dynamic rendering, synchronization2 and
+        // timeline semaphores (checked by `select`), and maintenance4 is enabled only when
+        // supported; the optional core features requested come from `describe`'s supported set;
+        // `create` borrows locals that outlive the call; the extensions were checked by `select`.
         let device = unsafe { instance.create_device(physical, &create, None) }
             .vk("vkCreateDevice", c.name.clone())?;
+        // SAFETY: queue 0 of `c.queue_family` exists: `create` asked for one queue of that family.
         let queue = unsafe { device.get_device_queue(c.queue_family, 0) };
         let parts = Self::finish_parts(
             &instance,
@@ -1046,6 +1119,8 @@ impl Gpu {
                 .collect(),
         );
         if parts.is_err() {
+            // SAFETY: `finish_parts` failed and destroyed what it created, so nothing else uses
+            // the device we created above.
             unsafe { device.destroy_device(None) };
         }
         parts
@@ -1089,6 +1164,9 @@ impl Gpu {
         let mut timeline_type = vk::SemaphoreTypeCreateInfo::default()
             .semaphore_type(vk::SemaphoreType::TIMELINE)
             .initial_value(0);
+        // SAFETY: `device` is a live device with timeline semaphores enabled (required of both
+        // `create_device` and `from_raw`); the type info in the chain is a local alive for the
+        // call.
         let timeline = unsafe {
             device.create_semaphore(
                 &vk::SemaphoreCreateInfo::default().push_next(&mut timeline_type),
@@ -1102,6 +1180,8 @@ impl Gpu {
                 return Err(e).vk("vkCreateSemaphore", "timeline");
             }
         };
+        // SAFETY: `device` is live and `queue_family` is one of its queue families (the queue was
+        // taken from it).
         let pool = unsafe {
             device.create_command_pool(
                 &vk::CommandPoolCreateInfo::default()
@@ -1116,6 +1196,7 @@ impl Gpu {
         let once_pool = match pool {
             Ok(p) => p,
             Err(e) => {
+                // SAFETY: the timeline was created just above and has not been used.
                 unsafe { device.destroy_semaphore(timeline, None) };
                 drop(allocator);
                 return Err(e).vk("vkCreateCommandPool", "one-shot pool");
@@ -1221,6 +1302,9 @@ impl Gpu {
     /// [`label_text`]), for callers that label the same passes every frame.
     pub fn begin_label_c(&self, cmd: vk::CommandBuffer, name: &CStr) {
         if let Some(debug) = &self.shared.debug_device {
+            // SAFETY: `debug_device` exists only when the instance has debug utils; the caller
+            // records into `cmd`, a command buffer of this device in the recording state (the
+            // contract of `begin_label`), and `name` outlives the call.
             unsafe {
                 debug.cmd_begin_debug_utils_label(
                     cmd,
@@ -1233,6 +1317,8 @@ impl Gpu {
     /// Closes the label region opened by [`Self::begin_label`].
     pub fn end_label(&self, cmd: vk::CommandBuffer) {
         if let Some(debug) = &self.shared.debug_device {
+            // SAFETY: `cmd` is the recording command buffer in which the caller opened the label
+            // (the contract of `end_label`).
             unsafe { debug.cmd_end_debug_utils_label(cmd) };
         }
     }
@@ -1273,6 +1359,11 @@ impl Gpu {
             .command_buffer_infos(&cmds)
             .wait_semaphore_infos(waits)
             .signal_semaphore_infos(&signal);
+        // SAFETY: `queue` is our queue, locked so no other thread submits at once (Vulkan requires
+        // external synchronisation); the caller passes command buffers of this device that have
+        // finished recording and semaphores it owns; `submit` borrows `cmds` and `signal`, locals
+        // alive for the call; the timeline value is one past the last one, as timeline signals
+        // must increase.
         unsafe {
             self.shared
                 .device
@@ -1291,6 +1382,8 @@ impl Gpu {
         let info = vk::SemaphoreWaitInfo::default()
             .semaphores(&semaphores)
             .values(&values);
+        // SAFETY: the timeline is alive while `self` is, and `info` borrows local arrays that
+        // outlive the wait.
         unsafe { self.shared.device.wait_semaphores(&info, u64::MAX) }
             .vk("vkWaitSemaphores", "timeline")?;
         self.collect_garbage();
@@ -1341,6 +1434,8 @@ impl Gpu {
         let create = crate::resources::image_create_info(info);
         let query = vk::DeviceImageMemoryRequirements::default().create_info(&create);
         let mut out = vk::MemoryRequirements2::default();
+        // SAFETY: `query` borrows `create`, a valid image description (`image_create_info`), and
+        // `out` is a local; the call creates nothing. Vulkan 1.3 makes this entry point core.
         unsafe {
             self.shared
                 .device
@@ -1361,6 +1456,8 @@ impl Gpu {
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         let query = vk::DeviceBufferMemoryRequirements::default().create_info(&create);
         let mut out = vk::MemoryRequirements2::default();
+        // SAFETY: `query` borrows `create`, a valid buffer description, and `out` is a local; the
+        // call creates nothing. Vulkan 1.3 makes this entry point core.
         unsafe {
             self.shared
                 .device
@@ -1383,8 +1480,12 @@ impl Gpu {
             .level(vk::CommandBufferLevel::PRIMARY)
             .command_buffer_count(1);
         let cmd =
+            // SAFETY: `pool` is our one-shot pool, locked for the whole of `run_once`, so no other
+            // thread allocates from or records in it meanwhile (command pools need external
+            // synchronisation).
             unsafe { d.allocate_command_buffers(&alloc) }.vk("vkAllocateCommandBuffers", label)?[0];
         let result = (|| {
+            // SAFETY: `cmd` was just allocated from `pool` and is in the initial state.
             unsafe {
                 d.begin_command_buffer(
                     cmd,
@@ -1396,6 +1497,7 @@ impl Gpu {
             self.begin_label(cmd, label);
             record(d, cmd);
             self.end_label(cmd);
+            // SAFETY: `cmd` is recording: it began above and `record` only records into it.
             unsafe { d.end_command_buffer(cmd) }.vk("vkEndCommandBuffer", label)?;
             let value = self.submit(&[cmd], &[])?;
             let semaphores = [self.shared.timeline];
@@ -1403,8 +1505,14 @@ impl Gpu {
             let info = vk::SemaphoreWaitInfo::default()
                 .semaphores(&semaphores)
                 .values(&values);
+            // SAFETY: the timeline is alive while `self` is; `info` borrows local arrays that
+            // outlive the wait.
             unsafe { d.wait_semaphores(&info, u64::MAX) }.vk("vkWaitSemaphores", label)
         })();
+        // SAFETY: `cmd` is not pending: either the wait above saw it finish,
+        // or recording or submission failed so the GPU never got it (a failed
+        // wait means a lost device, where nothing is pending any more).
+        // `pool` is still locked and `cmd` came from it.
         unsafe { d.free_command_buffers(*pool, &[cmd]) };
         drop(pool);
         self.collect_garbage();

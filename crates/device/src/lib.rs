@@ -16,6 +16,9 @@
 //!
 //! Errors are one enum, [`DeviceError`], whose messages name the object or file.
 
+// Every unsafe block says why it is sound (issue 15); keep it that way.
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 mod descriptors;
 mod error;
 mod gpu;

@@ -32,6 +32,9 @@ impl PipelineCache {
             .as_ref()
             .and_then(|p| std::fs::read(p).ok())
             .unwrap_or_default();
+        // SAFETY: the device is alive while `gpu` is; the create info borrows `bytes` for the
+        // call, and the driver validates initial data against its own header (size, vendor,
+        // device, UUID) and ignores data it does not recognise.
         let create = |bytes: &[u8]| unsafe {
             gpu.device().create_pipeline_cache(
                 &vk::PipelineCacheCreateInfo::default().initial_data(bytes),
@@ -60,6 +63,8 @@ impl PipelineCache {
         let Some(path) = &self.path else {
             return Ok(());
         };
+        // SAFETY: `self.raw` is our cache, alive until `Drop`; ash sizes the returned vector with
+        // the two-call idiom.
         let data = unsafe { self.shared.device.get_pipeline_cache_data(self.raw) }
             .vk("vkGetPipelineCacheData", "pipeline cache")?;
         let io = |source| crate::DeviceError::Io {
@@ -80,6 +85,8 @@ impl Drop for PipelineCache {
         if let Err(e) = self.save() {
             tracing::warn!("pipeline cache not saved: {e}");
         }
+        // SAFETY: `self.raw` is ours and destroyed once; pipeline creation only uses a cache
+        // during the call, so no pipeline depends on it afterwards.
         unsafe { self.shared.device.destroy_pipeline_cache(self.raw, None) };
     }
 }
@@ -104,6 +111,8 @@ impl PipelineLayout {
         let d = gpu.device();
         let mut layouts = Vec::new();
         for (i, bindings) in sets.iter().enumerate() {
+            // SAFETY: the device is alive while `gpu` is; the create info borrows `bindings` for
+            // the call.
             let created = unsafe {
                 d.create_descriptor_set_layout(
                     &vk::DescriptorSetLayoutCreateInfo::default().bindings(bindings),
@@ -132,6 +141,8 @@ impl PipelineLayout {
         if push_constant_bytes > 0 {
             info = info.push_constant_ranges(&ranges);
         }
+        // SAFETY: `info` borrows `layouts`, all created just above on this device, and `ranges`;
+        // both outlive the call.
         let raw = match unsafe { d.create_pipeline_layout(&info, None) } {
             Ok(l) => l,
             Err(e) => {
@@ -201,11 +212,31 @@ impl Pipeline {
 
     /// Binds the pipeline in `cmd`.
     pub fn bind(&self, device: &ash::Device, cmd: vk::CommandBuffer) {
+        // SAFETY: the caller records into `cmd`, a command buffer of `device` in the recording
+        // state (the contract of every recording helper here: the frame executor and `run_once`
+        // hand out only such buffers); the pipeline is alive while `self` is, and its destruction
+        // is deferred until the GPU has finished with it.
         unsafe { device.cmd_bind_pipeline(cmd, self.bind_point, self.raw) };
     }
 
     /// Pushes `data` as push constants at offset 0.
+    ///
+    /// # Panics
+    /// When `data` is empty, not a multiple of 4 bytes or longer than the
+    /// layout's push constants: the driver would copy past its storage.
     pub fn push_constants(&self, device: &ash::Device, cmd: vk::CommandBuffer, data: &[u8]) {
+        assert!(
+            !data.is_empty()
+                && data.len().is_multiple_of(4)
+                && data.len() as u64 <= u64::from(self.layout.push_constant_bytes()),
+            "{} bytes of push constants for a layout of {}",
+            data.len(),
+            self.layout.push_constant_bytes()
+        );
+        // SAFETY: the caller records into `cmd`, a command buffer of `device` in the recording
+        // state (the contract of every recording helper here: the frame executor and `run_once`
+        // hand out only such buffers); the push range of `self.layout` covers all stages from
+        // offset 0, and the assert above keeps `data` within it and a multiple of 4 bytes.
         unsafe {
             device.cmd_push_constants(cmd, self.layout.raw(), vk::ShaderStageFlags::ALL, 0, data)
         };
@@ -218,6 +249,10 @@ impl Pipeline {
         cmd: vk::CommandBuffer,
         sets: &[vk::DescriptorSet],
     ) {
+        // SAFETY: the caller records into `cmd`, a command buffer of `device` in the recording
+        // state (the contract of every recording helper here: the frame executor and `run_once`
+        // hand out only such buffers); the sets must match `self.layout`'s set layouts (the caller
+        // allocated them from `self.layout().set_layouts()`).
         unsafe {
             device.cmd_bind_descriptor_sets(cmd, self.bind_point, self.layout.raw(), 0, sets, &[])
         };
@@ -284,6 +319,8 @@ impl<'a> GraphicsDesc<'a> {
 }
 
 fn module(gpu: &Gpu, code: &[u32], name: &str) -> Result<vk::ShaderModule> {
+    // SAFETY: the device is alive while `gpu` is; `code` is SPIR-V from the shader compiler (every
+    // caller passes `ShaderCompiler` output), and the create info borrows it for the call.
     unsafe {
         gpu.device()
             .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(code), None)
@@ -304,6 +341,7 @@ pub fn graphics_pipeline(
     let fs = match desc.fragment.map(|f| module(gpu, f, name)).transpose() {
         Ok(f) => f,
         Err(e) => {
+            // SAFETY: `vs` was created just above and no pipeline uses it yet.
             unsafe { d.destroy_shader_module(vs, None) };
             return Err(e);
         }
@@ -370,7 +408,12 @@ pub fn graphics_pipeline(
         .dynamic_state(&dynamic)
         .layout(layout.raw())
         .push_next(&mut rendering);
+    // SAFETY: `info` and everything it points to (stages, state structs, `rendering`) are locals
+    // alive for the call; the modules and `layout` are alive; the create info asks only for state
+    // the device has: dynamic rendering (required), depth clamp only where the device has it.
     let result = unsafe { d.create_graphics_pipelines(cache.raw(), &[info], None) };
+    // SAFETY: pipeline creation has returned, and a pipeline does not need its shader modules
+    // afterwards; each module is destroyed once.
     unsafe {
         d.destroy_shader_module(vs, None);
         if let Some(fs) = fs {
@@ -406,7 +449,10 @@ pub fn compute_pipeline(
     let info = vk::ComputePipelineCreateInfo::default()
         .stage(stage)
         .layout(layout.raw());
+    // SAFETY: `info` borrows `stage`, alive for the call; `cs` and `layout` are alive.
     let result = unsafe { d.create_compute_pipelines(cache.raw(), &[info], None) };
+    // SAFETY: pipeline creation has returned, and a pipeline does not need its shader module
+    // afterwards.
     unsafe { d.destroy_shader_module(cs, None) };
     let raw = result
         .map_err(|(_, e)| e)

@@ -26,6 +26,8 @@ impl TimestampPool {
             .query_type(vk::QueryType::TIMESTAMP)
             .query_count(capacity);
         let raw =
+            // SAFETY: the device is alive while `gpu` is; `capacity` is non-zero and the queue has
+            // timestamps (checked above).
             unsafe { gpu.device().create_query_pool(&info, None) }.vk("vkCreateQueryPool", name)?;
         gpu.set_name(raw, name);
         let valid_mask = if limits.timestamp_valid_bits >= 64 {
@@ -49,6 +51,10 @@ impl TimestampPool {
 
     /// Resets all queries; record before the first [`Self::write`] of a frame.
     pub fn reset(&self, device: &ash::Device, cmd: vk::CommandBuffer) {
+        // SAFETY: the caller records into `cmd`, a command buffer of `device` in the recording
+        // state (the contract of the recording helpers; the frame executor hands out only such
+        // buffers); the pool is alive (its destruction is deferred past the GPU's use) and the
+        // range is the whole pool.
         unsafe { device.cmd_reset_query_pool(cmd, self.raw, 0, self.capacity) };
     }
 
@@ -61,6 +67,11 @@ impl TimestampPool {
         index: u32,
     ) {
         if index < self.capacity {
+            // SAFETY: the caller records into `cmd`, a command buffer of `device` in the recording
+            // state (the contract of the recording helpers; the frame executor hands out only such
+            // buffers); `index` is inside the pool (checked above); timestamps are written outside
+            // render passes or at any stage the queue supports, and the queue has timestamp bits
+            // (checked in `new`).
             unsafe { device.cmd_write_timestamp2(cmd, stage, self.raw, index) };
         }
     }
@@ -74,6 +85,9 @@ impl TimestampPool {
         }
         let mut data = vec![[0u64; 2]; count as usize];
         let flags = vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WITH_AVAILABILITY;
+        // SAFETY: `self.raw` is alive; `data` has `count` elements of two u64, which is exactly
+        // the stride of `TYPE_64 | WITH_AVAILABILITY` results, and `count` is at most the pool's
+        // capacity. Without WAIT a query not yet written reads as unavailable instead of blocking.
         let result = unsafe {
             self.shared
                 .device

@@ -103,16 +103,23 @@ impl Buffer {
             .size(size)
             .usage(usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // SAFETY: the device is alive while `gpu` is; `info` describes a non-empty exclusive
+        // buffer (size checked above).
         let raw = unsafe { d.create_buffer(&info, None) }.vk("vkCreateBuffer", name)?;
+        // SAFETY: `raw` was just created on this device.
         let requirements = unsafe { d.get_buffer_memory_requirements(raw) };
         let allocation = match allocate(shared, name, requirements, memory, true) {
             Ok(a) => a,
             Err(e) => {
+                // SAFETY: `raw` was just created, has no memory and was never used.
                 unsafe { d.destroy_buffer(raw, None) };
                 return Err(e);
             }
         };
         if let Err(e) =
+            // SAFETY: `allocation` was made for `requirements` of this very buffer, so its memory
+            // type, offset alignment and size suit it, and the buffer has no memory yet; the
+            // allocation is kept with the buffer and freed only after it (see `Drop`).
             unsafe { d.bind_buffer_memory(raw, allocation.memory(), allocation.offset()) }
         {
             shared.defer_destroy(Garbage::Buffer(raw, Some(allocation)));
@@ -144,7 +151,10 @@ impl Buffer {
             .size(size)
             .usage(usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // SAFETY: the device is alive while `gpu` is; `info` describes a non-empty exclusive
+        // buffer (size checked above).
         let raw = unsafe { shared.device.create_buffer(&info, None) }.vk("vkCreateBuffer", name)?;
+        // SAFETY: `raw` was just created on this device.
         let requirements = unsafe { shared.device.get_buffer_memory_requirements(raw) };
         shared.set_name(raw, name);
         Ok(Self {
@@ -412,6 +422,8 @@ impl Image {
         if info.usage.is_empty() {
             return bad("no usage flags".into());
         }
+        // SAFETY: the instance and physical device are `gpu`'s own, alive while it is; the call
+        // only queries.
         let props = unsafe {
             gpu.instance().get_physical_device_image_format_properties(
                 gpu.physical_device(),
@@ -437,16 +449,23 @@ impl Image {
         let shared = &gpu.shared;
         let d = &shared.device;
         let raw =
+            // SAFETY: `validate` checked the description against the device's limits and format
+            // support, so the create info is valid; the device is alive while `gpu` is.
             unsafe { d.create_image(&image_create_info(&info), None) }.vk("vkCreateImage", name)?;
+        // SAFETY: `raw` was just created on this device.
         let requirements = unsafe { d.get_image_memory_requirements(raw) };
         let allocation = match allocate(shared, name, requirements, Memory::GpuOnly, false) {
             Ok(a) => a,
             Err(e) => {
+                // SAFETY: `raw` was just created, has no memory and was never used.
                 unsafe { d.destroy_image(raw, None) };
                 return Err(e);
             }
         };
         if let Err(e) =
+            // SAFETY: `allocation` was made for `requirements` of this very image, so its memory
+            // type, offset alignment and size suit it, and the image has no memory yet; the
+            // allocation is kept with the image and freed only after it (see `Drop`).
             unsafe { d.bind_image_memory(raw, allocation.memory(), allocation.offset()) }
         {
             shared.defer_destroy(Garbage::Image(raw, Some(allocation)));
@@ -474,8 +493,11 @@ impl Image {
     ) -> Result<(Self, vk::MemoryRequirements)> {
         Self::validate(gpu, name, &info)?;
         let shared = &gpu.shared;
+        // SAFETY: `validate` checked the description against the device's limits and format
+        // support, so the create info is valid; the device is alive while `gpu` is.
         let raw = unsafe { shared.device.create_image(&image_create_info(&info), None) }
             .vk("vkCreateImage", name)?;
+        // SAFETY: `raw` was just created on this device.
         let requirements = unsafe { shared.device.get_image_memory_requirements(raw) };
         shared.set_name(raw, name);
         Ok((
@@ -673,7 +695,7 @@ fn check_bind(
     // `offset + size` fits in the block, so this sum fits in the memory.
     let absolute = base + offset;
     let alignment = requirements.alignment.max(1);
-    if absolute % alignment != 0 {
+    if !absolute.is_multiple_of(alignment) {
         return Err(BindProblem::Misaligned {
             offset,
             absolute,
@@ -724,6 +746,9 @@ impl ImageView {
             .view_type(view_type)
             .format(info.format)
             .subresource_range(range);
+        // SAFETY: the caller passes a live image of this device described by `info` (the contract
+        // of `ImageView::new`: `of` passes an `Image` it borrows, the executor its own transients
+        // and imports) and a `range` inside it; the create info borrows only locals.
         let raw = unsafe { gpu.device().create_image_view(&create, None) }
             .vk("vkCreateImageView", name)?;
         gpu.set_name(raw, name);
@@ -772,6 +797,8 @@ impl std::fmt::Debug for Sampler {
 impl Sampler {
     /// Creates a sampler from a full description.
     pub fn new(gpu: &Gpu, name: &str, info: &vk::SamplerCreateInfo<'_>) -> Result<Self> {
+        // SAFETY: the device is alive while `gpu` is; `info` is a borrowed create info, so every
+        // pointer in it (a `push_next` chain) is alive for the call.
         let raw = unsafe { gpu.device().create_sampler(info, None) }.vk("vkCreateSampler", name)?;
         gpu.set_name(raw, name);
         Ok(Self {

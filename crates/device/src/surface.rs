@@ -85,6 +85,9 @@ impl Surface {
         display: RawDisplayHandle,
         window: RawWindowHandle,
     ) -> Result<Self> {
+        // SAFETY: the caller guarantees (this function's # Safety) that `display` and `window`
+        // name a live display and window that outlive the surface, and that the instance has the
+        // surface extensions for that display (`with_presentation`).
         let raw = unsafe {
             ash_window::create_surface(gpu.entry(), gpu.instance(), display, window, None)
         }
@@ -95,6 +98,8 @@ impl Surface {
             loader,
             raw,
         };
+        // SAFETY: `raw` was just created on this context's instance, and the physical device and
+        // queue family are this context's.
         let supported = unsafe {
             surface.loader.get_physical_device_surface_support(
                 gpu.physical_device(),
@@ -120,6 +125,8 @@ impl Surface {
 
     /// The surface's current capabilities (extent limits, usage, image counts).
     pub fn capabilities(&self) -> Result<vk::SurfaceCapabilitiesKHR> {
+        // SAFETY: `self.raw` is alive until `Drop` and belongs to the instance of `self.gpu`'s
+        // physical device.
         unsafe {
             self.loader
                 .get_physical_device_surface_capabilities(self.gpu.physical_device(), self.raw)
@@ -129,6 +136,8 @@ impl Surface {
 
     /// Formats the surface supports.
     pub fn formats(&self) -> Result<Vec<vk::SurfaceFormatKHR>> {
+        // SAFETY: `self.raw` is alive until `Drop` and belongs to the instance of `self.gpu`'s
+        // physical device.
         unsafe {
             self.loader
                 .get_physical_device_surface_formats(self.gpu.physical_device(), self.raw)
@@ -138,6 +147,8 @@ impl Surface {
 
     /// Present modes the surface supports.
     pub fn present_modes(&self) -> Result<Vec<vk::PresentModeKHR>> {
+        // SAFETY: `self.raw` is alive until `Drop` and belongs to the instance of `self.gpu`'s
+        // physical device.
         unsafe {
             self.loader
                 .get_physical_device_surface_present_modes(self.gpu.physical_device(), self.raw)
@@ -148,6 +159,9 @@ impl Surface {
 
 impl Drop for Surface {
     fn drop(&mut self) {
+        // SAFETY: nothing else holds the surface: a `Swapchain` owns its `Surface` as its last
+        // field, so its swapchain is destroyed before this runs; `self.gpu` keeps the instance
+        // alive.
         unsafe { self.loader.destroy_surface(self.raw, None) };
     }
 }
@@ -245,6 +259,8 @@ impl std::fmt::Debug for Swapchain {
 }
 
 fn semaphore(gpu: &Gpu, name: &str) -> Result<vk::Semaphore> {
+    // SAFETY: `gpu`'s device is alive while `gpu` is; a default create info makes a binary
+    // semaphore.
     let s = unsafe {
         gpu.device()
             .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
@@ -303,6 +319,8 @@ impl Swapchain {
     pub fn recreate(&mut self, extent: vk::Extent2D, vsync: bool) -> Result<()> {
         self.gpu.wait_idle()?;
         self.gpu
+            // SAFETY: the queue, locked by `with_queue`, is ours to use; waiting takes no other
+            // handle.
             .with_queue(|q| unsafe { self.gpu.device().queue_wait_idle(q) })
             .vk("vkQueueWaitIdle", "swapchain recreation")?;
         self.vsync = vsync;
@@ -365,10 +383,15 @@ impl Swapchain {
             .present_mode(present_mode)
             .clipped(true)
             .old_swapchain(old);
+        // SAFETY: the surface is alive (owned by `self`), `old` is our current swapchain or null,
+        // and the create info stays within the capabilities just queried (count, extent, usage,
+        // composite alpha) with a format and present mode the surface offers; the queue is idle,
+        // so nothing uses `old` any more.
         let raw = unsafe { self.loader.create_swapchain(&create, None) }
             .vk("vkCreateSwapchainKHR", "window")?;
         self.destroy_swapchain();
         self.raw = raw;
+        // SAFETY: `raw` was just created by this loader.
         self.images = unsafe { self.loader.get_swapchain_images(raw) }
             .vk("vkGetSwapchainImagesKHR", "window")?;
         for (i, &image) in self.images.iter().enumerate() {
@@ -406,12 +429,18 @@ impl Swapchain {
 
     fn destroy_present_semaphores(&mut self) {
         for s in self.present.drain(..) {
+            // SAFETY: every caller waits for the queue to go idle first (`recreate`, `Drop`), so
+            // no submission or present still waits on these semaphores; each is destroyed once, as
+            // it is drained.
             unsafe { self.gpu.device().destroy_semaphore(s, None) };
         }
     }
 
     fn destroy_swapchain(&mut self) {
         if self.raw != vk::SwapchainKHR::null() {
+            // SAFETY: `self.raw` was created by this loader and the queue is idle (both callers
+            // wait first), so no acquired image is in use; a retired swapchain may be destroyed
+            // once its replacement exists.
             unsafe { self.loader.destroy_swapchain(self.raw, None) };
             self.raw = vk::SwapchainKHR::null();
             self.images.clear();
@@ -432,6 +461,9 @@ impl Swapchain {
             self.gpu.wait(last_wait)?;
         }
         let semaphore = self.acquire[slot].raw;
+        // SAFETY: the swapchain is non-null and alive; `semaphore` has no pending operation: the
+        // submission that last waited on it (`last_wait`) has finished, and `acquire`'s contract
+        // (every acquired frame is submitted waiting on `acquired`) means it is unsignaled again.
         let result = unsafe {
             self.loader
                 .acquire_next_image(self.raw, timeout_ns, semaphore, vk::Fence::null())
@@ -475,6 +507,10 @@ impl Swapchain {
             .image_indices(&indices);
         let result = self
             .gpu
+            // SAFETY: the queue is locked by `with_queue`; `info` borrows local arrays alive for
+            // the call; `frame` came from `acquire` on this swapchain (its private slot says so),
+            // so `frame.index` is an acquired image and `frame.present` the semaphore its
+            // submission signals.
             .with_queue(|q| unsafe { self.loader.queue_present(q, &info) });
         match result {
             Ok(suboptimal) => Ok(suboptimal || frame.suboptimal),
@@ -519,9 +555,13 @@ impl Drop for Swapchain {
         let _ = self.gpu.wait_idle();
         let _ = self
             .gpu
+            // SAFETY: the queue, locked by `with_queue`, is ours to use; waiting takes no other
+            // handle.
             .with_queue(|q| unsafe { self.gpu.device().queue_wait_idle(q) });
         self.destroy_present_semaphores();
         for a in self.acquire.drain(..) {
+            // SAFETY: the queue is idle (just above), so no submission waits on the acquire
+            // semaphores; each is destroyed once, as it is drained.
             unsafe { self.gpu.device().destroy_semaphore(a.raw, None) };
         }
         self.destroy_swapchain();

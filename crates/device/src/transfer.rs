@@ -29,6 +29,9 @@ fn image_barrier(
 
 fn barrier(d: &ash::Device, cmd: vk::CommandBuffer, b: vk::ImageMemoryBarrier2<'_>) {
     let barriers = [b];
+    // SAFETY: every caller passes the recording command buffer `run_once` gave it and a barrier on
+    // an image it borrows for the whole `run_once`; the dependency info borrows `barriers`, a
+    // local alive for the call.
     unsafe {
         d.cmd_pipeline_barrier2(
             cmd,
@@ -70,6 +73,9 @@ pub fn upload_buffer(
             dst_offset: 0,
             size: data.len() as u64,
         }];
+        // SAFETY: `cmd` is the recording command buffer `run_once` handed to this closure; `stage`
+        // (TRANSFER_SRC) and `buffer` (TRANSFER_DST) are alive until `run_once` has waited for the
+        // copy, and both hold `data.len()` bytes, the size of the region.
         unsafe { d.cmd_copy_buffer(cmd, stage.raw(), buffer.raw(), &region) };
         // Make the copy visible to every later reader of the buffer.
         let barriers = [vk::MemoryBarrier2::default()
@@ -77,6 +83,8 @@ pub fn upload_buffer(
             .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
             .dst_stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
             .dst_access_mask(vk::AccessFlags2::MEMORY_READ)];
+        // SAFETY: `cmd` is the recording command buffer `run_once` handed to this closure; the
+        // dependency info borrows `barriers`, a local alive for the call.
         unsafe {
             d.cmd_pipeline_barrier2(
                 cmd,
@@ -94,6 +102,18 @@ fn tight_size(image: &Image, name: &str) -> Result<u64> {
         reason: format!("no transfer support for format {:?}", info.format),
     })?;
     Ok(info.extent.width as u64 * info.extent.height as u64 * texel as u64)
+}
+
+/// Refuses a layer the image does not have: the copy would reach past its memory.
+fn check_layer(image: &Image, layer: u32) -> Result<()> {
+    let layers = image.info().array_layers;
+    if layer >= layers {
+        return Err(DeviceError::InvalidDescription {
+            name: image.name().into(),
+            reason: format!("layer {layer} of an image with {layers} layers"),
+        });
+    }
+    Ok(())
 }
 
 fn layer_range(image: &Image, layer: u32) -> vk::ImageSubresourceRange {
@@ -130,6 +150,7 @@ fn copy_region(image: &Image, layer: u32) -> vk::BufferImageCopy {
 /// Fills mip 0 of one layer of a freshly created image with tightly packed
 /// texels and leaves it in `SHADER_READ_ONLY_OPTIMAL` for fragment and compute sampling.
 pub fn upload_image(gpu: &Gpu, image: &Image, layer: u32, data: &[u8]) -> Result<()> {
+    check_layer(image, layer)?;
     let expected = tight_size(image, image.name())?;
     if data.len() as u64 != expected {
         return Err(DeviceError::SizeMismatch {
@@ -159,6 +180,11 @@ pub fn upload_image(gpu: &Gpu, image: &Image, layer: u32, data: &[u8]) -> Result
                 ),
             ),
         );
+        // SAFETY: `cmd` is the recording command buffer `run_once` handed to this closure; the
+        // barrier before moved the layer to TRANSFER_DST_OPTIMAL; `stage` holds exactly the
+        // tightly packed texels of mip 0 of that layer (checked against `tight_size` above),
+        // `layer` is one of the image's layers (checked above), and both resources are borrowed
+        // until `run_once` has waited.
         unsafe {
             d.cmd_copy_buffer_to_image(
                 cmd,
@@ -198,6 +224,7 @@ pub fn read_image(
     layer: u32,
     layout: vk::ImageLayout,
 ) -> Result<Vec<u8>> {
+    check_layer(image, layer)?;
     let size = tight_size(image, image.name())?;
     let readback = Buffer::new(
         gpu,
@@ -227,6 +254,10 @@ pub fn read_image(
                 ),
             ),
         );
+        // SAFETY: `cmd` is the recording command buffer `run_once` handed to this closure; the
+        // barrier before moved the layer to TRANSFER_SRC_OPTIMAL; `layer` exists (checked above)
+        // and `readback` holds exactly its tightly packed texels (`tight_size`); both are alive
+        // until `run_once` has waited.
         unsafe {
             d.cmd_copy_image_to_buffer(
                 cmd,
@@ -255,6 +286,8 @@ pub fn read_image(
             .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
             .dst_stage_mask(vk::PipelineStageFlags2::HOST)
             .dst_access_mask(vk::AccessFlags2::HOST_READ)];
+        // SAFETY: `cmd` is the recording command buffer `run_once` handed to this closure; the
+        // dependency info borrows `to_host`, a local alive for the call.
         unsafe {
             d.cmd_pipeline_barrier2(
                 cmd,
@@ -293,6 +326,8 @@ pub fn read_buffer(gpu: &Gpu, buffer: &Buffer) -> Result<Vec<u8>> {
             .src_access_mask(vk::AccessFlags2::MEMORY_WRITE)
             .dst_stage_mask(vk::PipelineStageFlags2::COPY)
             .dst_access_mask(vk::AccessFlags2::TRANSFER_READ)];
+        // SAFETY: `cmd` is the recording command buffer `run_once` handed to this closure; the
+        // dependency info borrows `before`, a local alive for the call.
         unsafe {
             d.cmd_pipeline_barrier2(cmd, &vk::DependencyInfo::default().memory_barriers(&before))
         };
@@ -301,12 +336,17 @@ pub fn read_buffer(gpu: &Gpu, buffer: &Buffer) -> Result<Vec<u8>> {
             dst_offset: 0,
             size: buffer.size(),
         }];
+        // SAFETY: `cmd` is the recording command buffer `run_once` handed to this closure;
+        // `buffer` and `readback` both hold `buffer.size()` bytes, the size of the region, and are
+        // alive until `run_once` has waited.
         unsafe { d.cmd_copy_buffer(cmd, buffer.raw(), readback.raw(), &region) };
         let after = [vk::MemoryBarrier2::default()
             .src_stage_mask(vk::PipelineStageFlags2::COPY)
             .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
             .dst_stage_mask(vk::PipelineStageFlags2::HOST)
             .dst_access_mask(vk::AccessFlags2::HOST_READ)];
+        // SAFETY: `cmd` is the recording command buffer `run_once` handed to this closure; the
+        // dependency info borrows `after`, a local alive for the call.
         unsafe {
             d.cmd_pipeline_barrier2(cmd, &vk::DependencyInfo::default().memory_barriers(&after))
         };

@@ -86,6 +86,12 @@ pub(crate) fn messenger_info(log: &ValidationLog) -> vk::DebugUtilsMessengerCrea
         .user_data(log.as_user_data())
 }
 
+/// The debug messenger's callback: records warnings and errors in the log.
+///
+/// # Safety
+/// Called by Vulkan only: `data` is null or valid for the call, with null or
+/// NUL-terminated strings, and `user_data` is null or the pointer from
+/// [`ValidationLog::as_user_data`] of a log that outlives the messenger.
 unsafe extern "system" fn on_message(
     severity: vk::DebugUtilsMessageSeverityFlagsEXT,
     _types: vk::DebugUtilsMessageTypeFlagsEXT,
@@ -96,7 +102,9 @@ unsafe extern "system" fn on_message(
         return vk::FALSE;
     }
     // SAFETY: Vulkan passes a valid callback-data pointer for the duration of
-    // the call; user_data is the Arc'd Mutex owned by the context's log.
+    // the call; user_data is the Arc'd Mutex owned by the context's log,
+    // which `Shared` keeps until after the messenger (or instance) is gone.
+    // Both are only read, and the Mutex serialises the writers.
     let (data, messages) = unsafe {
         (
             &*data,
@@ -107,6 +115,8 @@ unsafe extern "system" fn on_message(
         if p.is_null() {
             String::new()
         } else {
+            // SAFETY: the non-null strings of the callback data are
+            // NUL-terminated and valid for the call (Vulkan's contract).
             unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
         }
     };
