@@ -258,6 +258,8 @@ impl Executor {
         let frames = options.frames_in_flight.max(1);
         let mut slots = Vec::with_capacity(frames);
         for i in 0..frames {
+            // SAFETY: the device is alive while `gpu` is, and `queue_family` is the family of the
+            // queue every slot submits to.
             let pool = unsafe {
                 gpu.device().create_command_pool(
                     &vk::CommandPoolCreateInfo::default()
@@ -276,9 +278,12 @@ impl Executor {
                 .command_pool(pool)
                 .level(vk::CommandBufferLevel::PRIMARY)
                 .command_buffer_count(1);
+            // SAFETY: `pool` was just created here and no other code has it yet,
+            // so nothing else allocates from it meanwhile.
             let cmd = match unsafe { gpu.device().allocate_command_buffers(&alloc) } {
                 Ok(c) => c[0],
                 Err(result) => {
+                    // SAFETY: `pool` was just created and nothing was allocated from it.
                     unsafe { gpu.device().destroy_command_pool(pool, None) };
                     return Err(DeviceError::Vulkan {
                         call: "vkAllocateCommandBuffers",
@@ -464,6 +469,10 @@ impl Executor {
                 result,
             }
         };
+        // SAFETY: the slot's previous frame has finished: `retire` above waited for its timeline
+        // value, so neither the pool nor `cmd` is pending and the pool may be reset; the pool is
+        // used by this slot only and `&mut self` keeps other threads out, as command pools
+        // require; after the reset `cmd` is in the initial state and may begin.
         unsafe {
             d.reset_command_pool(slot.pool, vk::CommandPoolResetFlags::empty())
                 .map_err(vk_err("vkResetCommandPool"))?;
@@ -519,6 +528,8 @@ impl Executor {
             }
         }
         record_barriers(d, cmd, &plan.final_barriers, &plan.resources, &resolver);
+        // SAFETY: `cmd` is recording: it began above and the passes only record into it (a failing
+        // pass stops the loop but leaves it recording).
         unsafe { d.end_command_buffer(cmd) }.map_err(vk_err("vkEndCommandBuffer"))?;
         if let Some(e) = failure {
             // Nothing was submitted: the set can be reused right away.
@@ -647,6 +658,8 @@ impl Drop for Executor {
         // Nothing may be destroyed while the GPU still uses it.
         let _ = self.gpu.wait_idle();
         for slot in &self.slots {
+            // SAFETY: `wait_idle` above waited for every submission, so no command buffer of these
+            // pools is pending; each pool is this executor's and destroyed once.
             unsafe { self.gpu.device().destroy_command_pool(slot.pool, None) };
         }
     }
@@ -830,5 +843,9 @@ fn record_barriers(
     let dependency = vk::DependencyInfo::default()
         .image_memory_barriers(&images)
         .buffer_memory_barriers(&buffers);
+    // SAFETY: `cmd` is the slot's command buffer, recording (only called between begin and end in
+    // `execute_synced`); the barriers name images and buffers the resolver found in this frame's
+    // transients or its checked imports (`check_imports`), which stay alive until the frame
+    // finishes; `dependency` borrows local vectors alive for the call.
     unsafe { d.cmd_pipeline_barrier2(cmd, &dependency) };
 }

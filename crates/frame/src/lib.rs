@@ -56,6 +56,9 @@
 //!    [`PassContext::new`] built from `&plan.passes[i]` and `&plan.resources`;
 //! 3. record `plan.final_barriers`.
 
+// Every unsafe block says why it is sound (issue 15); keep it that way.
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 pub mod access;
 pub mod alias;
 pub mod compile;
