@@ -12,6 +12,8 @@
 //!   directional occlusion, and the environment light), [`lighting`], [`tonemap`].
 //! - [`renderer`]: the facade that builds each frame's graph from
 //!   (scene, camera, [`settings::RenderSettings`]).
+//! - [`soak`]: long runs of changing settings that check memory stays flat
+//!   (the soak benchmark and the test suite's short soak).
 //! - [`target`]: application-owned render targets (the embedding API);
 //!   [`debug_view`]: cascades, atlas, shadow visibility, AO and bent normals
 //!   as images (`settings.debug_view`).
@@ -85,6 +87,7 @@ pub mod renderer;
 pub mod scene;
 pub mod settings;
 pub mod shadow;
+pub mod soak;
 pub mod target;
 pub mod tonemap;
 
