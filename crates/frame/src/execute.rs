@@ -155,6 +155,17 @@ pub struct MemoryStats {
     pub transient_sets: usize,
 }
 
+/// Frames that compiled their graph against frames that reused last
+/// frame's plan ([`ExecutorOptions::reuse_plans`]). A frame that failed
+/// before compiling counts in neither.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PlanStats {
+    /// Frames whose graph was compiled.
+    pub compiled: u64,
+    /// Frames that reused the cached plan.
+    pub reused: u64,
+}
+
 enum Physical {
     Image(device::Image),
     Buffer(device::Buffer),
@@ -246,6 +257,7 @@ pub struct Executor {
     history: Vec<FrameTimings>,
     memory: MemoryStats,
     plan_cache: Option<PlanCache>,
+    plans: PlanStats,
     /// Names of the cached plan's passes, shared with the slots that ran it.
     plan_names: Rc<Vec<String>>,
     /// The same names as debug labels.
@@ -316,6 +328,7 @@ impl Executor {
             history: Vec::new(),
             memory: MemoryStats::default(),
             plan_cache: None,
+            plans: PlanStats::default(),
             plan_names: Rc::default(),
             plan_labels: Vec::new(),
         })
@@ -428,8 +441,11 @@ impl Executor {
         let cache = self.plan_cache.take().filter(|_| self.options.reuse_plans);
         let compiled = graph.compile_reusing(&sizer, options, cache);
         *self.sizer_cache.borrow_mut() = sizer.cache.into_inner();
-        let (mut plan, plan_reused, structure_hash) = compiled?;
-        if !plan_reused {
+        let (mut plan, plan_reused, plan_key) = compiled?;
+        if plan_reused {
+            self.plans.reused += 1;
+        } else {
+            self.plans.compiled += 1;
             self.plan_names = Rc::new(plan.passes.iter().map(|p| p.name.clone()).collect());
             self.plan_labels = plan.passes.iter().map(|p| label_text(&p.name)).collect();
         }
@@ -558,7 +574,7 @@ impl Executor {
             cpu,
         });
         slot.pass_names = self.plan_names.clone();
-        self.plan_cache = Some(plan.into_cache(structure_hash));
+        self.plan_cache = Some(plan.into_cache(plan_key));
         let submission = Submission {
             frame: self.frame,
             timeline_value: value,
@@ -596,6 +612,12 @@ impl Executor {
     /// Transient memory of the last frame.
     pub fn memory_stats(&self) -> MemoryStats {
         self.memory
+    }
+
+    /// How many frames compiled their graph and how many reused last
+    /// frame's plan, since the executor was created.
+    pub fn plan_stats(&self) -> PlanStats {
+        self.plans
     }
 
     fn transients_for(&mut self, plan: &CompiledGraph<'_>) -> Result<TransientSet, FrameError> {

@@ -16,24 +16,140 @@
 //! is assumed to answer the same for the same description and usage, which
 //! holds for one device. A graph with a declaration error is always
 //! compiled, so its error is reported.
+//!
+//! The hash is only the fast path: a 64-bit hash can collide, and a
+//! collision would hand a frame another graph's barriers and aliasing. So
+//! the cache also keeps an owned copy of the structure it hashed, and a
+//! hash hit is reused only if the new graph equals that copy field by
+//! field (compared in place, so a hit allocates nothing).
 
 use std::hash::{DefaultHasher, Hash, Hasher};
 
+use crate::access::Access;
 use crate::alias::MemorySizer;
 use crate::compile::{CompileOptions, CompiledGraph};
 use crate::error::GraphError;
 use crate::graph::Graph;
+use crate::resource::{ResourceDesc, ResourceId, ResourceState, SubresourceRange};
 
 /// The plan of the last compile, kept for the next frame.
 pub struct PlanCache {
-    hash: u64,
+    key: PlanKey,
     plan: CompiledGraph<'static>,
 }
 
 impl PlanCache {
     /// The structure hash the cached plan was compiled from.
     pub fn structure_hash(&self) -> u64 {
+        self.key.hash
+    }
+
+    /// Test hook: the same cache claiming structure hash `hash`, so tests
+    /// can simulate a hash collision (the structural comparison must then
+    /// refuse the plan). Never needed outside tests.
+    #[doc(hidden)]
+    pub fn with_forged_hash(mut self, hash: u64) -> Self {
+        self.key.hash = hash;
+        self
+    }
+}
+
+/// What a plan was compiled from: the structure hash and the structure
+/// itself, from [`Graph::compile_reusing`] for [`CompiledGraph::into_cache`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanKey {
+    hash: u64,
+    structure: Structure,
+}
+
+impl PlanKey {
+    /// The structure hash ([`Graph::structure_hash`]).
+    pub fn hash(&self) -> u64 {
         self.hash
+    }
+}
+
+/// An owned copy of everything [`Graph::structure_hash`] covers, in the
+/// same order, kept beside the cached plan to confirm a hash hit.
+#[derive(Debug, Clone, PartialEq)]
+struct Structure {
+    options: CompileOptions,
+    /// Name, description and import states (initial, final) per resource.
+    resources: Vec<(String, ResourceDesc, Option<ImportStates>)>,
+    passes: Vec<PassStructure>,
+    output_roots: Vec<u32>,
+    outputs: Vec<ResourceId>,
+}
+
+type ImportStates = (ResourceState, Option<ResourceState>);
+
+#[derive(Debug, Clone, PartialEq)]
+struct PassStructure {
+    name: String,
+    side_effect: bool,
+    accesses: Vec<(ResourceId, SubresourceRange, Access)>,
+}
+
+impl Structure {
+    fn of(graph: &Graph<'_>, options: CompileOptions) -> Self {
+        Structure {
+            options,
+            resources: graph
+                .resources
+                .iter()
+                .map(|r| {
+                    let import = r.import.as_ref().map(|i| (i.initial, i.final_state));
+                    (r.name.clone(), r.desc, import)
+                })
+                .collect(),
+            passes: graph
+                .passes
+                .iter()
+                .map(|p| PassStructure {
+                    name: p.name.clone(),
+                    side_effect: p.side_effect,
+                    accesses: p
+                        .accesses
+                        .iter()
+                        .map(|a| (a.resource, a.range, a.access))
+                        .collect(),
+                })
+                .collect(),
+            output_roots: graph.output_roots.clone(),
+            outputs: graph.outputs.clone(),
+        }
+    }
+
+    /// Whether `graph` compiled with `options` has exactly this structure
+    /// (compared in place: reusing a plan must not allocate).
+    fn matches(&self, graph: &Graph<'_>, options: CompileOptions) -> bool {
+        let resources_match = self.resources.len() == graph.resources.len()
+            && self
+                .resources
+                .iter()
+                .zip(&graph.resources)
+                .all(|((name, desc, import), r)| {
+                    *name == r.name
+                        && *desc == r.desc
+                        && *import == r.import.as_ref().map(|i| (i.initial, i.final_state))
+                });
+        let passes_match = self.passes.len() == graph.passes.len()
+            && self.passes.iter().zip(&graph.passes).all(|(s, p)| {
+                s.name == p.name
+                    && s.side_effect == p.side_effect
+                    && s.accesses.len() == p.accesses.len()
+                    && s.accesses
+                        .iter()
+                        .zip(&p.accesses)
+                        .all(|(&(resource, range, access), a)| {
+                            resource == a.resource && range == a.range && access == a.access
+                        })
+            });
+        self.options == options
+            && resources_match
+            && passes_match
+            && self.output_roots == graph.output_roots
+            && self.outputs == graph.outputs
     }
 }
 
@@ -74,18 +190,29 @@ impl<'a> Graph<'a> {
     }
 
     /// Compiles like [`Graph::compile_with`], or, when `cache` holds the
-    /// plan of a graph with the same structure, reuses it with this graph's
-    /// record closures and imported handles. Returns the plan, whether it
-    /// was reused, and its structure hash (for [`CompiledGraph::into_cache`]).
+    /// plan of a graph with the same structure (equal hash, then equal
+    /// structure field by field), reuses it with this graph's record
+    /// closures and imported handles. Returns the plan, whether it was
+    /// reused, and what it was compiled from (for [`CompiledGraph::into_cache`]).
     pub fn compile_reusing(
         mut self,
         sizer: &dyn MemorySizer,
         options: CompileOptions,
         cache: Option<PlanCache>,
-    ) -> Result<(CompiledGraph<'a>, bool, u64), GraphError> {
+    ) -> Result<(CompiledGraph<'a>, bool, PlanKey), GraphError> {
         let hash = self.structure_hash(options);
+        let cache = cache.filter(|c| {
+            if c.key.hash != hash {
+                return false;
+            }
+            let same = c.key.structure.matches(&self, options);
+            if !same {
+                tracing::warn!("frame graph structure hash {hash:#x} collided: compiling afresh");
+            }
+            same
+        });
         match cache {
-            Some(cache) if cache.hash == hash && self.errors.is_empty() => {
+            Some(cache) if self.errors.is_empty() => {
                 let mut plan = cache.plan;
                 for info in &mut plan.resources {
                     info.import = self.resources[info.id.index()].import;
@@ -95,9 +222,16 @@ impl<'a> Graph<'a> {
                     .iter()
                     .map(|p| self.passes[p.declaration_index].record.take())
                     .collect();
-                Ok((plan.with_records(records), true, hash))
+                Ok((plan.with_records(records), true, cache.key))
             }
-            _ => Ok((self.compile_with(sizer, options)?, false, hash)),
+            _ => {
+                // Copied only when compiling: a reused frame keeps the cached copy.
+                let key = PlanKey {
+                    hash,
+                    structure: Structure::of(&self, options),
+                };
+                Ok((self.compile_with(sizer, options)?, false, key))
+            }
         }
     }
 }
@@ -105,9 +239,9 @@ impl<'a> Graph<'a> {
 impl CompiledGraph<'_> {
     /// Keeps this plan for [`Graph::compile_reusing`] once its record
     /// closures have been taken (any left are dropped).
-    pub fn into_cache(self, structure_hash: u64) -> PlanCache {
+    pub fn into_cache(self, key: PlanKey) -> PlanCache {
         PlanCache {
-            hash: structure_hash,
+            key,
             plan: self.with_records(Vec::new()),
         }
     }
@@ -220,7 +354,7 @@ mod tests {
         v: Variation,
         markers: &[Rc<()>; 3],
         cache: Option<PlanCache>,
-    ) -> (CompiledGraph<'static>, bool, u64) {
+    ) -> (CompiledGraph<'static>, bool, PlanKey) {
         frame(v, markers)
             .compile_reusing(&Sizer, CompileOptions::default(), cache)
             .unwrap()
