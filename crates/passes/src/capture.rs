@@ -5,7 +5,7 @@
 
 use glam::{Mat4, Vec3, Vec4};
 use penumbra_device::ash::vk;
-use penumbra_device::{format_aspect, format_texel_size};
+use penumbra_device::{format_aspect, format_texel_size, DeviceError};
 use penumbra_frame::{Access, Graph, Handle};
 
 /// An image of the frame that can be read back.
@@ -34,11 +34,36 @@ pub(crate) fn copy_to_host(
     let Some(desc) = g.image_desc(image).copied() else {
         return;
     };
+    // The copy writes every texel of every layer: refuse a buffer it would
+    // overrun instead of writing past its end.
+    let needed = format_texel_size(desc.format).map(|t| {
+        u64::from(t)
+            * u64::from(desc.extent.width)
+            * u64::from(desc.extent.height)
+            * u64::from(desc.array_layers)
+    });
+    let available = g.buffer_desc(buffer).map_or(0, |b| b.size);
     let mut pass = g.add_pass(format!("capture.{target:?}").to_lowercase());
     pass.read(image, Access::TransferSrc);
     let buffer = pass.write(buffer, Access::TransferDst);
     pass.side_effect();
     pass.record(move |ctx| {
+        let name = format!("capture {target:?}");
+        let Some(needed) = needed else {
+            return Err(DeviceError::InvalidDescription {
+                name,
+                reason: format!("no readback support for format {:?}", desc.format),
+            }
+            .into());
+        };
+        if available < needed {
+            return Err(DeviceError::SizeMismatch {
+                name,
+                expected: needed,
+                actual: available,
+            }
+            .into());
+        }
         let region = vk::BufferImageCopy {
             image_subresource: vk::ImageSubresourceLayers {
                 aspect_mask: format_aspect(desc.format),
@@ -54,6 +79,12 @@ pub(crate) fn copy_to_host(
             ..Default::default()
         };
         let layout = ctx.layout(image)?;
+        // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the
+        // executor runs this pass; the executor recorded this pass's barriers
+        // first, so `image` is in `layout` (TRANSFER_SRC) and `buffer` ready
+        // for transfer writes; both are the pass's declared resources, alive
+        // until the frame finishes, and the buffer holds the `needed` bytes
+        // the region covers (checked above).
         unsafe {
             ctx.device.cmd_copy_image_to_buffer(
                 ctx.cmd,

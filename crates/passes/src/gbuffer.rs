@@ -185,6 +185,12 @@ pub fn gbuffer<'a>(
             },
         );
         let area = full_area(w, h);
+        // SAFETY: `cmd` is the frame's command buffer, recording while the executor runs this
+        // pass, and the executor's barriers put the three attachments, declared writes of this
+        // pass, in the attachment layouts named; their views live until the frame finishes; the
+        // rendering info borrows `colors` and `depth_attachment`, locals alive for the call, and
+        // `area` is the attachments' full extent. No rendering is active yet in this command
+        // buffer.
         unsafe {
             d.cmd_begin_rendering(
                 cmd,
@@ -214,6 +220,8 @@ pub fn gbuffer<'a>(
             pipeline.push_constants(d, cmd, bytemuck::bytes_of(&material.base_color.to_array()));
             scene.draw(d, cmd, draw);
         }
+        // SAFETY: the rendering begun above is still active in `cmd`, and nothing in between ended
+        // it.
         unsafe { d.cmd_end_rendering(cmd) };
         Ok(())
     });
@@ -259,6 +267,10 @@ pub(crate) fn draw_fullscreen(
         clear,
     )];
     let area = full_area(w, h);
+    // SAFETY: every caller passes the recording command buffer of the pass it records (the
+    // executor's) and a view of a declared colour-attachment write in COLOR_ATTACHMENT_OPTIMAL,
+    // sized `w`×`h`; `colors` outlives the call; no rendering is active in `cmd` (each pass begins
+    // and ends its own).
     unsafe {
         d.cmd_begin_rendering(
             cmd,
@@ -274,6 +286,9 @@ pub(crate) fn draw_fullscreen(
     if !push.is_empty() {
         pipeline.push_constants(d, cmd, push);
     }
+    // SAFETY: the rendering begun above is active, the pipeline (full-screen, no vertex input) and
+    // its set are bound, so the draw of 3 vertices reads nothing else; then the rendering ends in
+    // the same command buffer.
     unsafe {
         d.cmd_draw(cmd, 3, 1, 0, 0);
         d.cmd_end_rendering(cmd);
@@ -308,6 +323,9 @@ pub(crate) unsafe fn set_viewport(
         min_depth: 0.0,
         max_depth: 1.0,
     };
+    // SAFETY: the caller guarantees (this function's # Safety) that `cmd` is recording; `viewport`
+    // and `area` are locals alive for the calls, and every pipeline here has one viewport and one
+    // scissor as dynamic state.
     unsafe {
         d.cmd_set_viewport(cmd, 0, &[viewport]);
         d.cmd_set_scissor(cmd, 0, &[area]);

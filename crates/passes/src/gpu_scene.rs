@@ -67,7 +67,19 @@ impl GpuScene {
         let mut attributes: Vec<f32> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut draws = Vec::new();
-        for mesh in &scene.meshes {
+        for (m, mesh) in scene.meshes.iter().enumerate() {
+            // An index past the mesh's vertices would make the GPU fetch
+            // past the end of the vertex buffers.
+            if let Some(&bad) = mesh
+                .indices
+                .iter()
+                .find(|&&i| i as usize >= mesh.positions.len())
+            {
+                return Err(PassesError::InvalidSetting {
+                    name: format!("scene mesh {m}"),
+                    reason: format!("index {bad} but only {} vertices", mesh.positions.len()),
+                });
+            }
             let base = (positions.len() / 3) as i32;
             for (i, p) in mesh.positions.iter().enumerate() {
                 positions.extend_from_slice(&p.to_array());
@@ -169,6 +181,10 @@ impl GpuScene {
         cmd: vk::CommandBuffer,
         with_attributes: bool,
     ) {
+        // SAFETY: the caller passes a recording command buffer of this scene's device (the
+        // G-buffer and shadow passes pass the executor's); the buffers are owned by `self`, which
+        // outlives the frame (the renderer keeps the scene), were created with vertex and index
+        // usage, and the offsets are 0.
         unsafe {
             if with_attributes {
                 device.cmd_bind_vertex_buffers(
@@ -184,8 +200,26 @@ impl GpuScene {
         }
     }
 
-    /// Records one draw.
+    /// Records one draw, which must be one of [`Self::draws`] (their vertex
+    /// offsets are what keeps every fetched vertex inside the buffers).
+    ///
+    /// # Panics
+    /// When the draw's index range is not inside the index buffer.
     pub fn draw(&self, device: &ash::Device, cmd: vk::CommandBuffer, draw: &Draw) {
+        assert!(
+            u64::from(draw.first_index) + u64::from(draw.index_count) <= self.indices.size() / 4,
+            "draw of indices {}..+{} past the scene's {} indices",
+            draw.first_index,
+            draw.index_count,
+            self.indices.size() / 4
+        );
+        // SAFETY: the caller passes a recording command buffer inside an
+        // active rendering with a graphics pipeline bound and `bind_geometry`
+        // recorded (both passes that draw do so). The index range lies in the
+        // index buffer (asserted above), and `draw` is one of `self.draws`,
+        // whose indices `upload` checked against their mesh and whose vertex
+        // offset is that mesh's first vertex, so every vertex fetched is
+        // inside the vertex buffers.
         unsafe {
             device.cmd_draw_indexed(
                 cmd,

@@ -76,6 +76,9 @@
 //! `examples/embed` is a complete host (own instance, device, image,
 //! readback); `penumbra view` presents through `penumbra_device::surface`.
 
+// Every unsafe block says why it is sound (issue 15); keep it that way.
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 pub mod ao;
 pub mod capture;
 pub mod debug_view;

@@ -141,6 +141,8 @@ pub fn ensure_pipeline(
     if width == 0 || height == 0 || width > max || height > max {
         return bad(format!("extent {width}x{height} is empty or above {max}"));
     }
+    // SAFETY: the instance and physical device are `gpu`'s, alive while it is; the call only
+    // queries.
     let props = unsafe {
         gpu.instance()
             .get_physical_device_format_properties(gpu.physical_device(), target.format)

@@ -274,6 +274,14 @@ impl Environment {
         source: &EnvironmentImage,
     ) -> Result<Self, PassesError> {
         let (w, h) = (source.width, source.height);
+        // The upload copies w×h texels from the staging buffer: fewer would
+        // make the GPU read past its end.
+        if source.texels.len() as u64 != u64::from(w) * u64::from(h) {
+            return Err(PassesError::Environment {
+                name: name.into(),
+                reason: format!("{} texels for a {w}x{h} map", source.texels.len()),
+            });
+        }
         let mips = source.mip_levels();
         let image = Image::new(
             gpu,
@@ -477,6 +485,12 @@ fn upload_pass<'a>(
             ..Default::default()
         };
         let layout = ctx.layout(image)?;
+        // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
+        // pass, and the executor recorded the pass's barriers first; so mip 0 of `image` is in
+        // `layout` (TRANSFER_DST) and the staging buffer ready for transfer reads; both are
+        // declared by this pass and alive until the frame finishes; the staging buffer holds
+        // exactly the w×h RGBA16F texels the region covers (`load` checked the texel count and
+        // sized it from them).
         unsafe {
             ctx.device.cmd_copy_buffer_to_image(
                 ctx.cmd,
@@ -531,6 +545,10 @@ fn mip_pass<'a>(
         pipeline.bind_sets(d, ctx.cmd, &[set]);
         let push = [src_w, src_h, dst_w, dst_h];
         pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
+        // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
+        // pass, and the executor recorded the pass's barriers first; the compute pipeline and its
+        // set (views of the two declared mips) are bound above; the group counts cover the
+        // destination mip.
         unsafe { d.cmd_dispatch(ctx.cmd, dst_w.div_ceil(8), dst_h.div_ceil(8), 1) };
         Ok(())
     });
@@ -574,6 +592,10 @@ fn sh_pass<'a>(
         pipeline.bind(d, ctx.cmd);
         pipeline.bind_sets(d, ctx.cmd, &[set]);
         pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&[w, h, 0u32, 0u32]));
+        // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
+        // pass, and the executor recorded the pass's barriers first; the compute pipeline and its
+        // set (the declared mip 0 and SH buffer) are bound above; one workgroup computes all
+        // coefficients.
         unsafe { d.cmd_dispatch(ctx.cmd, 1, 1, 1) };
         Ok(())
     });

@@ -431,6 +431,10 @@ fn compute_pass<'a>(
         pipeline.bind(d, ctx.cmd);
         pipeline.bind_sets(d, ctx.cmd, &[set]);
         pipeline.push_constants(d, ctx.cmd, bytemuck::bytes_of(&push));
+        // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
+        // pass, and the executor recorded the pass's barriers first; the compute pipeline and its
+        // set (views of the pass's declared images and its uniforms) are bound above, and the
+        // group counts cover the target size.
         unsafe {
             d.cmd_dispatch(
                 ctx.cmd,

@@ -93,6 +93,10 @@ pub fn reduce<'a>(
             .write(ctx.device, set);
         pipeline.bind(ctx.device, ctx.cmd);
         pipeline.bind_sets(ctx.device, ctx.cmd, &[set]);
+        // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
+        // pass, and the executor recorded the pass's barriers first; the compute pipeline and its
+        // set (the declared depth, uniforms and result buffer) are bound above; the group counts
+        // cover the depth image.
         unsafe {
             ctx.device
                 .cmd_dispatch(ctx.cmd, w.div_ceil(16), h.div_ceil(16), 1)

@@ -188,6 +188,12 @@ fn tile_pass<'a>(
                 },
             },
         );
+        // SAFETY: `cmd` is the frame's command buffer, recording while the executor runs this
+        // pass, and the executor's barriers put the atlas, a declared write of this pass, in
+        // `ctx.layout(target)`; `area` is the tile's rectangle inside the atlas (the tile
+        // allocator hands out rectangles within it); `depth` outlives the call; the pipeline has
+        // depth bias as dynamic state, set here before any draw; no other rendering is active in
+        // `cmd`.
         unsafe {
             d.cmd_begin_rendering(
                 cmd,
@@ -207,6 +213,8 @@ fn tile_pass<'a>(
                 scene.draw(d, cmd, draw);
             }
         }
+        // SAFETY: the rendering begun above is still active in `cmd`, and nothing in between ended
+        // it.
         unsafe { d.cmd_end_rendering(cmd) };
         Ok(())
     });

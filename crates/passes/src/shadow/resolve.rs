@@ -266,6 +266,10 @@ fn resolve_pass<'a>(
             inputs.filter_radius.to_bits(),
         ];
         pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
+        // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
+        // pass, and the executor recorded the pass's barriers first; the compute pipeline and its
+        // set (the declared G-buffer, atlas, mask and buffers) are bound above; the group counts
+        // cover the mask's `w`×`h`×`layers`.
         unsafe { d.cmd_dispatch(ctx.cmd, w.div_ceil(8), h.div_ceil(8), layers) };
         Ok(())
     });
