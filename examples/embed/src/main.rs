@@ -15,6 +15,9 @@
 //! cargo run -p penumbra-embed-example -- --renderer-device   # let the renderer create the device
 //! ```
 
+// Every unsafe block says why it is sound (issue 15); keep it that way.
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 use anyhow::{bail, Context, Result};
 use ash::vk;
 use penumbra_device::{DeviceOptions, Gpu, OptionalFeatures, RawDevice};
@@ -74,6 +77,8 @@ struct Host {
 
 impl Host {
     fn new(validation: bool) -> Result<Self> {
+        // SAFETY: loading the system's Vulkan loader runs its initialisers, which support being
+        // loaded into a process like this; `entry` is kept in `Host` as long as the instance.
         let entry = unsafe { ash::Entry::load() }.context("loading libvulkan")?;
         let app = vk::ApplicationInfo::default()
             .application_name(c"penumbra embedding example")
@@ -84,14 +89,20 @@ impl Host {
             create = create.enabled_layer_names(&layers);
         }
         let instance =
+            // SAFETY: `create` borrows `app` and `layers` (a 'static C string), locals alive for
+            // the call; the layer is only asked for with `--validation`, whose users have it
+            // installed (creation fails cleanly otherwise).
             unsafe { entry.create_instance(&create, None) }.context("vkCreateInstance")?;
         // The first Vulkan 1.3 device with a graphics+compute queue.
         let mut choice = None;
+        // SAFETY: `instance` was just created and is alive until the end of `main`.
         for p in unsafe { instance.enumerate_physical_devices() }? {
+            // SAFETY: `p` was just enumerated from the live `instance`; the call only reads.
             let props = unsafe { instance.get_physical_device_properties(p) };
             if props.api_version < vk::API_VERSION_1_3 {
                 continue;
             }
+            // SAFETY: `p` was just enumerated from the live `instance`; the call only reads.
             let families = unsafe { instance.get_physical_device_queue_family_properties(p) };
             if let Some(i) = families.iter().position(|f| {
                 f.queue_flags
@@ -102,6 +113,7 @@ impl Host {
             }
         }
         let Some((physical, family)) = choice else {
+            // SAFETY: the instance was created above and nothing was made from it.
             unsafe { instance.destroy_instance(None) };
             bail!("no Vulkan 1.3 device with a graphics queue");
         };
@@ -120,7 +132,12 @@ impl Host {
             .push_next(&mut v12)
             .push_next(&mut v13);
         let device =
+            // SAFETY: `physical` is a Vulkan 1.3 device of the live instance, where timeline
+            // semaphores, dynamic rendering, synchronization2 and maintenance4 are all required
+            // features, so enabling them is valid; `create` borrows locals alive for the call;
+            // `family` is a graphics+compute family of `physical`.
             unsafe { instance.create_device(physical, &create, None) }.context("vkCreateDevice")?;
+        // SAFETY: `create` asked for one queue of `family`, so queue 0 exists.
         let queue = unsafe { device.get_device_queue(family, 0) };
         Ok(Self {
             entry,
@@ -160,6 +177,8 @@ fn memory_type(
     bits: u32,
     flags: vk::MemoryPropertyFlags,
 ) -> Result<u32> {
+    // SAFETY: `physical` belongs to the live `instance` (the host's or the renderer's own, from
+    // `raw_handles`); the call only reads.
     let props = unsafe { instance.get_physical_device_memory_properties(physical) };
     (0..props.memory_type_count)
         .find(|&i| {
@@ -192,7 +211,10 @@ fn create_image(
         .tiling(vk::ImageTiling::OPTIMAL)
         // COLOR_ATTACHMENT for the renderer, TRANSFER_SRC for our readback.
         .usage(vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC);
+    // SAFETY: `device` is alive until the end of `main`; `info` describes a valid 2D colour image
+    // with usages lavapipe and every Vulkan 1.3 device support for RGBA8 sRGB.
     let image = unsafe { device.create_image(&info, None) }?;
+    // SAFETY: `image` was just created on `device`.
     let req = unsafe { device.get_image_memory_requirements(image) };
     let alloc = vk::MemoryAllocateInfo::default()
         .allocation_size(req.size)
@@ -202,7 +224,11 @@ fn create_image(
             req.memory_type_bits,
             vk::MemoryPropertyFlags::DEVICE_LOCAL,
         )?);
+    // SAFETY: `alloc` asks for the image's own size in a memory type its requirements allow
+    // (`memory_type`).
     let memory = unsafe { device.allocate_memory(&alloc, None) }?;
+    // SAFETY: `memory` was allocated for exactly this image's requirements, so offset 0 is aligned
+    // and large enough; the image has no memory yet.
     unsafe { device.bind_image_memory(image, memory, 0) }?;
     Ok(HostImage { image, memory })
 }
@@ -219,6 +245,13 @@ fn read_back(
     (w, h): (u32, u32),
 ) -> Result<Vec<u8>> {
     let size = u64::from(w) * u64::from(h) * 4;
+    // SAFETY: every handle here is created in this block on the live `device` and destroyed in it
+    // after the fence says the GPU is done. The image is in TRANSFER_SRC_OPTIMAL and idle: the
+    // renderer's last frame left it there and `main` waited for that frame (`wait`, `finish`)
+    // before calling this. The copy covers `w`×`h` RGBA8 texels, the `size` bytes of `buffer`; the
+    // queue is submitted to only through `gpu.with_queue`, which serialises it with the renderer.
+    // The mapping covers `size` bytes of host-coherent memory that the GPU finished writing
+    // (fence), and is read into a Vec before it is unmapped.
     unsafe {
         let buffer = device.create_buffer(
             &vk::BufferCreateInfo::default()
@@ -323,8 +356,10 @@ fn main() -> Result<()> {
         Some(Host::new(o.validation)?)
     };
     let gpu = match &host {
-        // SAFETY: the host's objects outlive `gpu` and everything made from it
-        // (they are destroyed at the end of main, after the renderer).
+        // SAFETY: the host's objects outlive `gpu` and everything made from it (they are destroyed
+        // at the end of main, after the renderer), they are valid and created as `RawDevice` asks
+        // (Vulkan 1.3 with dynamic rendering, synchronization2 and timeline semaphores, a
+        // graphics+compute family), and the host uses the queue only through `gpu.with_queue`.
         Some(h) => unsafe { Gpu::from_raw(h.raw()) }?,
         None => Gpu::new(&DeviceOptions {
             validation: Some(o.validation),
@@ -397,6 +432,8 @@ fn main() -> Result<()> {
     println!("wrote {} ({}x{})", o.out, o.size.0, o.size.1);
 
     drop(renderer);
+    // SAFETY: the renderer is dropped and its last frame finished (`wait` above), so nothing uses
+    // the host image any more; image and memory are destroyed once, image first.
     unsafe {
         raw.device.destroy_image(target_image.image, None);
         raw.device.free_memory(target_image.memory, None);
@@ -404,6 +441,8 @@ fn main() -> Result<()> {
     drop(gpu);
     if let Some(h) = host {
         // The renderer is gone; the host still owns (and now destroys) its objects.
+        // SAFETY: `gpu` and everything made from it are gone, the queue is idle after the wait,
+        // and the device goes before the instance it came from.
         unsafe {
             h.device.device_wait_idle()?;
             h.device.destroy_device(None);

@@ -5,6 +5,9 @@
 //! - `penumbra info`: the Vulkan device, driver, limits and optional features.
 //! - `penumbra view SCENE`: the interactive viewer (see `view.rs`).
 
+// Every unsafe block says why it is sound (issue 15); keep it that way.
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use penumbra_device::{DeviceOptions, Gpu};

@@ -314,7 +314,8 @@ impl App {
         let options = self.options.clone().with_presentation(display)?;
         let gpu = Gpu::new(&options).context("creating the Vulkan device")?;
         // SAFETY: the window outlives the surface: `Viewer` drops the
-        // swapchain (which owns the surface) before the window.
+        // swapchain (which owns the surface) before the window; `gpu` was
+        // created with `with_presentation` for this very display.
         let surface = unsafe { Surface::new(&gpu, display, handle) }?;
         let inner = window.inner_size();
         let extent = vk::Extent2D {

@@ -37,6 +37,8 @@
 //! stderr is a terminal.
 
 #![warn(missing_docs)]
+// Every unsafe block says why it is sound (issue 15); keep it that way.
+#![warn(clippy::undocumented_unsafe_blocks)]
 
 mod cache;
 pub mod metrics;

@@ -5,6 +5,9 @@
 //! Usage: `cargo run -p penumbra-scenegen [-- [--out DIR] [NAME...]]`, where
 //! NAME is one of `bench room street crevices demo sky` (default: all).
 
+// Every unsafe block says why it is sound (issue 15); keep it that way.
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 mod glb;
 mod scenes;
 mod shapes;
