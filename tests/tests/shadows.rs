@@ -119,17 +119,153 @@ fn atlas_holds_32_spot_lights() {
     assert_no_validation_messages(&gpu);
 }
 
+/// A spot light's tile follows the light's size on screen: walking the
+/// camera towards the light the tile grows, step by step, up to the atlas
+/// budget and no further; walking back it shrinks to the smallest tile.
+/// Every frame's side is what the planner's rule gives for the light's
+/// projected size `s` (the diameter of its sphere of influence in pixels):
+/// with hysteresis `h` a side `T` is kept while `T/(2h) < s <= T*h`, so a
+/// side strictly between the floor and the budget satisfies exactly that.
+#[test]
+fn atlas_tile_follows_the_lights_size_on_screen() {
+    use penumbra_passes::shadow::atlas::DEFAULT_HYSTERESIS as H;
+    let gpu = validated_gpu();
+    let light = Vec3::new(0.0, 1.5, 0.0);
+    let range = 2.0;
+    let spot = Light {
+        name: "spot".into(),
+        kind: LightKind::Spot {
+            position: light,
+            direction: Vec3::NEG_Y,
+            range: Some(range),
+            inner_cone: 0.5,
+            outer_cone: 0.7,
+        },
+        color: Vec3::ONE,
+        intensity: 20.0,
+        source_radius: 0.0,
+    };
+    let yfov = 1.0f32;
+    // The camera walks along one line towards the light, always facing it.
+    let away = Vec3::new(0.3, 0.5, 1.0).normalize();
+    let camera_at = |d: f32| Camera::looking_at("walk", light + away * d, light, yfov);
+    let scene = scene(
+        vec![
+            ground(8.0, 0),
+            cuboid("box", Vec3::new(0.0, 0.25, 0.0), Vec3::splat(0.25), 1),
+        ],
+        vec![spot],
+        camera_at(60.0),
+    );
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    // A small image with a large resolution scale, so the light's size on
+    // screen spans tiles from the floor (32) past the smallest budget (256).
+    let size = 64u32;
+    let mut s = settings(size, ShadowFilter::Hard);
+    s.shadows.atlas_size = 256;
+    s.shadows.resolution_scale = 8.0;
+    let (budget, floor) = (s.shadows.atlas_size, s.shadows.min_tile);
+    let screen = size as f32 * s.shadows.resolution_scale;
+    let pixels_per_tangent = screen / (2.0 * (0.5 * yfov).tan());
+    let on_screen = |d: f32| (2.0 * (range / d).asin().tan() * pixels_per_tangent).min(screen);
+    let approach = [
+        128.0f32, 96.0, 64.0, 48.0, 32.0, 24.0, 16.0, 12.0, 8.0, 6.0, 4.0, 3.0,
+    ];
+    let walk: Vec<f32> = approach
+        .iter()
+        .chain(approach.iter().rev().skip(1))
+        .copied()
+        .collect();
+    let mut sides = Vec::new();
+    for (step, &d) in walk.iter().enumerate() {
+        renderer.capture(&camera_at(d), &s).unwrap();
+        let stats = renderer.shadow_stats();
+        assert_eq!(stats.tiles.len(), 1, "distance {d}: {stats:?}");
+        assert_eq!(stats.atlas_budget, budget);
+        let t = stats.tiles[0].size;
+        let px = on_screen(d);
+        eprintln!("step {step}: camera {d:>4} m from the light, {px:>6.1} px on screen: tile {t}");
+        assert!(
+            t.is_power_of_two() && (floor..=budget).contains(&t),
+            "distance {d}: tile {t} outside {floor}..={budget}"
+        );
+        let side = t as f32;
+        if t == budget {
+            assert!(
+                px > side / (2.0 * H),
+                "distance {d}: {px:.1} px on screen got the whole budget {t}"
+            );
+        } else if t == floor {
+            assert!(
+                px <= side * H,
+                "distance {d}: {px:.1} px on screen got only the floor {t}"
+            );
+        } else {
+            assert!(
+                side / (2.0 * H) < px && px <= side * H,
+                "distance {d}: tile {t} does not follow {px:.1} px on screen"
+            );
+        }
+        sides.push(t);
+    }
+    let (closer, farther) = sides.split_at(approach.len());
+    assert!(
+        closer.windows(2).all(|w| w[0] <= w[1]),
+        "walking closer, the tile shrank: {closer:?}"
+    );
+    let back: Vec<u32> = std::iter::once(closer[closer.len() - 1])
+        .chain(farther.iter().copied())
+        .collect();
+    assert!(
+        back.windows(2).all(|w| w[0] >= w[1]),
+        "walking away, the tile grew: {back:?}"
+    );
+    assert_eq!(closer[0], floor, "far away the light should get the floor");
+    assert_eq!(
+        closer[closer.len() - 1],
+        budget,
+        "close up the light should get the whole budget"
+    );
+    assert_eq!(
+        back[back.len() - 1],
+        floor,
+        "walking away, the tile stayed large"
+    );
+    let mut distinct = sides.clone();
+    distinct.sort_unstable();
+    distinct.dedup();
+    assert!(
+        distinct.len() >= 4,
+        "the tile should pass through the sizes in between: {sides:?}"
+    );
+    assert_no_validation_messages(&gpu);
+}
+
 /// Stable cascades: moving the camera the cascades are fitted to in
-/// sub-texel steps changes no shadow pixel; the tight fit does (the
-/// shimmer stable fitting removes).
+/// sub-texel steps changes no shadow pixel. The tight fit, whose texel grid
+/// slides with the camera, changes pixels along the shadow edges at most
+/// steps: the shimmer stable fitting removes. Both sides are asserted, so
+/// a stable fit that loses its snapping fails, and so does a tight fit
+/// that became snapped.
 /// 1.3 mm per step along an oblique direction: a fraction of a cascade
 /// texel (the finest cascades' texels are several mm).
 const STEP: f32 = 0.0013;
 
+/// What sub-texel motion of the cascade fit did to a scene's sun mask.
+#[derive(Debug)]
+struct Shimmer {
+    /// Pixels that differ from the previous step, summed over the steps.
+    changed: usize,
+    /// Steps whose mask differs from the previous step's.
+    steps_changed: usize,
+    /// Steps taken.
+    steps: usize,
+}
+
 #[test]
-fn stable_cascades_do_not_shimmer() {
+fn stable_cascades_do_not_shimmer_and_tight_ones_do() {
     let gpu = validated_gpu();
-    let changed = |name: &str, fit: CascadeFit| {
+    let shimmer = |name: &str, fit: CascadeFit| {
         let scene = Scene::builtin(name).unwrap();
         let camera = scene.cameras[0].clone();
         let mut renderer = Renderer::new(&gpu, &scene).unwrap();
@@ -140,8 +276,12 @@ fn stable_cascades_do_not_shimmer() {
             .iter()
             .position(|l| matches!(l.kind, LightKind::Directional { .. }))
             .unwrap();
-        let mut reference: Option<Vec<f32>> = None;
-        let mut changed = 0;
+        let mut previous: Option<Vec<f32>> = None;
+        let mut result = Shimmer {
+            changed: 0,
+            steps_changed: 0,
+            steps: 0,
+        };
         for step in 0..12 {
             let offset = Vec3::new(0.8, 0.3, 0.5).normalize() * (step as f32 * STEP);
             s.shadows.cascades.fit_offset = offset.to_array();
@@ -149,29 +289,38 @@ fn stable_cascades_do_not_shimmer() {
                 .capture_frame(&camera, &s, &[CaptureTarget::ShadowMask])
                 .unwrap();
             let mask = frame.shadow_visibility.unwrap().swap_remove(sun);
-            match &reference {
-                None => reference = Some(mask),
-                Some(r) => changed += r.iter().zip(&mask).filter(|(a, b)| a != b).count(),
+            if let Some(p) = &previous {
+                let changed = p.iter().zip(&mask).filter(|(a, b)| a != b).count();
+                result.changed += changed;
+                result.steps_changed += usize::from(changed > 0);
+                result.steps += 1;
             }
+            previous = Some(mask);
         }
-        changed
+        eprintln!("{name}, {fit:?} fit: {result:?}");
+        result
     };
+    let stable_bench = shimmer("bench", CascadeFit::Stable);
+    let stable_street = shimmer("street", CascadeFit::Stable);
+    let tight_street = shimmer("street", CascadeFit::Tight);
+    let tight_bench = shimmer("bench", CascadeFit::Tight);
     assert_eq!(
-        changed("bench", CascadeFit::Stable),
-        0,
+        stable_bench.changed, 0,
         "stable cascades shimmered on bench"
     );
     assert_eq!(
-        changed("street", CascadeFit::Stable),
-        0,
+        stable_street.changed, 0,
         "stable cascades shimmered on street"
     );
-    // On the street the slices lie inside the scene, so the tight fit
-    // follows the camera and shimmers: the failure stable fitting removes.
-    assert!(
-        changed("street", CascadeFit::Tight) > 0,
-        "the tight fit should move with the camera"
-    );
+    // The tight fit's bounds follow the camera by a fraction of a texel each
+    // step, so its texel grid slides and edge pixels flip at (nearly) every
+    // step: at least three steps in four, two pixels a step on average.
+    for (name, tight) in [("bench", &tight_bench), ("street", &tight_street)] {
+        assert!(
+            4 * tight.steps_changed >= 3 * tight.steps && tight.changed >= 2 * tight.steps,
+            "{name}: the tight fit should shimmer under sub-texel motion: {tight:?}"
+        );
+    }
     assert_no_validation_messages(&gpu);
 }
 
@@ -373,14 +522,32 @@ fn automatic_bias_holds_at_every_elevation() {
     assert_no_validation_messages(&gpu);
 }
 
-/// The classic fixed biases fail where they are known to: a constant
-/// depth offset, tuned for steep light, shows acne at grazing light.
-/// Every mode's numbers are the depth-resolution sweep (recorded for the
-/// benchmark report, with the automatic mode's 0.5% limit).
+/// Each classic fixed bias, on its recorded curve against the sun's
+/// elevation, fails where theory says it does and holds where it should
+/// (a box resting on a plane; acne and peter-panning in % of the ground
+/// away from the exact shadow's edge, the base gap in pixels):
+/// - constant: one depth offset cannot follow the receiver's depth slope
+///   across a texel, which grows as cot(elevation): acne covers the ground
+///   at grazing light and fades to nothing as the light gets steep;
+/// - slope-scaled: the hardware bias grows with that slope, so it holds
+///   where the constant one fails (no acne at any elevation), at the price
+///   of pushing the caster's own faces back: the shadow detaches from the
+///   box's base by a fraction of a pixel that a constant bias does not show;
+/// - normal offset: a one-texel offset along the normal exceeds the
+///   half-texel depth slope at every angle (no acne anywhere), but lifts
+///   the lookup point, which shortens the shadow by offset/tan(elevation):
+///   peter-panning that appears as the light comes down (the far end of a
+///   2°-10° shadow lies outside the view) and vanishes under steep light;
+/// - receiver plane: the plane's own depth gradient is exact on a planar
+///   receiver, so on this ground it holds at every elevation, grazing
+///   included, with neither acne nor a detached shadow.
+///
+/// The numbers are recorded as the depth-bias sweeps of the benchmark
+/// report, with the automatic mode (checked by
+/// [`automatic_bias_holds_at_every_elevation`]) beside them.
 #[test]
-fn fixed_biases_fail_at_grazing_light() {
+fn fixed_bias_curves_fail_and_hold_where_theory_says() {
     let gpu = validated_gpu();
-    let mut worst_constant_acne = 0.0f32;
     let mut acne_sweep = Sweep::new(
         "bias-acne",
         "Shadow acne against light elevation, per bias mode",
@@ -402,28 +569,114 @@ fn fixed_biases_fail_at_grazing_light() {
         "mean gap (pixels)",
     )
     .with_threshold(1.0);
+    // Per mode, the curve in ELEVATIONS order: (acne %, peter-panning %, gap px).
+    let mut curves: Vec<(BiasMode, Vec<(f32, f32, f32)>)> = Vec::new();
     for mode in BiasMode::ALL {
+        let mut curve = Vec::new();
         for elevation in ELEVATIONS {
             let e = bias_errors(&gpu, mode, elevation);
-            let (acne, peter_pan) = (e.acne, e.peter_pan);
+            let (acne, peter_pan) = (e.acne * 100.0, e.peter_pan * 100.0);
             let series = format!("{mode:?}").to_lowercase();
-            acne_sweep.push(&series, elevation.into(), f64::from(acne) * 100.0);
-            gap_sweep.push(&series, elevation.into(), f64::from(peter_pan) * 100.0);
+            acne_sweep.push(&series, elevation.into(), acne.into());
+            gap_sweep.push(&series, elevation.into(), peter_pan.into());
             base_gap_sweep.push(&series, elevation.into(), e.gap_pixels.into());
             eprintln!(
-                "{mode:?}, elevation {elevation:>4}°: acne {:.3}%, peter-panning {:.3}%, base gap {:.2} px",
-                acne * 100.0,
-                peter_pan * 100.0,
+                "{mode:?}, elevation {elevation:>4}°: acne {acne:.3}%, peter-panning {peter_pan:.3}%, base gap {:.2} px",
                 e.gap_pixels
             );
-            if mode == BiasMode::Constant {
-                worst_constant_acne = worst_constant_acne.max(acne);
-            }
+            curve.push((acne, peter_pan, e.gap_pixels));
         }
+        curves.push((mode, curve));
     }
     sweeps::record(&acne_sweep);
     sweeps::record(&gap_sweep);
     sweeps::record(&base_gap_sweep);
+    let curve = |mode: BiasMode| {
+        let (_, c) = curves.iter().find(|(m, _)| *m == mode).unwrap();
+        ELEVATIONS.iter().copied().zip(c.iter().copied())
+    };
+    let grazing = |e: f32| e <= 10.0;
+    let steep = |e: f32| e >= 70.0;
+
+    // Constant: acne at grazing light, none under steep light, and never
+    // more acne as the light rises (half a percent of slack for noise).
+    for (e, (acne, peter_pan, _)) in curve(BiasMode::Constant) {
+        if grazing(e) {
+            assert!(acne > 10.0, "constant bias at {e}°: only {acne:.2}% acne");
+        }
+        if e >= 88.0 {
+            assert!(acne <= 0.5, "constant bias at {e}°: {acne:.2}% acne");
+        }
+        assert!(
+            peter_pan <= 0.5,
+            "constant bias at {e}°: {peter_pan:.2}% peter-panning"
+        );
+    }
+    let acne: Vec<f32> = curve(BiasMode::Constant).map(|(_, (a, _, _))| a).collect();
+    assert!(
+        acne.windows(2).all(|w| w[1] <= w[0] + 0.5),
+        "constant bias: acne should fall as the light rises: {acne:?}"
+    );
+
+    // Slope-scaled: no acne anywhere, where the constant bias fails too;
+    // the caster pushed back detaches the shadow, by less than a pixel.
+    for (e, (acne, peter_pan, gap)) in curve(BiasMode::SlopeScaled) {
+        assert!(acne <= 0.5, "slope-scaled bias at {e}°: {acne:.2}% acne");
+        assert!(
+            peter_pan <= 0.5,
+            "slope-scaled bias at {e}°: {peter_pan:.2}% peter-panning"
+        );
+        assert!(
+            gap <= 1.0,
+            "slope-scaled bias at {e}°: base gap {gap:.2} px"
+        );
+        if grazing(e) {
+            assert!(
+                gap > 0.05,
+                "slope-scaled bias at {e}°: the pushed-back caster should detach its shadow (gap {gap:.3} px)"
+            );
+        }
+    }
+    for (e, (_, _, gap)) in curve(BiasMode::Constant).filter(|(e, _)| grazing(*e)) {
+        assert!(
+            gap <= 0.01,
+            "constant bias at {e}°: base gap {gap:.3} px (the detachment should be the slope bias's)"
+        );
+    }
+
+    // Normal offset: no acne anywhere; peter-panning where the light is
+    // low enough to shorten the shadow visibly, none under steep light.
+    let mut worst = (0.0f32, 0.0f32);
+    for (e, (acne, peter_pan, gap)) in curve(BiasMode::NormalOffset) {
+        assert!(acne <= 0.5, "normal offset at {e}°: {acne:.2}% acne");
+        assert!(gap <= 1.0, "normal offset at {e}°: base gap {gap:.2} px");
+        if steep(e) {
+            assert!(
+                peter_pan <= 0.02,
+                "normal offset at {e}°: {peter_pan:.3}% peter-panning under steep light"
+            );
+        }
+        if peter_pan > worst.1 {
+            worst = (e, peter_pan);
+        }
+    }
+    assert!(
+        worst.1 >= 0.2 && worst.0 <= 35.0,
+        "normal offset: the shortened shadow should show as peter-panning at low light (worst {:.3}% at {}°)",
+        worst.1,
+        worst.0
+    );
+
+    // Receiver plane: exact on the planar ground at every elevation.
+    for (e, (acne, peter_pan, gap)) in curve(BiasMode::ReceiverPlane) {
+        assert!(acne <= 0.5, "receiver plane at {e}°: {acne:.2}% acne");
+        assert!(
+            peter_pan <= 0.5,
+            "receiver plane at {e}°: {peter_pan:.2}% peter-panning"
+        );
+        assert!(gap <= 1.0, "receiver plane at {e}°: base gap {gap:.2} px");
+    }
+
     // The gap measure sees peter-panning where there is some: a constant
     // bias a hundred times the default detaches the shadow from the box.
     let detached = BiasSettings {
@@ -434,10 +687,6 @@ fn fixed_biases_fail_at_grazing_light() {
     let gap = bias_errors_with(&gpu, detached, 20.0).gap_pixels;
     eprintln!("constant bias 0.05 at 20°: base gap {gap:.2} px");
     assert!(gap > 2.0, "an oversized bias shows a gap of only {gap} px");
-    assert!(
-        worst_constant_acne > 0.01,
-        "a constant bias should show acne at grazing light ({worst_constant_acne})"
-    );
     assert_no_validation_messages(&gpu);
 }
 
