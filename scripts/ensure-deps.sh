@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Installs what Penumbra needs from Debian 12 when it is missing:
 # the Vulkan loader, lavapipe (Mesa's CPU Vulkan driver, preferring the
-# bookworm-backports build), the Khronos validation layer, shaderc and glslang.
+# bookworm-backports build), the Khronos validation layer, shaderc and glslang,
+# and every tool and file the tests use (C/C++ compilers, fonts, Xvfb, xwd).
+# A test that finds one missing skips with a notice and fails under CI.
 # Runs apt through sudo when not root; otherwise prints the exact command.
 set -euo pipefail
 
@@ -19,6 +21,8 @@ command -v cc >/dev/null || missing+=(gcc)
 command -v c++ >/dev/null || missing+=(g++)
 # The viewer (`penumbra view`, winit on X11) and its test under a virtual X server.
 command -v Xvfb >/dev/null || missing+=(xvfb)
+# The viewer test's X screenshot of the presented window (xwd).
+command -v xwd >/dev/null || missing+=(x11-apps)
 have_file "/usr/lib/*/libX11.so.6" || missing+=(libx11-6)
 have_file "/usr/lib/*/libX11-xcb.so.1" || missing+=(libx11-xcb1)
 have_file "/usr/lib/*/libxcb.so.1" || missing+=(libxcb1)

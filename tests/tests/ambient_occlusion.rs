@@ -538,7 +538,10 @@ fn goldens_per_method() {
 fn visibility_alone_matches_the_bent_normal_layout() {
     let gpu = validated_gpu();
     if !gpu.info().features.storage_image_extended_formats {
-        eprintln!("skipped: the device has no R16F storage images, so one layout serves both");
+        // Lavapipe has them, so under CI this is a wrong driver.
+        penumbra_testenv::skip_or_fail(
+            "the device has no R16F storage images, so one layout serves both",
+        );
         return;
     }
     let scene = Scene::builtin("crevices").unwrap();

@@ -28,7 +28,8 @@ fn models(dir: &Path, out: &mut Vec<PathBuf>) {
 fn sample_models_render_cleanly() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/scenes/valid");
     if !dir.is_dir() {
-        eprintln!("skipped: {} not present", dir.display());
+        // CI lays shared/ beside the clone: a skip there is a setup failure.
+        penumbra_testenv::skip_or_fail(&format!("{} not present", dir.display()));
         return;
     }
     let mut files = Vec::new();

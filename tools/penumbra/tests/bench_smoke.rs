@@ -42,6 +42,12 @@ fn bench_writes_every_output() {
         output.status.success(),
         "penumbra bench failed\nstdout:\n{stdout}\nstderr:\n{stderr}"
     );
+    // Without a font the charts are drawn without text and still pass below.
+    if stderr.contains("no font found") {
+        penumbra_testenv::skip_or_fail(
+            "no chart font (package fonts-dejavu-core, from scripts/ensure-deps.sh): chart text not drawn",
+        );
+    }
 
     // CSV: a header and one numeric row per variant.
     let csv = read(&out.join("results.csv"));

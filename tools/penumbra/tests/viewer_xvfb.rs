@@ -1,23 +1,19 @@
 //! The viewer under a virtual X server (Xvfb) with lavapipe and validation:
 //! it opens a window, presents frames through the swapchain, handles a
 //! resize (`--resize-to`) and no-vsync presentation, and writes its last
-//! frame; the screenshot must show the scene. Where `xwd` is installed, an
-//! X screenshot of the window taken while it runs must show it too.
+//! frame; the screenshot must show the scene. An X screenshot of the
+//! window taken with `xwd` while it runs must show it too.
 //!
-//! Skipped, with a notice, where the `Xvfb` binary is missing (it comes
-//! with `scripts/ensure-deps.sh`).
+//! `Xvfb` and `xwd` come with `scripts/ensure-deps.sh` (packages `xvfb` and
+//! `x11-apps`). Where one is missing the test, or its X screenshot part,
+//! is skipped with a notice, and fails under CI (`penumbra_testenv`).
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn find_program(name: &str) -> Option<PathBuf> {
-    let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path)
-        .map(|dir| dir.join(name))
-        .find(|p| p.is_file())
-}
+use penumbra_testenv::{find_program, skip_or_fail};
 
 /// A private X server, killed on drop.
 struct Xvfb {
@@ -112,7 +108,9 @@ fn run_viewer(display: &str, args: &[&str]) -> std::process::Output {
 #[test]
 fn viewer_presents_resizes_and_writes_a_screenshot() {
     let Some(xvfb) = find_program("Xvfb") else {
-        eprintln!("notice: Xvfb is not installed (scripts/ensure-deps.sh installs it); skipping the viewer test");
+        skip_or_fail(
+            "Xvfb is not installed (package xvfb, from scripts/ensure-deps.sh): no viewer test",
+        );
         return;
     };
     let server = Xvfb::start(&xvfb);
@@ -183,7 +181,9 @@ fn viewer_presents_resizes_and_writes_a_screenshot() {
 /// window's pixels (what the swapchain presented) show the scene.
 fn x_screenshot(display: &str) {
     let Some(xwd) = find_program("xwd") else {
-        eprintln!("notice: xwd is not installed; skipping the X screenshot");
+        skip_or_fail(
+            "xwd is not installed (package x11-apps, from scripts/ensure-deps.sh): no X screenshot",
+        );
         return;
     };
     let mut viewer = Command::new(env!("CARGO_BIN_EXE_penumbra"))
