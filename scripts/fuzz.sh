@@ -2,8 +2,11 @@
 # Fuzzes the scene loader with cargo-fuzz (libFuzzer, AddressSanitizer, debug
 # assertions and overflow checks on).
 #
-#   scripts/fuzz.sh SECONDS          fuzz for SECONDS seconds
-#   scripts/fuzz.sh --minimize FILE  shrink a crashing input FILE
+#   scripts/fuzz.sh SECONDS [LIBFUZZER-FLAG...]  fuzz for SECONDS seconds
+#   scripts/fuzz.sh --minimize FILE               shrink a crashing input FILE
+#
+# libFuzzer stops at the first crash; `scripts/fuzz.sh 900 -fork=1
+# -ignore_crashes=1` keeps going and collects every crash it finds.
 #
 # Seeds are the shared test models (../shared/scenes beside the clone), the
 # project's own scenes (assets/*.glb) and the kept regression inputs
@@ -19,7 +22,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 usage() {
-    echo "usage: $0 SECONDS | $0 --minimize FILE" >&2
+    echo "usage: $0 SECONDS [LIBFUZZER-FLAG...] | $0 --minimize FILE" >&2
     exit 2
 }
 [ $# -ge 1 ] || usage
@@ -58,6 +61,7 @@ fi
 cd fuzz
 
 seconds="$1"
+shift
 case "$seconds" in
     '' | *[!0-9]*) usage ;;
 esac
@@ -70,4 +74,4 @@ while IFS= read -r -d '' seed; do
 done < <(find "../$shared" ../assets ../crates/passes/tests/fuzz-regressions -type f \
     \( -name '*.gltf' -o -name '*.glb' -o -path '*fuzz-regressions/*' \) ! -name '*.md' -print0)
 
-cargo fuzz run scene_loader "$corpus" -- -max_total_time="$seconds" "${limits[@]}"
+cargo fuzz run scene_loader "$corpus" -- -max_total_time="$seconds" "${limits[@]}" "$@"

@@ -442,6 +442,31 @@ fn absurd_count_is_rejected_before_allocating() {
 }
 
 #[test]
+fn instancing_bomb_is_refused_before_decoding() {
+    // 33 nodes place one mesh of 2^20 vertices: 33 * 2^20 > 2^25. The buffer
+    // holds nothing, so only a check made before reading can give this error.
+    let mut doc = triangle_doc();
+    let count = 1u64 << 20;
+    doc["accessors"][0]["count"] = json!(count);
+    doc["accessors"][1]["count"] = json!(count);
+    doc["bufferViews"][0]["byteLength"] = json!(count * 12);
+    doc["bufferViews"][1] =
+        json!({ "buffer": 0, "byteOffset": count * 12, "byteLength": count * 2 });
+    doc["buffers"][0] = json!({ "byteLength": count * 14 });
+    doc["nodes"] = json!((0..33).map(|_| json!({ "mesh": 0 })).collect::<Vec<_>>());
+    doc["scenes"][0]["nodes"] = json!((0..33).collect::<Vec<_>>());
+    let error = load_err(&doc);
+    assert!(
+        matches!(
+            error,
+            SceneError::TooLarge { what: "vertices", count, limit, .. }
+                if count == 33 * (1 << 20) && limit == 1 << 25
+        ),
+        "{error}"
+    );
+}
+
+#[test]
 fn accessor_past_its_view_is_rejected() {
     let mut doc = triangle_doc();
     doc["accessors"][0]["count"] = json!(1000);

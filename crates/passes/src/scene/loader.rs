@@ -41,10 +41,12 @@ use super::error::{
 use super::source::{read_file_prefix, resolve_uri, split_container, Buffers, UriTarget};
 use super::{Aabb, Camera, Light, LightKind, Material, Mesh, Projection, Scene, Texture};
 
-/// Most vertices in a flattened scene (instancing multiplies them).
-const MAX_SCENE_VERTICES: u64 = 1 << 28;
-/// Most indices in a flattened scene.
-const MAX_SCENE_INDICES: u64 = 1 << 28;
+/// Most vertices in a flattened scene (instancing multiplies them): 2^25,
+/// about 1 GiB of positions, normals and texture coordinates, far beyond what
+/// this renderer draws interactively.
+const MAX_SCENE_VERTICES: u64 = 1 << 25;
+/// Most indices in a flattened scene (2^26, 22 million triangles).
+const MAX_SCENE_INDICES: u64 = 1 << 26;
 /// Largest image file read for a texture.
 const MAX_IMAGE_BYTES: u64 = 1 << 28;
 
@@ -301,6 +303,36 @@ fn mode_name(mode: Mode) -> &'static str {
     }
 }
 
+/// The most vertices and indices one instance of `mesh` can add to the scene,
+/// from the accessors' declared counts (nothing is read).
+fn mesh_size_bound(mesh: &gltf::Mesh) -> (u64, u64) {
+    let mut vertices = 0u64;
+    let mut indices = 0u64;
+    for primitive in mesh.primitives() {
+        let mode = primitive.mode();
+        let Some(positions) = primitive.get(&Semantic::Positions) else {
+            continue;
+        };
+        if !is_triangles(mode) {
+            continue;
+        }
+        let listed = primitive.indices().map_or(positions.count(), |a| a.count()) as u64;
+        let triangulated = match mode {
+            Mode::TriangleStrip | Mode::TriangleFan => listed.saturating_sub(2).saturating_mul(3),
+            _ => listed,
+        };
+        // Without normals every triangle gets its own three vertices.
+        let own = if primitive.get(&Semantic::Normals).is_some() {
+            positions.count() as u64
+        } else {
+            triangulated
+        };
+        vertices = vertices.saturating_add(own);
+        indices = indices.saturating_add(triangulated);
+    }
+    (vertices, indices)
+}
+
 fn node_ref(node: &gltf::Node) -> ElementRef {
     ElementRef::new(node.index(), node.name())
 }
@@ -418,6 +450,8 @@ impl<'a> Loader<'a> {
 
         let nodes: Vec<gltf::Node> = document.nodes().collect();
         let mut visited = vec![false; nodes.len()];
+        // Nodes that place a mesh, with their world transforms, in traversal order.
+        let mut placements: Vec<(usize, Mat4)> = Vec::new();
         let mut stack: Vec<(usize, Mat4)> =
             roots.iter().rev().map(|&i| (i, Mat4::IDENTITY)).collect();
         while let Some((index, parent)) = stack.pop() {
@@ -444,8 +478,8 @@ impl<'a> Loader<'a> {
                     },
                 });
             }
-            if let Some(mesh) = node.mesh() {
-                self.place_mesh(node, &mesh, world)?;
+            if node.mesh().is_some() {
+                placements.push((index, world));
             }
             if let Some(light) = node.light() {
                 self.place_light(node, &light, world)?;
@@ -455,6 +489,25 @@ impl<'a> Loader<'a> {
             }
             let children: Vec<usize> = node.children().map(|c| c.index()).collect();
             stack.extend(children.into_iter().rev().map(|c| (c, world)));
+        }
+        // Instancing lets a small file ask for an enormous scene: the
+        // accessors' counts bound the result, so refuse before decoding.
+        let mut vertices = 0u64;
+        let mut indices = 0u64;
+        for &(index, _) in &placements {
+            if let Some(mesh) = nodes.get(index).and_then(gltf::Node::mesh) {
+                let (v, i) = mesh_size_bound(&mesh);
+                vertices = vertices.saturating_add(v);
+                indices = indices.saturating_add(i);
+            }
+        }
+        self.check_limits(vertices, indices)?;
+        for (index, world) in placements {
+            if let Some(node) = nodes.get(index) {
+                if let Some(mesh) = node.mesh() {
+                    self.place_mesh(node, &mesh, world)?;
+                }
+            }
         }
         Ok(())
     }
@@ -817,12 +870,18 @@ impl<'a> Loader<'a> {
         }))
     }
 
+    /// Counts one instance against the limits (a backstop for
+    /// [`mesh_size_bound`], which already bounded the whole scene).
     fn budget(&mut self, vertices: usize, indices: usize) -> Result<(), SceneError> {
         self.total_vertices += vertices as u64;
         self.total_indices += indices as u64;
+        self.check_limits(self.total_vertices, self.total_indices)
+    }
+
+    fn check_limits(&self, vertices: u64, indices: u64) -> Result<(), SceneError> {
         for (what, count, limit) in [
-            ("vertices", self.total_vertices, MAX_SCENE_VERTICES),
-            ("indices", self.total_indices, MAX_SCENE_INDICES),
+            ("vertices", vertices, MAX_SCENE_VERTICES),
+            ("indices", indices, MAX_SCENE_INDICES),
         ] {
             if count > limit {
                 return Err(SceneError::TooLarge {
