@@ -522,6 +522,9 @@ fn automatic_bias_holds_at_every_elevation() {
     assert_no_validation_messages(&gpu);
 }
 
+/// One elevation of a bias curve: acne %, peter-panning %, base gap in px.
+type CurvePoint = (f32, f32, f32);
+
 /// Each classic fixed bias, on its recorded curve against the sun's
 /// elevation, fails where theory says it does and holds where it should
 /// (a box resting on a plane; acne and peter-panning in % of the ground
@@ -569,8 +572,8 @@ fn fixed_bias_curves_fail_and_hold_where_theory_says() {
         "mean gap (pixels)",
     )
     .with_threshold(1.0);
-    // Per mode, the curve in ELEVATIONS order: (acne %, peter-panning %, gap px).
-    let mut curves: Vec<(BiasMode, Vec<(f32, f32, f32)>)> = Vec::new();
+    // Per mode, the curve in ELEVATIONS order.
+    let mut curves: Vec<(BiasMode, Vec<CurvePoint>)> = Vec::new();
     for mode in BiasMode::ALL {
         let mut curve = Vec::new();
         for elevation in ELEVATIONS {
