@@ -67,7 +67,7 @@ impl GpuScene {
         let mut attributes: Vec<f32> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut draws = Vec::new();
-        for (m, mesh) in scene.meshes.iter().enumerate() {
+        for mesh in &scene.meshes {
             // An index past the mesh's vertices would make the GPU fetch
             // past the end of the vertex buffers.
             if let Some(&bad) = mesh
@@ -76,7 +76,7 @@ impl GpuScene {
                 .find(|&&i| i as usize >= mesh.positions.len())
             {
                 return Err(PassesError::InvalidSetting {
-                    name: format!("scene mesh {m}"),
+                    name: format!("mesh `{}`", mesh.name),
                     reason: format!("index {bad} but only {} vertices", mesh.positions.len()),
                 });
             }
