@@ -171,7 +171,9 @@ impl DescriptorWriter {
         self
     }
 
-    /// Writes all bindings into `set`.
+    /// Writes all bindings into `set`, a set of this device whose layout has
+    /// these bindings with these types; the views, samplers and buffers must
+    /// be alive.
     pub fn write(&self, device: &ash::Device, set: vk::DescriptorSet) {
         let mut writes = Vec::with_capacity(self.images.len() + self.buffers.len());
         for (binding, ty, info) in &self.images {

@@ -1292,6 +1292,7 @@ impl Gpu {
     }
 
     /// Opens a debug label region in `cmd` (shown by RenderDoc and the validation layer).
+    /// `cmd` must be a command buffer of this device in the recording state.
     pub fn begin_label(&self, cmd: vk::CommandBuffer, name: &str) {
         if self.shared.debug_device.is_some() {
             self.begin_label_c(cmd, &label_text(name));
@@ -1314,7 +1315,8 @@ impl Gpu {
         }
     }
 
-    /// Closes the label region opened by [`Self::begin_label`].
+    /// Closes the label region opened by [`Self::begin_label`] in the same
+    /// recording command buffer.
     pub fn end_label(&self, cmd: vk::CommandBuffer) {
         if let Some(debug) = &self.shared.debug_device {
             // SAFETY: `cmd` is the recording command buffer in which the caller opened the label
@@ -1325,6 +1327,7 @@ impl Gpu {
 
     /// Submits command buffers; the submission signals the next timeline value,
     /// which is returned so the caller can wait for it or pace frames with it.
+    /// The command buffers must be of this device and fully recorded.
     pub fn submit(
         &self,
         commands: &[vk::CommandBuffer],

@@ -210,7 +210,8 @@ impl Pipeline {
         self.bind_point
     }
 
-    /// Binds the pipeline in `cmd`.
+    /// Binds the pipeline in `cmd`, which must be a command buffer of this
+    /// device in the recording state (as for every recording helper here).
     pub fn bind(&self, device: &ash::Device, cmd: vk::CommandBuffer) {
         // SAFETY: the caller records into `cmd`, a command buffer of `device` in the recording
         // state (the contract of every recording helper here: the frame executor and `run_once`
@@ -242,7 +243,8 @@ impl Pipeline {
         };
     }
 
-    /// Binds descriptor sets starting at set 0.
+    /// Binds descriptor sets starting at set 0; `cmd` must be recording and
+    /// the sets allocated from [`PipelineLayout::set_layouts`] of this layout.
     pub fn bind_sets(
         &self,
         device: &ash::Device,

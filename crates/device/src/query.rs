@@ -50,6 +50,8 @@ impl TimestampPool {
     }
 
     /// Resets all queries; record before the first [`Self::write`] of a frame.
+    /// `cmd` must be a command buffer of this device in the recording state
+    /// (as for every recording helper of this crate).
     pub fn reset(&self, device: &ash::Device, cmd: vk::CommandBuffer) {
         // SAFETY: the caller records into `cmd`, a command buffer of `device` in the recording
         // state (the contract of the recording helpers; the frame executor hands out only such
@@ -59,6 +61,7 @@ impl TimestampPool {
     }
 
     /// Writes timestamp `index` once `stage` of all prior commands is done.
+    /// `cmd` must be recording, with the pool reset earlier in it.
     pub fn write(
         &self,
         device: &ash::Device,
@@ -69,9 +72,8 @@ impl TimestampPool {
         if index < self.capacity {
             // SAFETY: the caller records into `cmd`, a command buffer of `device` in the recording
             // state (the contract of the recording helpers; the frame executor hands out only such
-            // buffers); `index` is inside the pool (checked above); timestamps are written outside
-            // render passes or at any stage the queue supports, and the queue has timestamp bits
-            // (checked in `new`).
+            // buffers); `index` is inside the pool (checked above), reset earlier in this command
+            // buffer (`reset`'s doc); the queue has timestamp bits (checked in `new`).
             unsafe { device.cmd_write_timestamp2(cmd, stage, self.raw, index) };
         }
     }

@@ -727,7 +727,8 @@ impl std::fmt::Debug for ImageView {
 
 impl ImageView {
     /// A view of `range` of `image`; the view type follows from the layer count
-    /// unless `view_type` is given (e.g. `CUBE`).
+    /// unless `view_type` is given (e.g. `CUBE`). `image` must be a live image
+    /// of this device described by `info`, and `range` inside it.
     pub fn new(
         gpu: &Gpu,
         image: vk::Image,

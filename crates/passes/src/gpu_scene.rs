@@ -174,7 +174,8 @@ impl GpuScene {
         })
     }
 
-    /// Binds the position and attribute streams and the index buffer.
+    /// Binds the position and attribute streams and the index buffer in
+    /// `cmd`, a command buffer of the scene's device in the recording state.
     pub fn bind_geometry(
         &self,
         device: &ash::Device,
