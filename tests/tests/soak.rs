@@ -16,10 +16,15 @@ fn memory_and_allocations_stay_flat_over_200_frames_of_settings_churn() {
     let scene = soak::scene().expect("soak scene");
     let mut renderer = Renderer::new(&gpu, &scene).expect("renderer");
     let config = SoakConfig::short();
+    let start = std::time::Instant::now();
     let report = soak::run(&mut renderer, &scene, &config, |s| {
         eprintln!(
-            "frame {:>4}: GPU {} bytes in {} allocations, host {} KiB",
-            s.frames, s.gpu_bytes, s.allocations, s.host_kib
+            "frame {:>4} at {:>5.1} s: GPU {} bytes in {} allocations, host {} KiB",
+            s.frames,
+            start.elapsed().as_secs_f64(),
+            s.gpu_bytes,
+            s.allocations,
+            s.host_kib
         );
     })
     .unwrap_or_else(|e| panic!("soak failed: {e}"));
