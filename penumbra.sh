@@ -16,7 +16,8 @@ case "${1:-}" in
     test)
         shift
         # Validation (with synchronization validation) is forced on inside the tests.
-        exec cargo test --workspace "$@"
+        # --no-fail-fast: one failing test binary must not hide the others' results.
+        exec cargo test --workspace --no-fail-fast "$@"
         ;;
     "")
         exec cargo run --release --quiet -p penumbra -- --help

@@ -522,12 +522,14 @@ fn goldens_per_method() {
             ..AoSettings::with_method(AoMethod::Horizon)
         },
     ));
+    let mut goldens = golden::Checks::new();
     for (name, ao) in cases {
         let capture = renderer
             .capture(&scene.cameras[0], &settings(256, ao))
             .expect("capture");
-        golden::check(&name, &capture.rgba, capture.width, capture.height, 0.005);
+        goldens.check(&name, &capture.rgba, capture.width, capture.height);
     }
+    goldens.finish();
     assert_no_validation_messages(&gpu);
 }
 

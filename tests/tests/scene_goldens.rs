@@ -5,10 +5,6 @@ use penumbra_passes::scene::Scene;
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
 use penumbra_tests::{assert_no_validation_messages, golden, validated_gpu};
 
-/// Mean FLIP allowed between a capture and its golden: lavapipe renders
-/// these byte-identically, so anything visible is a regression.
-const THRESHOLD: f32 = 0.005;
-
 fn settings() -> RenderSettings {
     RenderSettings {
         width: 256,
@@ -20,35 +16,22 @@ fn settings() -> RenderSettings {
 #[test]
 fn builtin_scenes_without_shadows_or_occlusion() {
     let gpu = validated_gpu();
+    let mut goldens = golden::Checks::new();
     for name in ["demo", "bench", "room", "street", "crevices"] {
         let scene = Scene::builtin(name).expect("built-in scene loads");
         let mut renderer = Renderer::new(&gpu, &scene).expect("renderer");
         let capture = renderer
             .capture(&scene.cameras[0], &settings())
             .expect("capture");
-        golden::check(
+        goldens.check(
             &format!("{name}-plain"),
             &capture.rgba,
             capture.width,
             capture.height,
-            THRESHOLD,
         );
     }
+    goldens.finish();
     assert_no_validation_messages(&gpu);
-}
-
-/// The harness itself: identical images pass, a changed image fails.
-#[test]
-fn flip_detects_changes() {
-    let a = vec![128u8; 64 * 64 * 4];
-    let (same, _) = golden::flip_error(&a, &a, 64, 64);
-    assert_eq!(same, 0.0);
-    let mut b = a.clone();
-    for p in b.chunks_exact_mut(4).take(64 * 16) {
-        p[0] = 255;
-    }
-    let (changed, _) = golden::flip_error(&a, &b, 64, 64);
-    assert!(changed > THRESHOLD, "{changed}");
 }
 
 /// Frames in flight: many frames on one renderer reuse their transients and

@@ -37,6 +37,7 @@ fn golden_mask_per_filter() {
     let gpu = validated_gpu();
     let scene = Scene::builtin("bench").unwrap();
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let mut goldens = golden::Checks::new();
     for filter in ShadowFilter::all_variants() {
         let mut s = settings(256, filter);
         // A sun of 1° radius: penumbrae wide enough for PCSS to show contact hardening.
@@ -44,14 +45,14 @@ fn golden_mask_per_filter() {
         let frame = renderer
             .capture_frame(&scene.cameras[0], &s, &[CaptureTarget::ShadowMask])
             .unwrap();
-        golden::check(
+        goldens.check(
             &format!("mask-bench-{}", filter.label()),
             &mask_image(&frame, 0),
             256,
             256,
-            0.005,
         );
     }
+    goldens.finish();
     assert_no_validation_messages(&gpu);
 }
 

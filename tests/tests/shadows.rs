@@ -24,6 +24,7 @@ fn settings(size: u32, filter: ShadowFilter) -> RenderSettings {
 #[test]
 fn goldens_per_light_type() {
     let gpu = validated_gpu();
+    let mut goldens = golden::Checks::new();
     for (name, filter) in [
         ("bench", ShadowFilter::Hw2x2),
         ("room", ShadowFilter::Hw2x2),
@@ -37,14 +38,14 @@ fn goldens_per_light_type() {
             .unwrap();
         let stats = renderer.shadow_stats();
         assert!(!stats.tiles.is_empty(), "{name}: no shadow tiles");
-        golden::check(
+        goldens.check(
             &format!("shadow-{name}-{filter:?}").to_lowercase(),
             &capture.rgba,
             256,
             256,
-            0.005,
         );
     }
+    goldens.finish();
     assert_no_validation_messages(&gpu);
 }
 

@@ -1,0 +1,304 @@
+//! The golden harness judged in both directions: rounding of a couple of code
+//! values passes every golden, while a lost small object, a lost contact
+//! shadow or a neighbouring filter variant's image fails.
+
+use penumbra_passes::scene::Scene;
+use penumbra_passes::shadow::{ShadowFilter, ShadowSettings};
+use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
+use penumbra_tests::golden::{self, compare, Tolerance};
+use penumbra_tests::{assert_no_validation_messages, validated_gpu};
+
+/// Every golden in `tests/goldens/` with its name, as RGBA8.
+fn all_goldens() -> Vec<(String, image::RgbaImage)> {
+    let mut names: Vec<String> = std::fs::read_dir(golden::golden_dir())
+        .expect("tests/goldens exists")
+        .filter_map(|entry| {
+            let name = entry.ok()?.file_name().into_string().ok()?;
+            name.strip_suffix(".png").map(str::to_owned)
+        })
+        .collect();
+    names.sort();
+    assert!(names.len() >= 20, "only {} goldens found", names.len());
+    names
+        .into_iter()
+        .map(|name| {
+            let image = golden::load(&name).unwrap_or_else(|e| panic!("{e}"));
+            (name, image)
+        })
+        .collect()
+}
+
+/// `image` with `f` applied to every colour channel (alpha kept).
+fn map_channels(image: &[u8], mut f: impl FnMut(usize, u8) -> u8) -> Vec<u8> {
+    image
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| if i % 4 == 3 { c } else { f(i / 4, c) })
+        .collect()
+}
+
+fn shift(c: u8, by: i32) -> u8 {
+    (c as i32 + by).clamp(0, 255) as u8
+}
+
+/// A small deterministic hash for per-pixel noise.
+fn hash(i: usize) -> u32 {
+    let mut x = i as u32 ^ 0x9e37_79b9;
+    x = (x ^ (x >> 16)).wrapping_mul(0x7feb_352d);
+    x = (x ^ (x >> 15)).wrapping_mul(0x846c_a68b);
+    x ^ (x >> 16)
+}
+
+/// What another machine's rounding looks like, and more: every channel up
+/// or down by one or two code values, everywhere or pixel by pixel.
+#[test]
+fn rounding_passes_every_golden() {
+    let tolerance = Tolerance::default();
+    for (name, image) in all_goldens() {
+        let (w, h) = image.dimensions();
+        let perturbations: [(&str, Box<dyn Fn(usize, u8) -> u8>); 6] = [
+            ("+1", Box::new(|_, c| shift(c, 1))),
+            ("-1", Box::new(|_, c| shift(c, -1))),
+            ("+2", Box::new(|_, c| shift(c, 2))),
+            ("-2", Box::new(|_, c| shift(c, -2))),
+            (
+                "checker ±1",
+                Box::new(|p, c| shift(c, if p % 2 == 0 { 1 } else { -1 })),
+            ),
+            (
+                "noise ±2",
+                Box::new(|p, c| shift(c, (hash(p) % 5) as i32 - 2)),
+            ),
+        ];
+        for (label, f) in perturbations {
+            let test = map_channels(image.as_raw(), f);
+            let comparison = compare(image.as_raw(), &test, w, h, &tolerance);
+            assert!(
+                comparison.passes(&tolerance),
+                "{name} shifted {label} fails: {}",
+                comparison.summary()
+            );
+        }
+    }
+}
+
+/// Rounding forgiveness is no blanket: three code values everywhere is a
+/// change of exposure, not rounding, and fails on goldens with wide flat areas.
+#[test]
+fn three_code_values_everywhere_is_a_change() {
+    let tolerance = Tolerance::default();
+    let failed = all_goldens()
+        .into_iter()
+        .filter(|(name, image)| {
+            let (w, h) = image.dimensions();
+            let test = map_channels(image.as_raw(), |_, c| shift(c, 3));
+            let comparison = compare(image.as_raw(), &test, w, h, &tolerance);
+            eprintln!("{name} +3: {}", comparison.summary());
+            !comparison.passes(&tolerance)
+        })
+        .count();
+    assert!(failed > 0, "a +3 shift passed every golden");
+}
+
+/// The 16×16 block with the most detail (largest total difference from the
+/// mean of the ring of pixels around it) and that ring's mean colour.
+fn most_detailed_block(image: &image::RgbaImage, size: u32) -> ((u32, u32), [u8; 3], u64) {
+    let (w, h) = image.dimensions();
+    let mut best = ((0, 0), [0; 3], 0);
+    for y0 in (1..h - size - 1).step_by(4) {
+        for x0 in (1..w - size - 1).step_by(4) {
+            let mut ring = [0u64; 3];
+            let mut count = 0;
+            for y in y0 - 1..=y0 + size {
+                for x in x0 - 1..=x0 + size {
+                    let inside = (x0..x0 + size).contains(&x) && (y0..y0 + size).contains(&y);
+                    if !inside {
+                        let p = image.get_pixel(x, y);
+                        for c in 0..3 {
+                            ring[c] += p[c] as u64;
+                        }
+                        count += 1;
+                    }
+                }
+            }
+            let fill = ring.map(|s| (s / count) as u8);
+            let mut detail = 0u64;
+            for y in y0..y0 + size {
+                for x in x0..x0 + size {
+                    let p = image.get_pixel(x, y);
+                    detail += (0..3).map(|c| p[c].abs_diff(fill[c]) as u64).sum::<u64>();
+                }
+            }
+            if detail > best.2 {
+                best = ((x0, y0), fill, detail);
+            }
+        }
+    }
+    best
+}
+
+/// A 16×16 patch of detail painted over with its surroundings' colour (an
+/// object or contact shadow gone) fails on every golden.
+#[test]
+fn an_erased_16x16_patch_fails_every_golden() {
+    const SIZE: u32 = 16;
+    let tolerance = Tolerance::default();
+    let mut weakest: Option<(String, golden::Comparison)> = None;
+    for (name, image) in all_goldens() {
+        let (w, h) = image.dimensions();
+        let ((x0, y0), fill, _) = most_detailed_block(&image, SIZE);
+        let mut erased = image.clone();
+        for y in y0..y0 + SIZE {
+            for x in x0..x0 + SIZE {
+                let p = erased.get_pixel_mut(x, y);
+                p.0[..3].copy_from_slice(&fill);
+            }
+        }
+        let comparison = compare(image.as_raw(), erased.as_raw(), w, h, &tolerance);
+        assert!(
+            !comparison.passes(&tolerance),
+            "{name}: erasing the 16x16 block at ({x0}, {y0}) passed: {}",
+            comparison.summary()
+        );
+        if weakest
+            .as_ref()
+            .is_none_or(|(_, c)| comparison.visible_pixels < c.visible_pixels)
+        {
+            weakest = Some((name, comparison));
+        }
+    }
+    if let Some((name, c)) = weakest {
+        eprintln!("weakest erasure caught: {name}: {}", c.summary());
+    }
+}
+
+/// Pixels where two images differ by more than `level` code values.
+fn pixels_differing_by(a: &[u8], b: &[u8], level: u8) -> usize {
+    a.chunks_exact(4)
+        .zip(b.chunks_exact(4))
+        .filter(|(p, q)| (0..3).any(|c| p[c].abs_diff(q[c]) > level))
+        .count()
+}
+
+/// Neighbouring filter variants' goldens compared with each other: the
+/// harness fails them where they really differ (64 pixels or more apart by
+/// over 8 code values, three times the rounding) and says that they are
+/// alike where not.
+#[test]
+fn neighbouring_variants_are_told_apart() {
+    let tolerance = Tolerance::default();
+    let pairs = [
+        ("mask-bench-poisson16", "mask-bench-poisson32"),
+        ("mask-bench-poisson32", "mask-bench-poisson64"),
+        ("mask-bench-poisson8", "mask-bench-poisson16"),
+        ("mask-bench-grid3", "mask-bench-grid5"),
+        ("mask-bench-grid5", "mask-bench-grid7"),
+        ("mask-bench-hard", "mask-bench-hw2x2"),
+        ("mask-bench-jittered16", "mask-bench-jittered64"),
+        ("mask-bench-adaptive16", "mask-bench-adaptive32"),
+        ("mask-bench-pcss16x16", "mask-bench-pcss16x16-adaptive"),
+        ("mask-bench-pcss16x16", "mask-bench-pcss32x32"),
+        ("shadow-bench-hard", "shadow-bench-hw2x2"),
+        ("ao-crevices-hemisphere", "ao-crevices-disc"),
+        ("ao-crevices-horizon", "ao-crevices-horizon-half"),
+    ];
+    let mut told_apart = 0;
+    for (a, b) in pairs {
+        let ga = golden::load(a).unwrap_or_else(|e| panic!("{e}"));
+        let gb = golden::load(b).unwrap_or_else(|e| panic!("{e}"));
+        let (w, h) = ga.dimensions();
+        let comparison = compare(ga.as_raw(), gb.as_raw(), w, h, &tolerance);
+        let visibly_apart = pixels_differing_by(ga.as_raw(), gb.as_raw(), 8);
+        if visibly_apart >= 64 {
+            assert!(
+                !comparison.passes(&tolerance),
+                "{a} and {b} differ by over 8 code values at {visibly_apart} pixels, yet pass: {}",
+                comparison.summary()
+            );
+            told_apart += 1;
+            eprintln!("{a} vs {b}: told apart: {}", comparison.summary());
+        } else {
+            assert!(
+                comparison.passes(&tolerance),
+                "{a} and {b} differ visibly at only {visibly_apart} pixels, yet fail: {}",
+                comparison.summary()
+            );
+            eprintln!(
+                "{a} vs {b}: alike within the tolerance ({visibly_apart} pixels over 8 code values): {}",
+                comparison.summary()
+            );
+        }
+    }
+    assert!(told_apart >= 8, "only {told_apart} pairs told apart");
+}
+
+/// A frame rendered without one of the scene's objects: that object and
+/// its shadow are gone. Every removal that changes 256 pixels or more (a
+/// 16×16 object) by over 8 code values fails the golden of the full scene,
+/// both for the lit image and for the sun's visibility mask.
+#[test]
+fn a_removed_object_fails_its_golden() {
+    let gpu = validated_gpu();
+    let tolerance = Tolerance::default();
+    let full = Scene::builtin("bench").expect("bench loads");
+    let settings = |filter| RenderSettings {
+        width: 256,
+        height: 256,
+        shadows: ShadowSettings::with_filter(filter),
+        ..RenderSettings::default()
+    };
+    let lit_golden = golden::load("shadow-bench-hard").unwrap_or_else(|e| panic!("{e}"));
+    let mut mask_settings = settings(ShadowFilter::Hard);
+    mask_settings.shadows.light_radius_scale = 4.0;
+    let mask_golden = golden::load("mask-bench-hard").unwrap_or_else(|e| panic!("{e}"));
+    let mut caught = 0;
+    let mut smallest_caught: Option<(String, usize)> = None;
+    for removed in 0..full.meshes.len() {
+        let mut scene = full.clone();
+        let name = scene.meshes.remove(removed).name;
+        let mut renderer = Renderer::new(&gpu, &scene).expect("renderer");
+        let camera = &full.cameras[0];
+        let lit = renderer
+            .capture(camera, &settings(ShadowFilter::Hard))
+            .expect("capture");
+        let frame = renderer
+            .capture_frame(camera, &mask_settings, &[CaptureTarget::ShadowMask])
+            .expect("capture");
+        let mask: Vec<u8> = frame.shadow_visibility.as_ref().expect("mask")[0]
+            .iter()
+            .flat_map(|v| {
+                let g = (v * 255.0).round() as u8;
+                [g, g, g, 255]
+            })
+            .collect();
+        for (what, golden, image) in [
+            ("lit image", &lit_golden, &lit.rgba),
+            ("visibility mask", &mask_golden, &mask),
+        ] {
+            let changed = pixels_differing_by(golden.as_raw(), image, 8);
+            let comparison = compare(golden.as_raw(), image, 256, 256, &tolerance);
+            eprintln!(
+                "without {name}, {what}: {changed} pixels changed: {}",
+                comparison.summary()
+            );
+            if changed >= 256 {
+                assert!(
+                    !comparison.passes(&tolerance),
+                    "without {name}, the {what} changed at {changed} pixels, yet passed: {}",
+                    comparison.summary()
+                );
+                caught += 1;
+            }
+            if !comparison.passes(&tolerance)
+                && smallest_caught.as_ref().is_none_or(|(_, c)| changed < *c)
+            {
+                smallest_caught = Some((format!("{name} ({what})"), changed));
+            }
+        }
+    }
+    assert!(caught >= 4, "only {caught} removals changed 256 pixels");
+    if let Some((what, changed)) = smallest_caught {
+        eprintln!("smallest loss caught: without {what}, {changed} pixels changed");
+    }
+    assert_no_validation_messages(&gpu);
+}
