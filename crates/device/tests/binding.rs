@@ -4,10 +4,14 @@
 //! names it, and nothing reaches the driver.
 
 use penumbra_device::ash::vk;
+use penumbra_device::pipeline::compute_pipeline;
 use penumbra_device::transfer::upload_image;
 use penumbra_device::{
     BindProblem, Buffer, DeviceError, DeviceOptions, Gpu, Image, ImageInfo, MemoryBlock,
+    PipelineCache, PipelineLayout, ShaderCompiler, ShaderSources, ShaderStage,
 };
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::Arc;
 
 fn gpu() -> Gpu {
     Gpu::new(&DeviceOptions::validated()).expect("a Vulkan 1.3 device with validation")
@@ -137,5 +141,36 @@ fn upload_to_a_missing_layer_is_refused() {
         other => panic!("expected the missing layer to be refused, got {other:?}"),
     }
     upload_image(&gpu, &image, 0, &texels).unwrap();
+    assert_clean(&gpu);
+}
+
+#[test]
+fn push_constants_past_the_layout_are_refused() {
+    let gpu = gpu();
+    let mut sources = ShaderSources::default();
+    sources.insert(
+        "push.comp",
+        "#version 460\nlayout(local_size_x = 1) in;\n\
+         layout(push_constant) uniform Push { vec4 v; } pc;\nvoid main() {}\n",
+    );
+    let compiler = ShaderCompiler::new(sources, None).expect("shaderc");
+    let code = compiler
+        .compile("push.comp", ShaderStage::Compute, &[])
+        .expect("compute shader");
+    let cache = PipelineCache::new(&gpu, None).unwrap();
+    let layout = Arc::new(PipelineLayout::new(&gpu, "push.layout", &[], 16).unwrap());
+    let pipeline = compute_pipeline(&gpu, &cache, "push", &layout, &code).unwrap();
+    let mut refused = Vec::new();
+    gpu.run_once("push constants", |d, cmd| {
+        pipeline.bind(d, cmd);
+        // Past the layout's 16 bytes, not a multiple of 4, and empty.
+        for bytes in [&[0u8; 20][..], &[0u8; 6][..], &[][..]] {
+            let pushed = catch_unwind(AssertUnwindSafe(|| pipeline.push_constants(d, cmd, bytes)));
+            refused.push(pushed.is_err());
+        }
+        pipeline.push_constants(d, cmd, &[0u8; 16]);
+    })
+    .unwrap();
+    assert_eq!(refused, [true, true, true]);
     assert_clean(&gpu);
 }
