@@ -1,6 +1,8 @@
-//! `penumbra bench` end to end, small: two shadow variants and one AO
-//! variant on `bench` at 64×64 with a budget; every output exists and
-//! parses, and every variant has its floor.
+//! `penumbra bench` end to end, small: three shadow variants and one AO
+//! variant on `bench` at 64×64; every output exists and parses, and every
+//! variant has its floor. A second run with an error budget derived from
+//! the first run's errors, one that excludes a shadow variant, checks that
+//! the budget's choice is the cheapest variant within it.
 
 use std::path::Path;
 use std::process::Command;
@@ -9,18 +11,32 @@ fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()))
 }
 
-#[test]
-fn bench_writes_every_output() {
-    let out =
-        Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("bench-smoke-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+/// Two families of three shadow variants whose worst is over the derived
+/// budget: in `shadows` the slowest (grid3), in `atlas` the cheapest
+/// (res0.5, the smallest tiles), so a choice that ignored the budget or
+/// the times would show.
+const VARIANTS: &str = "hard,hw2x2,grid3,res0.5,res1,res2,hemisphere8";
+const LABELS: [&str; 7] = [
+    "hard",
+    "hw2x2",
+    "grid3",
+    "res0.5",
+    "res1",
+    "res2",
+    "hemisphere8",
+];
+
+/// Runs `penumbra bench` on `bench` at 64×64 into `out` with `--budget
+/// budget`; returns its stdout and stderr. `cache` keeps the reference cache of this
+/// test out of the user's, and lets the second run reuse the first's.
+fn bench(out: &Path, cache: &Path, budget: &str) -> (String, String) {
     let output = Command::new(env!("CARGO_BIN_EXE_penumbra"))
         .args([
             "bench",
             "--scenes",
             "bench",
             "--variants",
-            "hard,hw2x2,hemisphere8",
+            VARIANTS,
             "--size",
             "64x64",
             "--frames",
@@ -28,20 +44,29 @@ fn bench_writes_every_output() {
             "--reference-samples",
             "2",
             "--budget",
-            "1.0",
+            budget,
             "--out",
         ])
-        .arg(&out)
-        // Keep the reference cache of this test out of the user's.
-        .env("PENUMBRA_CACHE_DIR", out.join("cache"))
+        .arg(out)
+        .env("PENUMBRA_CACHE_DIR", cache)
         .output()
         .expect("running penumbra");
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
     assert!(
         output.status.success(),
         "penumbra bench failed\nstdout:\n{stdout}\nstderr:\n{stderr}"
     );
+    (stdout, stderr)
+}
+
+#[test]
+fn bench_writes_every_output() {
+    let root =
+        Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("bench-smoke-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let (out, cache) = (root.join("out"), root.join("cache"));
+    let (stdout, stderr) = bench(&out, &cache, "1.0");
     // Without a font the charts are drawn without text and still pass below.
     if stderr.contains("no font found") {
         penumbra_testenv::skip_or_fail(
@@ -54,7 +79,7 @@ fn bench_writes_every_output() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    assert_eq!(rows.len(), 3, "{csv}");
+    assert_eq!(rows.len(), LABELS.len(), "{csv}");
     let column = |name: &str| {
         header
             .iter()
@@ -66,7 +91,8 @@ fn bench_writes_every_output() {
         assert_eq!(row[column("scene")], "bench");
         let (family, reference) = (row[column("family")], row[column("reference")]);
         assert!(
-            [("shadows", "hard"), ("ao", "ambient")].contains(&(family, reference)),
+            [("shadows", "hard"), ("atlas", "hard"), ("ao", "ambient")]
+                .contains(&(family, reference)),
             "{family} against {reference}"
         );
         for name in [
@@ -89,7 +115,7 @@ fn bench_writes_every_output() {
         assert!(mae <= 1.0);
     }
     let labels: Vec<&str> = rows.iter().map(|r| r[column("label")]).collect();
-    assert_eq!(labels, ["hard", "hw2x2", "hemisphere8"]);
+    assert_eq!(labels, LABELS);
 
     // JSON: run info and results with per-pass medians.
     let json: serde_json::Value =
@@ -98,7 +124,7 @@ fn bench_writes_every_output() {
         assert!(!json["run"][key].is_null(), "run.{key} missing");
     }
     let results = json["results"].as_array().expect("results array");
-    assert_eq!(results.len(), 3);
+    assert_eq!(results.len(), LABELS.len());
     for r in results {
         for key in [
             "family",
@@ -156,5 +182,93 @@ fn bench_writes_every_output() {
         stdout.contains("no more than the scene needs"),
         "no budget choice printed:\n{stdout}"
     );
-    let _ = std::fs::remove_dir_all(&out);
+
+    budget_choice_is_the_cheapest_within(&json, &root, &cache);
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// `(label, gpu_ms, mae)` of every result of `family` in a results.json.
+fn members(json: &serde_json::Value, family: &str) -> Vec<(String, f64, f64)> {
+    json["results"]
+        .as_array()
+        .expect("results array")
+        .iter()
+        .filter(|r| r["family"] == family)
+        .map(|r| {
+            let number = |key: &str| r[key].as_f64().unwrap_or_else(|| panic!("{key} in {r}"));
+            (
+                r["label"].as_str().expect("label").to_string(),
+                number("gpu_ms"),
+                number("mae"),
+            )
+        })
+        .collect()
+}
+
+/// Reruns the bench with an MAE budget from `first`'s errors (errors are
+/// deterministic, timings are not, so the budget comes from errors and the
+/// choice is judged against the rerun's own times): halfway between the
+/// largest second-worst and the smallest worst error of the shadow
+/// families, so in each the worst variant is over it and two are within.
+/// Each family's choice must be the fastest within (or, with none within,
+/// the most accurate is named).
+fn budget_choice_is_the_cheapest_within(first: &serde_json::Value, root: &Path, cache: &Path) {
+    let (mut second_worst, mut worst) = (0.0f64, f64::INFINITY);
+    for family in ["shadows", "atlas"] {
+        let mut errors: Vec<f64> = members(first, family).iter().map(|m| m.2).collect();
+        errors.sort_by(f64::total_cmp);
+        second_worst = second_worst.max(errors[errors.len() - 2]);
+        worst = worst.min(errors[errors.len() - 1]);
+    }
+    assert!(
+        worst > second_worst * 1.1,
+        "no room for a budget between {second_worst} and {worst}"
+    );
+    let budget = (worst + second_worst) / 2.0;
+    let out = root.join("budget");
+    let (stdout, _) = bench(&out, cache, &budget.to_string());
+    let json: serde_json::Value =
+        serde_json::from_str(&read(&out.join("results.json"))).expect("valid JSON");
+    let choices = json["budget_choices"].as_array().expect("budget choices");
+    assert_eq!(choices.len(), 3, "{choices:?}");
+    for family in ["shadows", "atlas", "ao"] {
+        let rows = members(&json, family);
+        let (within, over): (Vec<_>, Vec<_>) = rows.iter().partition(|m| m.2 <= budget);
+        if family != "ao" {
+            assert!(
+                !over.is_empty() && within.len() >= 2,
+                "budget {budget} should exclude one of {rows:?} and keep the rest"
+            );
+        }
+        let choice = choices
+            .iter()
+            .find(|c| c["family"] == family)
+            .unwrap_or_else(|| panic!("no {family} choice in {choices:?}"));
+        let label = choice["label"].as_str();
+        match within.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
+            Some(cheapest) => {
+                assert!(
+                    !over.iter().any(|m| Some(m.0.as_str()) == label),
+                    "{choice} is over budget {budget}: {rows:?}"
+                );
+                assert_eq!(
+                    label,
+                    Some(cheapest.0.as_str()),
+                    "budget {budget}: {choice} is not the cheapest within of {rows:?}"
+                );
+                assert_eq!(choice["gpu_ms"].as_f64(), Some(cheapest.1), "{choice}");
+                assert_eq!(choice["mae"].as_f64(), Some(cheapest.2), "{choice}");
+                let line = format!("bench / {family}: {} at ", cheapest.0);
+                assert!(
+                    stdout.contains(&line) && stdout.contains("no more than the scene needs"),
+                    "no `{line}` choice printed:\n{stdout}"
+                );
+            }
+            None => {
+                let best = rows.iter().min_by(|a, b| a.2.total_cmp(&b.2)).unwrap();
+                assert_eq!(label, None, "{choice} although none of {rows:?} is within");
+                assert_eq!(choice["best"].as_str(), Some(best.0.as_str()), "{choice}");
+            }
+        }
+    }
 }
