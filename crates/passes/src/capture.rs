@@ -247,6 +247,9 @@ pub(crate) fn decode(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use penumbra_device::{Buffer, DeviceOptions, Gpu, Image, ImageInfo, Memory};
+    use penumbra_frame::execute::{Executor, ExecutorOptions, FrameError};
+    use penumbra_frame::{BufferDesc, ImageDesc, ImportedBuffer, ImportedImage, ResourceState};
 
     #[test]
     fn half_floats() {
@@ -255,5 +258,74 @@ mod tests {
         assert_eq!(f16_to_f32(0x3800), 0.5);
         assert_eq!(f16_to_f32(0x0000), 0.0);
         assert!((f16_to_f32(0x3555) - 0.333_25).abs() < 1e-4);
+    }
+
+    /// A capture graph of the 8×8 RGBA8 `image` into the imported `buffer`.
+    fn capture_into(image: &Image, buffer: &Buffer) -> Graph<'static> {
+        let mut g = Graph::new();
+        let desc = ImageDesc::d2(vk::Format::R8G8B8A8_UNORM, 8, 8);
+        let image = g.import_image(
+            "captured",
+            desc,
+            ImportedImage {
+                raw: image.raw(),
+                initial: ResourceState::Undefined,
+                final_state: None,
+            },
+        );
+        let buffer = g.import_buffer(
+            "host",
+            BufferDesc::new(buffer.size()),
+            ImportedBuffer {
+                raw: buffer.raw(),
+                initial: ResourceState::Undefined,
+                final_state: Some(ResourceState::Access(Access::HostRead)),
+            },
+        );
+        copy_to_host(&mut g, CaptureTarget::Display, image, buffer);
+        g
+    }
+
+    #[test]
+    fn a_capture_into_a_too_small_buffer_is_refused() {
+        let gpu = Gpu::new(&DeviceOptions::validated()).expect("a Vulkan 1.3 device");
+        let info = ImageInfo::d2(
+            vk::Format::R8G8B8A8_UNORM,
+            8,
+            8,
+            vk::ImageUsageFlags::TRANSFER_SRC | vk::ImageUsageFlags::SAMPLED,
+        );
+        let image = Image::new(&gpu, "captured", info).unwrap();
+        let host = |bytes| {
+            let usage = vk::BufferUsageFlags::TRANSFER_DST;
+            Buffer::new(&gpu, "host", bytes, usage, Memory::GpuToCpu).unwrap()
+        };
+        let mut executor = Executor::new(&gpu, ExecutorOptions::default()).unwrap();
+        let small = host(8 * 8 * 4 - 4);
+        match executor.execute(capture_into(&image, &small)) {
+            Err(FrameError::Pass { pass, source }) => {
+                assert_eq!(pass, "capture.display");
+                let e = source.downcast_ref::<DeviceError>();
+                assert!(
+                    matches!(
+                        e,
+                        Some(DeviceError::SizeMismatch {
+                            expected: 256,
+                            actual: 252,
+                            ..
+                        })
+                    ),
+                    "{e:?}"
+                );
+            }
+            Err(e) => panic!("wrong error: {e}"),
+            Ok(_) => panic!("a capture overran its buffer"),
+        }
+        // The right size records, runs and stays validation-clean.
+        let fits = host(8 * 8 * 4);
+        let submission = executor.execute(capture_into(&image, &fits)).unwrap();
+        executor.wait(submission).unwrap();
+        let messages = gpu.validation_log().messages();
+        assert!(messages.is_empty(), "{messages:#?}");
     }
 }
