@@ -6,10 +6,11 @@ use penumbra_device::{DeviceOptions, Gpu};
 use penumbra_frame::execute::{Executor, ExecutorOptions};
 use penumbra_passes::ao::environment::{build_pipelines, EnvironmentImage};
 use penumbra_passes::ao::Environment;
-use penumbra_passes::gpu_scene::GpuScene;
+use penumbra_passes::gpu_scene::{Draw, GpuScene};
 use penumbra_passes::pipelines::PipelineSet;
 use penumbra_passes::scene::{Aabb, Material, Mesh, Scene};
 use penumbra_passes::PassesError;
+use std::panic::{catch_unwind, AssertUnwindSafe};
 
 fn gpu() -> Gpu {
     Gpu::new(&DeviceOptions::validated()).expect("a Vulkan 1.3 device with validation")
@@ -52,6 +53,34 @@ fn an_index_past_the_vertices_is_refused() {
     }
     let scene = GpuScene::upload(&gpu, &triangle_scene(vec![0, 1, 2])).unwrap();
     assert_eq!(scene.draws.len(), 1);
+    assert!(gpu.validation_log().messages().is_empty());
+}
+
+#[test]
+fn a_draw_past_the_index_buffer_is_refused() {
+    let gpu = gpu();
+    let scene = GpuScene::upload(&gpu, &triangle_scene(vec![0, 1, 2])).unwrap();
+    let last = scene.draws[0];
+    // One index too many, and a range that starts past the end.
+    let bad = [
+        Draw {
+            index_count: 4,
+            ..last
+        },
+        Draw {
+            first_index: u32::MAX,
+            ..last
+        },
+    ];
+    let mut refused = Vec::new();
+    gpu.run_once("draws", |d, cmd| {
+        for draw in &bad {
+            let drawn = catch_unwind(AssertUnwindSafe(|| scene.draw(d, cmd, draw)));
+            refused.push(drawn.is_err());
+        }
+    })
+    .unwrap();
+    assert_eq!(refused, [true, true]);
     assert!(gpu.validation_log().messages().is_empty());
 }
 
