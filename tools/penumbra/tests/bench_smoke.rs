@@ -1,8 +1,8 @@
-//! `penumbra bench` end to end, small: three shadow variants and one AO
-//! variant on `bench` at 64×64; every output exists and parses, and every
-//! variant has its floor. A second run with an error budget derived from
-//! the first run's errors, one that excludes a shadow variant, checks that
-//! the budget's choice is the cheapest variant within it.
+//! `penumbra bench` end to end, small: two shadow families of three
+//! variants and one AO variant on `bench` at 64×64; every output exists and
+//! parses, and every variant has its floor. Reruns with error budgets
+//! derived from the first run's errors, each excluding some variants, check
+//! that the budget's choice is the cheapest variant within it.
 
 use std::path::Path;
 use std::process::Command;
@@ -183,7 +183,7 @@ fn bench_writes_every_output() {
         "no budget choice printed:\n{stdout}"
     );
 
-    budget_choice_is_the_cheapest_within(&json, &root, &cache);
+    budget_choices_are_the_cheapest_within(&json, &root, &cache);
     let _ = std::fs::remove_dir_all(&root);
 }
 
@@ -205,27 +205,42 @@ fn members(json: &serde_json::Value, family: &str) -> Vec<(String, f64, f64)> {
         .collect()
 }
 
-/// Reruns the bench with an MAE budget from `first`'s errors (errors are
-/// deterministic, timings are not, so the budget comes from errors and the
-/// choice is judged against the rerun's own times): halfway between the
-/// largest second-worst and the smallest worst error of the shadow
-/// families, so in each the worst variant is over it and two are within.
-/// Each family's choice must be the fastest within (or, with none within,
-/// the most accurate is named).
-fn budget_choice_is_the_cheapest_within(first: &serde_json::Value, root: &Path, cache: &Path) {
-    let (mut second_worst, mut worst) = (0.0f64, f64::INFINITY);
-    for family in ["shadows", "atlas"] {
+/// Reruns the bench with MAE budgets from `first`'s errors (errors are
+/// deterministic, timings are not, so budgets come from errors and each
+/// choice is judged against its rerun's own times). A loose budget halfway
+/// between the largest second-worst and the smallest worst error of the two
+/// shadow families excludes each one's worst variant; a tight one halfway
+/// between the atlas family's two best errors (its errors follow the
+/// resolution, far apart) leaves only its best. Each family's choice must
+/// be the fastest within (or, with none within, the most accurate is
+/// named); two reruns make a choice that ignores the budget show unless the
+/// timings happen to agree with it twice.
+fn budget_choices_are_the_cheapest_within(first: &serde_json::Value, root: &Path, cache: &Path) {
+    let errors = |family: &str| {
         let mut errors: Vec<f64> = members(first, family).iter().map(|m| m.2).collect();
         errors.sort_by(f64::total_cmp);
-        second_worst = second_worst.max(errors[errors.len() - 2]);
-        worst = worst.min(errors[errors.len() - 1]);
+        errors
+    };
+    let (shadows, atlas) = (errors("shadows"), errors("atlas"));
+    let second_worst = shadows[shadows.len() - 2].max(atlas[atlas.len() - 2]);
+    let worst = shadows[shadows.len() - 1].min(atlas[atlas.len() - 1]);
+    for (low, high) in [(second_worst, worst), (atlas[0], atlas[1])] {
+        assert!(
+            high > low * 1.1,
+            "no room for a budget between {low} and {high}: {shadows:?} {atlas:?}"
+        );
     }
-    assert!(
-        worst > second_worst * 1.1,
-        "no room for a budget between {second_worst} and {worst}"
-    );
-    let budget = (worst + second_worst) / 2.0;
-    let out = root.join("budget");
+    let loose = (second_worst + worst) / 2.0;
+    let tight = (atlas[0] + atlas[1]) / 2.0;
+    check_budget(loose, &[("shadows", 2), ("atlas", 2)], root, cache);
+    check_budget(tight, &[("atlas", 1)], root, cache);
+}
+
+/// One rerun with `budget`: in each of `excluding`'s families exactly that
+/// many variants are within and the rest over; every family's choice is
+/// the cheapest within.
+fn check_budget(budget: f64, excluding: &[(&str, usize)], root: &Path, cache: &Path) {
+    let out = root.join(format!("budget-{budget}"));
     let (stdout, _) = bench(&out, cache, &budget.to_string());
     let json: serde_json::Value =
         serde_json::from_str(&read(&out.join("results.json"))).expect("valid JSON");
@@ -234,10 +249,10 @@ fn budget_choice_is_the_cheapest_within(first: &serde_json::Value, root: &Path, 
     for family in ["shadows", "atlas", "ao"] {
         let rows = members(&json, family);
         let (within, over): (Vec<_>, Vec<_>) = rows.iter().partition(|m| m.2 <= budget);
-        if family != "ao" {
+        if let Some(&(_, n)) = excluding.iter().find(|(f, _)| *f == family) {
             assert!(
-                !over.is_empty() && within.len() >= 2,
-                "budget {budget} should exclude one of {rows:?} and keep the rest"
+                !over.is_empty() && within.len() == n,
+                "budget {budget} should keep {n} of {rows:?} and exclude the rest"
             );
         }
         let choice = choices
