@@ -1,6 +1,7 @@
 //! Shadow maps on lavapipe with validation on: goldens per light type, an
-//! atlas of 32 spot lights, cascade stability under sub-texel fit motion,
-//! and the depth bias against exact visibility from 2° to 88° of elevation.
+//! atlas of 32 spot lights, tiles sized by each light's size on screen,
+//! cascade stability under sub-texel fit motion, and the depth bias
+//! against exact visibility from 2° to 88° of elevation.
 
 use glam::Vec3;
 use penumbra_passes::scene::{Camera, Light, LightKind, Scene};
@@ -544,7 +545,8 @@ type CurvePoint = (f32, f32, f32);
 ///   2°-10° shadow lies outside the view) and vanishes under steep light;
 /// - receiver plane: the plane's own depth gradient is exact on a planar
 ///   receiver, so on this ground it holds at every elevation, grazing
-///   included, with neither acne nor a detached shadow.
+///   included, with neither acne nor a detached shadow; where it fails, off
+///   the plane, is [`receiver_plane_bias_fails_along_a_concave_crease`].
 ///
 /// The numbers are recorded as the depth-bias sweeps of the benchmark
 /// report, with the automatic mode (checked by
@@ -691,6 +693,138 @@ fn fixed_bias_curves_fail_and_hold_where_theory_says() {
     let gap = bias_errors_with(&gpu, detached, 20.0).gap_pixels;
     eprintln!("constant bias 0.05 at 20°: base gap {gap:.2} px");
     assert!(gap > 2.0, "an oversized bias shows a gap of only {gap} px");
+    assert_no_validation_messages(&gpu);
+}
+
+/// A V-shaped valley of two planes sloping at `slope` (rise over run) up
+/// from a crease through the origin, `half` metres to each side, turned by
+/// `turn` radians about +Y from running along z.
+fn valley(slope: f32, half: f32, turn: f32) -> penumbra_passes::scene::Mesh {
+    let rise = slope * half;
+    let rotation = glam::Quat::from_rotation_y(turn);
+    let positions: Vec<Vec3> = [
+        Vec3::new(-half, rise, -half),
+        Vec3::new(-half, rise, half),
+        Vec3::new(0.0, 0.0, half),
+        Vec3::new(0.0, 0.0, -half),
+        Vec3::new(0.0, 0.0, -half),
+        Vec3::new(0.0, 0.0, half),
+        Vec3::new(half, rise, half),
+        Vec3::new(half, rise, -half),
+    ]
+    .iter()
+    .map(|p| rotation * *p)
+    .collect();
+    let left = rotation * Vec3::new(slope, 1.0, 0.0).normalize();
+    let right = rotation * Vec3::new(-slope, 1.0, 0.0).normalize();
+    penumbra_passes::scene::Mesh {
+        name: "valley".into(),
+        normals: vec![left, left, left, left, right, right, right, right],
+        bounds: penumbra_passes::scene::Aabb::from_points(positions.iter()),
+        positions,
+        uvs: None,
+        indices: vec![0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7],
+        material: 0,
+    }
+}
+
+/// The receiver-plane bias's known failure: it extrapolates the receiver's
+/// own plane to the shadow texel's centre, which is exact on a plane (see
+/// [`fixed_bias_curves_fail_and_hold_where_theory_says`]) but not across a
+/// concave crease: there the texel's stored depth comes from the other
+/// face, nearer the light than the receiver's plane extended, so the
+/// receiver shadows itself in a band along the crease about a texel wide,
+/// and nowhere else. A valley with nothing to cast a shadow, lit from
+/// above at 70°: every pixel is exactly lit. The normal offset, with the
+/// same light, holds on both faces and along the crease.
+#[test]
+fn receiver_plane_bias_fails_along_a_concave_crease() {
+    let gpu = validated_gpu();
+    let slope = 0.5f32;
+    // Turned against the shadow texel grid, so the crease crosses texels at
+    // every phase (a crease along a texel edge would never fail).
+    let turn = 0.5f32;
+    let across = glam::Quat::from_rotation_y(turn) * Vec3::X;
+    let along = glam::Quat::from_rotation_y(turn) * Vec3::Z;
+    let camera = Camera::looking_at(
+        "valley",
+        Vec3::new(0.0, 4.0, 6.0),
+        Vec3::new(0.0, 0.0, 0.0),
+        1.0,
+    );
+    let scene = scene(
+        vec![valley(slope, 6.0, turn)],
+        vec![sun_at(70.0, 90.0)],
+        camera.clone(),
+    );
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let size = 256u32;
+    // Wrongly shadowed valley pixels near the crease (|x| < band) and away
+    // from it, and the valley pixels counted in each.
+    let mut acne = |mode: BiasMode, band: f32| {
+        let mut s = settings(size, ShadowFilter::Hard);
+        s.shadows.bias.mode = mode;
+        let frame = renderer
+            .capture_frame(
+                &camera,
+                &s,
+                &[CaptureTarget::Depth, CaptureTarget::ShadowMask],
+            )
+            .unwrap();
+        let mask = &frame.shadow_visibility.as_ref().unwrap()[0];
+        let (mut near, mut far, mut near_counted, mut far_counted) = (0, 0, 0, 0);
+        for (i, visibility) in mask.iter().enumerate() {
+            let Some(p) = frame.world_position(i as u32 % size, i as u32 / size) else {
+                continue;
+            };
+            let x = p.dot(across);
+            if (p.y - slope * x.abs()).abs() > 2e-3 || p.dot(along).abs() > 5.5 {
+                continue; // not on the valley, or at its rim
+            }
+            let wrong = usize::from(*visibility < 0.5);
+            if x.abs() < band {
+                near += wrong;
+                near_counted += 1;
+            } else {
+                far += wrong;
+                far_counted += 1;
+            }
+        }
+        // The coarsest cascade's texel, for the band's width.
+        let texel = renderer
+            .shadow_stats()
+            .tiles
+            .iter()
+            .map(|t| {
+                let m = glam::Mat4::from_cols_array(&t.view_proj);
+                2.0 / m.row(0).truncate().length() / (t.size - 2) as f32
+            })
+            .fold(0.0f32, f32::max);
+        eprintln!(
+            "{mode:?}: {near} of {near_counted} pixels within {band} m of the crease shadowed, {far} of {far_counted} beyond; coarsest texel {texel:.3} m"
+        );
+        (near, far, near_counted, far_counted, texel)
+    };
+    let (_, _, _, _, texel) = acne(BiasMode::ReceiverPlane, 0.0);
+    let band = 3.0 * texel;
+    let (near, far, near_counted, far_counted, _) = acne(BiasMode::ReceiverPlane, band);
+    assert!(
+        near_counted >= 50 && far_counted >= 10_000,
+        "too few valley pixels to judge: {near_counted} near the crease, {far_counted} beyond"
+    );
+    assert!(
+        near >= 20,
+        "receiver plane: only {near} of {near_counted} pixels along the crease shadowed themselves"
+    );
+    assert!(
+        far * 1000 <= far_counted,
+        "receiver plane: {far} of {far_counted} pixels away from the crease shadowed"
+    );
+    let (offset_near, offset_far, _, _, _) = acne(BiasMode::NormalOffset, band);
+    assert!(
+        offset_near * 10 <= near && offset_far * 1000 <= far_counted,
+        "normal offset: {offset_near} crease pixels and {offset_far} others shadowed"
+    );
     assert_no_validation_messages(&gpu);
 }
 
