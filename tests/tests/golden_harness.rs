@@ -56,22 +56,17 @@ fn rounding_passes_every_golden() {
     let tolerance = Tolerance::default();
     for (name, image) in all_goldens() {
         let (w, h) = image.dimensions();
-        let perturbations: [(&str, Box<dyn Fn(usize, u8) -> u8>); 6] = [
-            ("+1", Box::new(|_, c| shift(c, 1))),
-            ("-1", Box::new(|_, c| shift(c, -1))),
-            ("+2", Box::new(|_, c| shift(c, 2))),
-            ("-2", Box::new(|_, c| shift(c, -2))),
-            (
-                "checker ±1",
-                Box::new(|p, c| shift(c, if p % 2 == 0 { 1 } else { -1 })),
-            ),
-            (
-                "noise ±2",
-                Box::new(|p, c| shift(c, (hash(p) % 5) as i32 - 2)),
-            ),
+        // Each perturbation: the channel's offset from the pixel index.
+        let perturbations: [(&str, fn(usize) -> i32); 6] = [
+            ("+1", |_| 1),
+            ("-1", |_| -1),
+            ("+2", |_| 2),
+            ("-2", |_| -2),
+            ("checker ±1", |p| if p % 2 == 0 { 1 } else { -1 }),
+            ("noise ±2", |p| (hash(p) % 5) as i32 - 2),
         ];
-        for (label, f) in perturbations {
-            let test = map_channels(image.as_raw(), f);
+        for (label, offset) in perturbations {
+            let test = map_channels(image.as_raw(), |p, c| shift(c, offset(p)));
             let comparison = compare(image.as_raw(), &test, w, h, &tolerance);
             assert!(
                 comparison.passes(&tolerance),

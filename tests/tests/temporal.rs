@@ -4,7 +4,7 @@
 //! Stable cascades must show (almost) none: the few pixel-frames left are
 //! silhouette pixels whose surface point jumps between objects. The exact
 //! zero, with the pixels held still and only the fit moving, is tested in
-//! shadows.rs (`stable_cascades_do_not_shimmer`).
+//! shadows.rs (`stable_cascades_do_not_shimmer_and_tight_ones_do`).
 
 use glam::{Quat, Vec3};
 use penumbra_passes::scene::Scene;
