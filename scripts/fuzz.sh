@@ -51,6 +51,8 @@ export PENUMBRA_FUZZ_FILES="$side_files"
 # malicious count that makes the loader allocate more is a bug to fix, as is
 # any input taking over 10 s.
 limits=(-max_len=262144 -rss_limit_mb=2048 -timeout=10)
+# glTF's property names, so mutations build documents, not just noise.
+dict=(-dict="$PWD/fuzz/gltf.dict")
 
 if [ "$1" = "--minimize" ]; then
     [ $# -eq 2 ] || usage
@@ -74,4 +76,4 @@ while IFS= read -r -d '' seed; do
 done < <(find "../$shared" ../assets ../crates/passes/tests/fuzz-regressions -type f \
     \( -name '*.gltf' -o -name '*.glb' -o -path '*fuzz-regressions/*' \) ! -name '*.md' -print0)
 
-cargo fuzz run scene_loader "$corpus" -- -max_total_time="$seconds" "${limits[@]}" "$@"
+cargo fuzz run scene_loader "$corpus" -- -max_total_time="$seconds" "${limits[@]}" "${dict[@]}" "$@"
