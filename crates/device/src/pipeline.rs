@@ -4,14 +4,70 @@
 use crate::error::{Result, VkResultExt};
 use crate::gpu::{Garbage, Gpu, Shared};
 use ash::vk;
-use std::path::PathBuf;
-use std::sync::Arc;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 /// A `VkPipelineCache` loaded from and saved to a file.
 pub struct PipelineCache {
     shared: Arc<Shared>,
     raw: vk::PipelineCache,
     path: Option<PathBuf>,
+    /// Names of the pipelines built with this cache, kept beside the file
+    /// (`.txt`): the driver's data is opaque, so this is how a report can
+    /// say how many pipelines the cache holds.
+    names: Mutex<BTreeSet<String>>,
+}
+
+/// One pipeline cache file found in a cache folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StoredPipelineCache {
+    /// The file (`pipelines-<device>.bin`).
+    pub path: PathBuf,
+    /// Its size.
+    pub bytes: u64,
+    /// Pipelines recorded as built with it (from the name list beside it).
+    pub pipelines: usize,
+}
+
+/// The pipeline cache files under `dir` (one per device), sorted by path;
+/// empty when the folder does not exist.
+pub fn stored_pipeline_caches(dir: &Path) -> Vec<StoredPipelineCache> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut found: Vec<StoredPipelineCache> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "bin")
+                && p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with("pipelines-"))
+        })
+        .map(|path| StoredPipelineCache {
+            bytes: std::fs::metadata(&path).map_or(0, |m| m.len()),
+            pipelines: read_names(&names_path(&path)).len(),
+            path,
+        })
+        .collect();
+    found.sort_by(|a, b| a.path.cmp(&b.path));
+    found
+}
+
+fn names_path(cache_file: &Path) -> PathBuf {
+    cache_file.with_extension("txt")
+}
+
+fn read_names(path: &Path) -> BTreeSet<String> {
+    std::fs::read_to_string(path)
+        .map(|t| {
+            t.lines()
+                .filter(|l| !l.is_empty())
+                .map(str::to_string)
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 impl PipelineCache {
@@ -46,11 +102,24 @@ impl PipelineCache {
             Err(_) => create(&[]).vk("vkCreatePipelineCache", "pipeline cache")?,
         };
         gpu.set_name(raw, "pipeline cache");
+        let names = path
+            .as_ref()
+            .map(|p| read_names(&names_path(p)))
+            .unwrap_or_default();
         Ok(Self {
             shared: gpu.shared.clone(),
             raw,
             path,
+            names: Mutex::new(names),
         })
+    }
+
+    /// Records that the pipeline `name` was built with this cache.
+    fn note(&self, name: &str) {
+        self.names
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(name.to_string());
     }
 
     /// The Vulkan handle.
@@ -76,7 +145,16 @@ impl PipelineCache {
         }
         let tmp = path.with_extension(format!("tmp{}", std::process::id()));
         std::fs::write(&tmp, data).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        std::fs::rename(&tmp, path).map_err(io)?;
+        let mut list = String::new();
+        for name in self.names.lock().unwrap_or_else(|e| e.into_inner()).iter() {
+            list.push_str(name);
+            list.push('\n');
+        }
+        let names = names_path(path);
+        let tmp = names.with_extension(format!("txt.tmp{}", std::process::id()));
+        std::fs::write(&tmp, list).map_err(io)?;
+        std::fs::rename(&tmp, &names).map_err(io)
     }
 }
 
@@ -426,6 +504,7 @@ pub fn graphics_pipeline(
         .map_err(|(_, e)| e)
         .vk("vkCreateGraphicsPipelines", name)?[0];
     gpu.set_name(raw, name);
+    cache.note(name);
     Ok(Pipeline {
         shared: gpu.shared.clone(),
         raw,
@@ -460,6 +539,7 @@ pub fn compute_pipeline(
         .map_err(|(_, e)| e)
         .vk("vkCreateComputePipelines", name)?[0];
     gpu.set_name(raw, name);
+    cache.note(name);
     Ok(Pipeline {
         shared: gpu.shared.clone(),
         raw,

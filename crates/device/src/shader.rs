@@ -154,9 +154,25 @@ impl std::fmt::Debug for ShaderCompiler {
     }
 }
 
+/// Whether `PENUMBRA_NO_CACHE` is set (to anything but empty or `0`): the
+/// on-disk caches are bypassed, so a run times the cold start.
+pub fn caches_disabled() -> bool {
+    std::env::var_os("PENUMBRA_NO_CACHE").is_some_and(|v| !v.is_empty() && v != "0")
+}
+
 /// The default folder for on-disk caches: `$PENUMBRA_CACHE_DIR`, else
-/// `$XDG_CACHE_HOME/penumbra`, else `$HOME/.cache/penumbra`.
+/// `$XDG_CACHE_HOME/penumbra`, else `$HOME/.cache/penumbra`; `None` when
+/// [`caches_disabled`].
 pub fn default_cache_dir() -> Option<PathBuf> {
+    if caches_disabled() {
+        return None;
+    }
+    cache_dir_setting()
+}
+
+/// The cache folder the environment names, even when [`caches_disabled`]
+/// (for reports that say where the cache would be).
+pub fn cache_dir_setting() -> Option<PathBuf> {
     if let Some(dir) = std::env::var_os("PENUMBRA_CACHE_DIR").filter(|d| !d.is_empty()) {
         return Some(PathBuf::from(dir));
     }
@@ -200,6 +216,30 @@ impl ShaderCompiler {
     /// Counts of compiles and cache hits so far.
     pub fn stats(&self) -> CompileStats {
         *self.stats.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Whether [`Self::compile`] would be served from a cache (memory or
+    /// disk) rather than by glslang, the slow work of a first run; lets a
+    /// caller announce that work before it starts.
+    pub fn is_cached(
+        &self,
+        file: &str,
+        stage: ShaderStage,
+        defines: &[(&str, &str)],
+    ) -> Result<bool> {
+        let key = self.key(file, stage, defines)?;
+        if self
+            .memory
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .contains_key(&key)
+        {
+            return Ok(true);
+        }
+        Ok(self
+            .disk_cache
+            .as_ref()
+            .is_some_and(|d| d.join(format!("{}.spv", hex(&key))).is_file()))
     }
 
     /// The cache key: stage, defines, and every file of the include closure.
@@ -258,11 +298,10 @@ impl ShaderCompiler {
             bump(|s| s.memory_hits += 1);
             return Ok(hit.clone());
         }
-        let hex: String = key.iter().map(|b| format!("{b:02x}")).collect();
         let disk_path = self
             .disk_cache
             .as_ref()
-            .map(|d| d.join(format!("{hex}.spv")));
+            .map(|d| d.join(format!("{}.spv", hex(&key))));
         if let Some(words) = disk_path.as_ref().and_then(|p| read_spirv(p)) {
             bump(|s| s.disk_hits += 1);
             self.remember(key, words.clone());
@@ -346,6 +385,24 @@ impl ShaderCompiler {
         }
         Ok(artifact.as_binary().to_vec())
     }
+}
+
+fn hex(key: &[u8; 32]) -> String {
+    key.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The SPIR-V files a cache folder (as given to [`ShaderCompiler::new`])
+/// holds: (count, total bytes); zero when the folder does not exist.
+pub fn cached_spirv(cache_dir: &Path) -> (usize, u64) {
+    let Ok(entries) = std::fs::read_dir(cache_dir.join("spirv")) else {
+        return (0, 0);
+    };
+    entries
+        .flatten()
+        .filter(|e| e.path().extension().is_some_and(|x| x == "spv"))
+        .fold((0, 0), |(n, bytes), e| {
+            (n + 1, bytes + e.metadata().map_or(0, |m| m.len()))
+        })
 }
 
 fn read_spirv(path: &Path) -> Option<Arc<[u32]>> {
@@ -461,6 +518,45 @@ mod tests {
             .unwrap();
         assert_eq!(&a[..], &b[..]);
         assert_eq!(second.stats().disk_hits, 1);
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    /// A first-run notice relies on `is_cached` telling a glslang compile
+    /// from a cache hit before it happens, and `penumbra info` on the count.
+    #[test]
+    fn is_cached_foresees_a_compile_and_the_folder_is_counted() {
+        let dir =
+            std::env::temp_dir().join(format!("penumbra-shader-cached-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut sources = ShaderSources::default();
+        sources.insert("m.frag", MAIN);
+        sources.insert("lib/value.glsl", "#define VALUE 1.0\n");
+        let d = [("SCALE", "2.0")];
+        let first = ShaderCompiler::new(sources.clone(), Some(dir.clone())).unwrap();
+        assert_eq!(cached_spirv(&dir), (0, 0));
+        assert!(!first
+            .is_cached("m.frag", ShaderStage::Fragment, &d)
+            .unwrap());
+        first.compile("m.frag", ShaderStage::Fragment, &d).unwrap();
+        assert!(first
+            .is_cached("m.frag", ShaderStage::Fragment, &d)
+            .unwrap());
+        // Another process (a new compiler) finds it on disk; other defines are not cached.
+        let second = ShaderCompiler::new(sources.clone(), Some(dir.clone())).unwrap();
+        assert!(second
+            .is_cached("m.frag", ShaderStage::Fragment, &d)
+            .unwrap());
+        assert!(!second
+            .is_cached("m.frag", ShaderStage::Fragment, &[("SCALE", "3.0")])
+            .unwrap());
+        let (count, bytes) = cached_spirv(&dir);
+        assert_eq!(count, 1);
+        assert!(bytes >= 20, "{bytes}");
+        // Without a disk cache only the memory remembers.
+        let memory_only = ShaderCompiler::new(sources, None).unwrap();
+        assert!(!memory_only
+            .is_cached("m.frag", ShaderStage::Fragment, &d)
+            .unwrap());
         let _ = std::fs::remove_dir_all(dir);
     }
 }

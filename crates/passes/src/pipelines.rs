@@ -66,6 +66,33 @@ impl ShaderVariant {
     }
 }
 
+/// One step of building a [`PipelineSet`], for a progress display (the
+/// library draws nothing; a program decides what to show).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BuildEvent<'a> {
+    /// About to build the pipeline of `label` (`file[defines]`); `cached`
+    /// is false when glslang must compile one of its shaders, the slow
+    /// work of a first run (or of a run without caches).
+    Building {
+        /// The variant's label.
+        label: &'a str,
+        /// Whether every shader of it comes from a cache.
+        cached: bool,
+    },
+    /// Built the pipeline of `label`.
+    Built {
+        /// The variant's label.
+        label: &'a str,
+        /// Pipelines in the set now.
+        pipelines: usize,
+        /// Milliseconds this one took (compiles included).
+        ms: f64,
+    },
+}
+
+/// Receives every [`BuildEvent`] of a set (see [`PipelineSet::set_progress`]).
+pub type ProgressHook = Box<dyn FnMut(&BuildEvent<'_>) + Send>;
+
 /// All pipelines of a renderer, by variant.
 pub struct PipelineSet {
     gpu: Gpu,
@@ -73,6 +100,7 @@ pub struct PipelineSet {
     cache: PipelineCache,
     pipelines: HashMap<ShaderVariant, Pipeline>,
     compile_ms: f64,
+    progress: Option<ProgressHook>,
 }
 
 impl PipelineSet {
@@ -90,7 +118,49 @@ impl PipelineSet {
             cache: PipelineCache::new(gpu, cache_dir)?,
             pipelines: HashMap::new(),
             compile_ms: 0.0,
+            progress: None,
         })
+    }
+
+    /// Sends every later build step to `hook` (`None`: nobody listens).
+    pub fn set_progress(&mut self, hook: Option<ProgressHook>) {
+        self.progress = hook;
+    }
+
+    /// Reports that `variant` is about to be built from `stages`.
+    fn building(
+        &mut self,
+        variant: &ShaderVariant,
+        stages: &[ShaderStage],
+    ) -> Result<(), PassesError> {
+        let Some(hook) = self.progress.as_mut() else {
+            return Ok(());
+        };
+        let defines = variant.define_refs();
+        let mut cached = true;
+        for &stage in stages {
+            cached &= self.compiler.is_cached(variant.file, stage, &defines)?;
+        }
+        hook(&BuildEvent::Building {
+            label: &variant.label(),
+            cached,
+        });
+        Ok(())
+    }
+
+    /// Adds a built pipeline, counts its time and reports it.
+    fn built(&mut self, variant: ShaderVariant, pipeline: Pipeline, start: Instant) {
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        self.compile_ms += ms;
+        let label = self.progress.is_some().then(|| variant.label());
+        self.pipelines.insert(variant, pipeline);
+        if let (Some(hook), Some(label)) = (self.progress.as_mut(), label) {
+            hook(&BuildEvent::Built {
+                label: &label,
+                pipelines: self.pipelines.len(),
+                ms,
+            });
+        }
     }
 
     /// Compiles a vertex+fragment variant and builds its pipeline with the
@@ -104,6 +174,7 @@ impl PipelineSet {
         if self.pipelines.contains_key(&variant) {
             return Ok(());
         }
+        self.building(&variant, &[ShaderStage::Vertex, ShaderStage::Fragment])?;
         let start = Instant::now();
         let defines = variant.define_refs();
         let vs = self
@@ -119,8 +190,7 @@ impl PipelineSet {
             layout,
             &desc(&vs, &fs),
         )?;
-        self.compile_ms += start.elapsed().as_secs_f64() * 1e3;
-        self.pipelines.insert(variant, pipeline);
+        self.built(variant, pipeline, start);
         Ok(())
     }
 
@@ -134,14 +204,14 @@ impl PipelineSet {
         if self.pipelines.contains_key(&variant) {
             return Ok(());
         }
+        self.building(&variant, &[ShaderStage::Vertex])?;
         let start = Instant::now();
         let vs =
             self.compiler
                 .compile(variant.file, ShaderStage::Vertex, &variant.define_refs())?;
         let pipeline =
             graphics_pipeline(&self.gpu, &self.cache, &variant.label(), layout, &desc(&vs))?;
-        self.compile_ms += start.elapsed().as_secs_f64() * 1e3;
-        self.pipelines.insert(variant, pipeline);
+        self.built(variant, pipeline, start);
         Ok(())
     }
 
@@ -154,13 +224,13 @@ impl PipelineSet {
         if self.pipelines.contains_key(&variant) {
             return Ok(());
         }
+        self.building(&variant, &[ShaderStage::Compute])?;
         let start = Instant::now();
         let cs =
             self.compiler
                 .compile(variant.file, ShaderStage::Compute, &variant.define_refs())?;
         let pipeline = compute_pipeline(&self.gpu, &self.cache, &variant.label(), layout, &cs)?;
-        self.compile_ms += start.elapsed().as_secs_f64() * 1e3;
-        self.pipelines.insert(variant, pipeline);
+        self.built(variant, pipeline, start);
         Ok(())
     }
 

@@ -228,8 +228,19 @@ pub struct Renderer {
 impl Renderer {
     /// Uploads `scene` and builds every pipeline up front.
     pub fn new(gpu: &Gpu, scene: &Scene) -> Result<Self, PassesError> {
+        Self::new_with_progress(gpu, scene, None)
+    }
+
+    /// [`Self::new`], reporting every pipeline it builds to `progress`
+    /// (which stays installed: see [`Self::set_progress`]).
+    pub fn new_with_progress(
+        gpu: &Gpu,
+        scene: &Scene,
+        progress: Option<crate::pipelines::ProgressHook>,
+    ) -> Result<Self, PassesError> {
         let gpu_scene = GpuScene::upload(gpu, scene)?;
         let mut pipelines = PipelineSet::new(gpu)?;
+        pipelines.set_progress(progress);
         let gbuffer_layout = gbuffer::layout(gpu)?;
         gbuffer::build_pipelines(&mut pipelines, &gbuffer_layout)?;
         lighting::build_pipelines(&mut pipelines, &lighting::layout(gpu)?)?;
@@ -377,6 +388,12 @@ impl Renderer {
     /// The pipelines built up front.
     pub fn pipelines(&self) -> &PipelineSet {
         &self.pipelines
+    }
+
+    /// Sends the steps of later pipeline builds ([`Self::prepare`], and
+    /// [`Self::render`] for settings not prepared) to `hook`; `None` stops.
+    pub fn set_progress(&mut self, hook: Option<crate::pipelines::ProgressHook>) {
+        self.pipelines.set_progress(hook);
     }
 
     /// Renders one frame; the images named in `captures` are copied to host

@@ -2,8 +2,13 @@
 //!
 //! - `penumbra render SCENE --out PNG`: render a scene headless to a PNG (the main job).
 //! - `penumbra bench`: every variant's GPU time against its error (see `bench/mod.rs`).
-//! - `penumbra info`: the Vulkan device, driver, limits and optional features.
+//! - `penumbra info`: the Vulkan device, driver, limits and optional features,
+//!   and what the cache folder holds.
 //! - `penumbra view SCENE`: the interactive viewer (see `view.rs`).
+//!
+//! A first run compiles shaders and builds pipelines before anything else;
+//! `progress.rs` says so. Options that can be checked without the GPU
+//! (output folders, counts) are checked before the device is created.
 
 // Every unsafe block says why it is sound (issue 15); keep it that way.
 #![warn(clippy::undocumented_unsafe_blocks)]
@@ -19,6 +24,7 @@ use std::io::Write;
 use std::path::PathBuf;
 
 mod bench;
+mod progress;
 mod view;
 
 #[derive(Parser)]
@@ -35,6 +41,13 @@ struct Cli {
     /// Pick the Vulkan device by index or name fragment (also `PENUMBRA_DEVICE`).
     #[arg(long, global = true)]
     device: Option<String>,
+    /// Print no progress or notices (warnings and errors still show).
+    #[arg(long, short, global = true)]
+    quiet: bool,
+    /// Bypass the on-disk caches (SPIR-V, pipelines, reference; also
+    /// `PENUMBRA_NO_CACHE=1`) and Mesa's shader cache, to time a cold start.
+    #[arg(long, global = true)]
+    no_cache: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -204,8 +217,8 @@ struct RenderArgs {
     /// Output image size as WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     size: (u32, u32),
-    /// Frames to render (the last one is written); more than one shows progress and steadies timings.
-    #[arg(long, default_value_t = 1)]
+    /// Frames to render (at least 1; the last one is written); more than one shows progress and steadies timings.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     frames: u32,
     /// Output PNG path.
     #[arg(long, default_value = "penumbra.png")]
@@ -290,7 +303,15 @@ fn main() {
         )
         .with_writer(std::io::stderr)
         .init();
-    if let Err(e) = run(Cli::parse()) {
+    let cli = Cli::parse();
+    if cli.no_cache {
+        // Read by the device crate and by Mesa when the device is created,
+        // which is later and on this thread: no other thread reads the
+        // environment yet.
+        std::env::set_var("PENUMBRA_NO_CACHE", "1");
+        std::env::set_var("MESA_SHADER_CACHE_DISABLE", "true");
+    }
+    if let Err(e) = run(cli) {
         eprintln!("penumbra: error: {e:#}");
         std::process::exit(1);
     }
@@ -302,16 +323,84 @@ fn run(cli: Cli) -> Result<()> {
         device: cli.device,
         ..DeviceOptions::default()
     };
+    let progress = progress::Progress::new(progress::Mode::detect(cli.quiet));
     match cli.command {
         Command::Info => {
             let gpu = Gpu::new(&options).context("creating the Vulkan device")?;
             print!("{}", gpu.info());
+            print!("{}", cache_report());
         }
-        Command::Render(args) => render(&options, &args)?,
-        Command::View(args) => view::run(&options, &args)?,
-        Command::Bench(args) => bench::run(&options, &args)?,
+        Command::Render(args) => render(&options, &args, &progress)?,
+        Command::View(args) => view::run(&options, &args, &progress)?,
+        Command::Bench(args) => bench::run(&options, &args, &progress)?,
     }
     Ok(())
+}
+
+/// The cache folder and what it holds, for `penumbra info`.
+fn cache_report() -> String {
+    use penumbra_device::pipeline::stored_pipeline_caches;
+    use penumbra_device::shader::{cache_dir_setting, cached_spirv, caches_disabled};
+    let kib = |bytes: u64| bytes.div_ceil(1024);
+    let Some(dir) = cache_dir_setting() else {
+        return "cache: none (no PENUMBRA_CACHE_DIR, XDG_CACHE_HOME or HOME)\n".to_string();
+    };
+    let mut out = format!("cache: {}", dir.display());
+    if caches_disabled() {
+        out.push_str(" (bypassed: --no-cache or PENUMBRA_NO_CACHE)");
+    } else if !dir.is_dir() {
+        out.push_str(" (empty: the first render fills it)");
+    }
+    out.push('\n');
+    let (shaders, shader_bytes) = cached_spirv(&dir);
+    out.push_str(&format!(
+        "  shaders: {shaders} SPIR-V modules ({} KiB)\n",
+        kib(shader_bytes)
+    ));
+    let caches = stored_pipeline_caches(&dir);
+    if caches.is_empty() {
+        out.push_str("  pipelines: 0 (no pipeline cache yet)\n");
+    }
+    for c in caches {
+        let file = c.path.file_name().unwrap_or_default().to_string_lossy();
+        out.push_str(&format!(
+            "  pipelines: {} ({file}, {} KiB)\n",
+            c.pipelines,
+            kib(c.bytes)
+        ));
+    }
+    out
+}
+
+/// Fails unless `path` can be written as a PNG: its folder exists and its
+/// name ends in `.png`, checked before any GPU work so a typo costs nothing.
+fn check_png_path(option: &str, path: &std::path::Path) -> Result<()> {
+    check_folder(option, path)?;
+    if !path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        bail!(
+            "{option} {}: the output is a PNG, so the name must end in .png",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// Fails unless the folder `path` would be written into exists.
+fn check_folder(option: &str, path: &std::path::Path) -> Result<()> {
+    if path.as_os_str().is_empty() || path.is_dir() {
+        bail!("{option} {}: names a folder, not a file", path.display());
+    }
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() && !dir.is_dir() => bail!(
+            "{option} {}: the folder {} does not exist",
+            path.display(),
+            dir.display()
+        ),
+        _ => Ok(()),
+    }
 }
 
 fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
@@ -350,8 +439,15 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
     s
 }
 
-fn render(options: &DeviceOptions, args: &RenderArgs) -> Result<()> {
+fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progress) -> Result<()> {
     let start = std::time::Instant::now();
+    check_png_path("--out", &args.out)?;
+    if let Some(path) = &args.ao.ao_out {
+        check_png_path("--ao-out", path)?;
+    }
+    if let Some(path) = &args.trace {
+        check_folder("--trace", path)?;
+    }
     let scene = Scene::from_name_or_path(&args.scene)
         .with_context(|| format!("loading scene `{}`", args.scene))?;
     for warning in &scene.warnings {
@@ -367,8 +463,10 @@ fn render(options: &DeviceOptions, args: &RenderArgs) -> Result<()> {
             args.camera
         ),
     };
+    tracing::info!("creating the Vulkan device");
     let gpu = Gpu::new(options).context("creating the Vulkan device")?;
-    let mut renderer = Renderer::new(&gpu, &scene).context("preparing the renderer")?;
+    let mut renderer = Renderer::new_with_progress(&gpu, &scene, progress.hook())
+        .context("preparing the renderer")?;
     let settings = RenderSettings {
         width: args.size.0,
         height: args.size.1,
@@ -378,7 +476,13 @@ fn render(options: &DeviceOptions, args: &RenderArgs) -> Result<()> {
         debug_view: args.view.map(|v| v.debug_view(args.view_light)),
         ..RenderSettings::default()
     };
-    let frames = args.frames.max(1);
+    // The settings' own pipelines (the shadow resolve variant, a debug
+    // view) are built now, so the progress covers them and ends before the frames.
+    renderer.prepare(&settings)?;
+    renderer.set_progress(None);
+    progress.first_frame();
+    let frames = args.frames;
+    let show_frames = frames > 1 && progress.mode() == progress::Mode::Terminal;
     let mut last = None;
     for i in 0..frames {
         let captures: &[CaptureTarget] = if i + 1 == frames {
@@ -390,13 +494,22 @@ fn render(options: &DeviceOptions, args: &RenderArgs) -> Result<()> {
         } else {
             &[]
         };
-        last = Some(renderer.render(&camera, &settings, captures)?);
-        if frames > 1 {
+        let submission = renderer.render(&camera, &settings, captures)?;
+        if i == 0 {
+            // The spinner lasts until the driver's first-use compiles are done.
+            if progress.mode() == progress::Mode::Terminal {
+                renderer.executor().wait(submission)?;
+            }
+            progress.finish();
+        }
+        last = Some(submission);
+        // A counter redrawn with \r is for a terminal; a log gets the final line only.
+        if show_frames {
             eprint!("\rpenumbra: frame {}/{frames}", i + 1);
             let _ = std::io::stderr().flush();
         }
     }
-    if frames > 1 {
+    if show_frames {
         eprintln!();
     }
     let submission = last.context("no frame rendered")?;
@@ -431,20 +544,24 @@ fn render(options: &DeviceOptions, args: &RenderArgs) -> Result<()> {
     )
     .with_context(|| format!("writing {}", args.out.display()))?;
     renderer.finish()?;
-    eprintln!(
-        "penumbra: wrote {} ({}x{}, scene `{}`, {} triangles) in {:.0} ms",
-        args.out.display(),
-        image.width,
-        image.height,
-        args.scene,
-        scene.triangle_count(),
-        start.elapsed().as_secs_f64() * 1e3
-    );
+    if progress.mode() != progress::Mode::Quiet {
+        eprintln!(
+            "penumbra: wrote {} ({}x{}, scene `{}`, {} triangles) in {:.0} ms",
+            args.out.display(),
+            image.width,
+            image.height,
+            args.scene,
+            scene.triangle_count(),
+            start.elapsed().as_secs_f64() * 1e3
+        );
+    }
     if let Some(path) = &args.trace {
         let trace = renderer.executor().profile().to_chrome_trace();
         std::fs::write(path, serde_json::to_string(&trace)?)
             .with_context(|| format!("writing {}", path.display()))?;
-        eprintln!("penumbra: wrote the trace {}", path.display());
+        if progress.mode() != progress::Mode::Quiet {
+            eprintln!("penumbra: wrote the trace {}", path.display());
+        }
     }
     if args.stats {
         let profile = renderer.executor().profile();

@@ -89,8 +89,8 @@ pub struct ViewArgs {
     /// Present without waiting for vertical blank (IMMEDIATE or MAILBOX where supported).
     #[arg(long)]
     no_vsync: bool,
-    /// Exit after this many presented frames (for tests and timing runs).
-    #[arg(long)]
+    /// Exit after this many presented frames, at least 1 (for tests and timing runs).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     frames: Option<u64>,
     /// Write the last frame as a PNG and exit (after `--frames`, default 1).
     #[arg(long)]
@@ -266,6 +266,7 @@ struct Viewer {
 
 struct App {
     options: DeviceOptions,
+    progress: crate::progress::Progress,
     args_frames: Option<u64>,
     resize_to: Option<(u32, u32)>,
     resize_requested: Option<Instant>,
@@ -329,7 +330,13 @@ impl App {
             self.vsync,
             vk::ImageUsageFlags::TRANSFER_SRC,
         )?;
-        let renderer = Renderer::new(&gpu, &self.scene).context("preparing the renderer")?;
+        // The window stays empty until the pipelines exist: on a first run
+        // that is the long wait the progress explains.
+        let mut renderer = Renderer::new_with_progress(&gpu, &self.scene, self.progress.hook())
+            .context("preparing the renderer")?;
+        renderer.prepare(&self.settings)?;
+        renderer.set_progress(None);
+        self.progress.first_frame();
         eprintln!(
             "penumbra: viewing `{}` on {}: {}x{} {:?}, {:?}",
             self.scene_name,
@@ -457,6 +464,13 @@ impl App {
         }
         self.presented += 1;
         self.fps_frames += 1;
+        if self.presented == 1 {
+            // The first frame ends the wait the progress explains.
+            if self.progress.mode() == crate::progress::Mode::Terminal {
+                viewer.renderer.executor().wait(submission)?;
+            }
+            self.progress.finish();
+        }
         if last {
             if let Some(path) = self.screenshot.clone() {
                 let frame = viewer.renderer.read_capture(submission)?;
@@ -699,7 +713,14 @@ impl ApplicationHandler for App {
 }
 
 /// Runs the viewer until the window closes, Esc, or `--frames`.
-pub fn run(options: &DeviceOptions, args: &ViewArgs) -> Result<()> {
+pub fn run(
+    options: &DeviceOptions,
+    args: &ViewArgs,
+    progress: &crate::progress::Progress,
+) -> Result<()> {
+    if let Some(path) = &args.screenshot {
+        crate::check_png_path("--screenshot", path)?;
+    }
     let scene = Scene::from_name_or_path(&args.scene)
         .with_context(|| format!("loading scene `{}`", args.scene))?;
     for warning in &scene.warnings {
@@ -738,6 +759,7 @@ pub fn run(options: &DeviceOptions, args: &ViewArgs) -> Result<()> {
     event_loop.set_control_flow(ControlFlow::Poll);
     let mut app = App {
         options: options.clone(),
+        progress: progress.clone(),
         args_frames: args.frames,
         screenshot: args.screenshot.clone(),
         size: args.size,

@@ -136,7 +136,11 @@ fn camera_of(scene: &Scene, name: &str, index: usize) -> Result<Camera> {
 }
 
 /// Runs the benchmark.
-pub fn run(options: &DeviceOptions, args: &BenchArgs) -> Result<()> {
+pub fn run(
+    options: &DeviceOptions,
+    args: &BenchArgs,
+    progress: &crate::progress::Progress,
+) -> Result<()> {
     check(args)?;
     let variant_options = variants::Options {
         size: args.size,
@@ -182,7 +186,16 @@ pub fn run(options: &DeviceOptions, args: &BenchArgs) -> Result<()> {
         budget: args.budget,
     };
 
-    let bar = ProgressBar::new((scenes.len() * variants.len()) as u64);
+    let total = (scenes.len() * variants.len()) as u64;
+    let bar = if progress.mode() == crate::progress::Mode::Quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(total)
+    };
+    bar.set_length(total);
+    // On a terminal the pipeline builds show in this bar's message; in a
+    // log the one-line notice stands alone.
+    let progress = progress.clone().with_host(bar.clone());
     bar.set_style(
         ProgressStyle::with_template(
             "{spinner} [{bar:32}] {pos}/{len} {msg} ({elapsed}, eta {eta})",
@@ -199,7 +212,7 @@ pub fn run(options: &DeviceOptions, args: &BenchArgs) -> Result<()> {
             bar.suspend(|| eprintln!("penumbra: warning: {warning}"));
         }
         let camera = camera_of(&scene, name, args.camera)?;
-        let mut renderer = Renderer::new(&gpu, &scene)
+        let mut renderer = Renderer::new_with_progress(&gpu, &scene, progress.hook())
             .with_context(|| format!("preparing the renderer for `{name}`"))?;
         let base_ms = renderer.pipelines().compile_ms();
         for v in &variants {
@@ -207,6 +220,8 @@ pub fn run(options: &DeviceOptions, args: &BenchArgs) -> Result<()> {
                 .prepare(&v.settings)
                 .with_context(|| format!("building the pipelines of `{}`", v.label))?;
         }
+        progress.finish();
+        renderer.set_progress(None);
         info.compile.push(Compile {
             scene: name.to_string(),
             base_ms,
