@@ -764,6 +764,7 @@ fn other_versions_are_checked_as_the_spec_says() {
     };
     // Any 2.x is readable unless minVersion asks for more than 2.0.
     assert!(with_asset(json!({ "version": "2.1" })).is_ok());
+    assert!(with_asset(json!({ "version": "2.0.1" })).is_ok());
     assert!(with_asset(json!({ "version": "2.1", "minVersion": "2.0" })).is_ok());
     let error = with_asset(json!({ "version": "2.1", "minVersion": "2.1" })).unwrap_err();
     expect_version_error(error, "2.1", "asset.minVersion");

@@ -163,7 +163,9 @@ fn check_preamble(json: &[u8], file: &str) -> Result<(), SceneError> {
         // The spec: any 2.x is readable by a 2.0 loader unless its minVersion
         // asks for more than 2.0.
         let readable = match key {
-            "version" => parse_version(&version).is_some_and(|(major, _)| major == 2),
+            // Only the major number matters here ("2.0.1" breaks the pattern
+            // but is still meant as 2.x).
+            "version" => version.trim().split('.').next() == Some("2"),
             _ => parse_version(&version).is_none_or(|v| v <= (2, 0)),
         };
         if !readable {
