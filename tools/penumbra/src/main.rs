@@ -392,7 +392,10 @@ fn check_png_path(option: &str, path: &std::path::Path) -> Result<()> {
 
 /// Fails unless the folder `path` would be written into exists.
 fn check_folder(option: &str, path: &std::path::Path) -> Result<()> {
-    if path.as_os_str().is_empty() || path.is_dir() {
+    if path.as_os_str().is_empty() {
+        bail!("{option} is empty: give a file name");
+    }
+    if path.is_dir() {
         bail!("{option} {}: names a folder, not a file", path.display());
     }
     match path.parent() {
