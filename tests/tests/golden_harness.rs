@@ -191,7 +191,11 @@ fn neighbouring_variants_are_told_apart() {
         ("mask-bench-hard", "mask-bench-hw2x2"),
         ("mask-bench-jittered16", "mask-bench-jittered64"),
         ("mask-bench-adaptive16", "mask-bench-adaptive32"),
-        ("mask-bench-pcss16x16", "mask-bench-pcss16x16-adaptive"),
+        ("mask-bench-pcss16x16", "mask-bench-pcss16x16-adaptive-sg8"),
+        (
+            "mask-bench-pcss16x16-adaptive-sg8",
+            "mask-bench-pcss16x16-adaptive-sg4",
+        ),
         ("mask-bench-pcss16x16", "mask-bench-pcss32x32"),
         ("shadow-bench-hard", "shadow-bench-hw2x2"),
         ("ao-crevices-hemisphere", "ao-crevices-disc"),

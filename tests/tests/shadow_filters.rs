@@ -4,6 +4,7 @@
 //! their full kernels.
 
 use glam::Vec3;
+use penumbra_device::Gpu;
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::shadow::{ShadowFilter, ShadowSettings};
 use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
@@ -30,6 +31,20 @@ fn mask_image(frame: &FrameCapture, light: usize) -> Vec<u8> {
         .collect()
 }
 
+/// The golden of `filter`'s mask. Adaptive PCSS decides lit and umbra
+/// regions per subgroup where the device has votes, so its mask depends on
+/// the subgroup width (lavapipe: 8 lanes with AVX2, 4 with SSE only) and
+/// has one golden per width.
+fn mask_golden_name(gpu: &Gpu, filter: ShadowFilter) -> String {
+    let limits = &gpu.info().limits;
+    match filter {
+        ShadowFilter::Pcss { adaptive: true, .. } if limits.subgroup_vote_compute => {
+            format!("mask-bench-{}-sg{}", filter.label(), limits.subgroup_size)
+        }
+        _ => format!("mask-bench-{}", filter.label()),
+    }
+}
+
 /// Every filter variant's visibility mask of the sun on `bench`, against
 /// goldens (the mask, not the lit image, so lighting changes do not touch it).
 #[test]
@@ -46,7 +61,7 @@ fn golden_mask_per_filter() {
             .capture_frame(&scene.cameras[0], &s, &[CaptureTarget::ShadowMask])
             .unwrap();
         goldens.check(
-            &format!("mask-bench-{}", filter.label()),
+            &mask_golden_name(&gpu, filter),
             &mask_image(&frame, 0),
             256,
             256,
