@@ -49,6 +49,9 @@ fn hash(i: usize) -> u32 {
     x ^ (x >> 16)
 }
 
+/// A perturbation: every channel's offset from its pixel's index.
+type PixelOffset = fn(usize) -> i32;
+
 /// What another machine's rounding looks like, and more: every channel up
 /// or down by one or two code values, everywhere or pixel by pixel.
 #[test]
@@ -56,8 +59,7 @@ fn rounding_passes_every_golden() {
     let tolerance = Tolerance::default();
     for (name, image) in all_goldens() {
         let (w, h) = image.dimensions();
-        // Each perturbation: the channel's offset from the pixel index.
-        let perturbations: [(&str, fn(usize) -> i32); 6] = [
+        let perturbations: [(&str, PixelOffset); 6] = [
             ("+1", |_| 1),
             ("-1", |_| -1),
             ("+2", |_| 2),

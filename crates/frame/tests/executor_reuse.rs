@@ -86,7 +86,9 @@ fn executor_counts_reused_and_compiled_plans() {
     for (i, (words, (compiled, reused))) in frames.into_iter().enumerate() {
         let value = 0x1000 + i as u32;
         let slot = i % readbacks.len();
-        let submission = executor.execute(frame(&readbacks[slot], words, value)).unwrap();
+        let submission = executor
+            .execute(frame(&readbacks[slot], words, value))
+            .unwrap();
         assert_eq!(submission.slot, slot);
         assert_eq!(
             executor.plan_stats(),

@@ -4,6 +4,15 @@
 
 use std::process::Command;
 
+/// Fails the test with the program's stderr unless it succeeded.
+fn assert_succeeded(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn penumbra() -> Command {
     Command::new(env!("CARGO_BIN_EXE_penumbra"))
 }
@@ -32,11 +41,7 @@ fn render_writes_png_stats_and_trace() {
         .arg(&trace)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let image = image::open(&png).unwrap();
     assert_eq!((image.width(), image.height()), (96, 64));
     let stats: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -75,11 +80,7 @@ fn the_default_render_has_soft_shadows_and_occlusion() {
         .arg(&png)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let stats: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let names: Vec<&str> = stats["profile"]["passes"]
         .as_array()
@@ -120,11 +121,7 @@ fn the_default_render_has_soft_shadows_and_occlusion() {
             .arg(&mask)
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_succeeded(&out);
         let grey = image::open(&mask).unwrap().to_luma8();
         // Neither lit nor in umbra, with a margin for rounding.
         grey.pixels().filter(|p| (8..248).contains(&p.0[0])).count()
