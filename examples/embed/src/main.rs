@@ -10,9 +10,20 @@
 //! GPU timings, copies the image to host memory with its own commands and
 //! writes a PNG. Then it drops the renderer and destroys its objects itself.
 //!
+//! With `--pin DIR` the host pins two of its own frames instead (frame-capture
+//! regression testing with the library API): it renders the scene from its
+//! first camera and from above, compares each read-back frame with its golden
+//! `DIR/camera.png` and `DIR/above.png` through `penumbra_compare` (rounding
+//! forgiven, then FLIP), writes `DIR/failures/NAME-actual.png` and
+//! `NAME-difference.png` for a frame that changed and exits non-zero;
+//! `--bless` writes the goldens. The example's own goldens are in
+//! `examples/embed/goldens/` (`--pin examples/embed/goldens` with the default
+//! scene, `--size 128x96` and frame count); its test runs it.
+//!
 //! ```sh
 //! cargo run -p penumbra-embed-example -- [SCENE] [--frames N] [--size WxH] [--out PNG] [--validation]
 //! cargo run -p penumbra-embed-example -- --renderer-device   # let the renderer create the device
+//! cargo run -p penumbra-embed-example -- --size 128x96 --pin examples/embed/goldens [--bless]
 //! ```
 
 // Every unsafe block says why it is sound (issue 15); keep it that way.
@@ -20,11 +31,13 @@
 
 use anyhow::{bail, Context, Result};
 use ash::vk;
+use penumbra_compare::Tolerance;
 use penumbra_device::{DeviceOptions, Gpu, OptionalFeatures, RawDevice};
 use penumbra_frame::{Access, ResourceState};
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::shadow::{ShadowFilter, ShadowSettings};
 use penumbra_passes::{ExternalTarget, RenderSettings, Renderer};
+use std::path::{Path, PathBuf};
 
 struct Options {
     scene: String,
@@ -33,6 +46,10 @@ struct Options {
     out: String,
     validation: bool,
     renderer_device: bool,
+    /// Pin two frames against the goldens in this folder instead of writing `out`.
+    pin: Option<PathBuf>,
+    /// With `pin`: write the goldens instead of comparing.
+    bless: bool,
 }
 
 fn parse_args() -> Result<Options> {
@@ -43,6 +60,8 @@ fn parse_args() -> Result<Options> {
         out: "embed.png".into(),
         validation: false,
         renderer_device: false,
+        pin: None,
+        bless: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -57,11 +76,109 @@ fn parse_args() -> Result<Options> {
             }
             "--validation" => o.validation = true,
             "--renderer-device" => o.renderer_device = true,
+            "--pin" => o.pin = Some(value("--pin")?.into()),
+            "--bless" => o.bless = true,
             s if s.starts_with("--") => bail!("unknown option {s}"),
             s => o.scene = s.to_string(),
         }
     }
+    if o.bless && o.pin.is_none() {
+        bail!("--bless writes the goldens of --pin DIR: give --pin too");
+    }
     Ok(o)
+}
+
+/// The host's two pinned frames: the scene's first camera, and a view from
+/// above that sees the shadows on the ground from the other side.
+fn pinned_cameras(scene: &Scene, first: &Camera) -> [(&'static str, Camera); 2] {
+    let bounds = scene.bounds();
+    let radius = (bounds.size().length() * 0.5).max(1e-3);
+    let eye = bounds.center() + glam::Vec3::new(-0.6, 1.1, 0.9) * radius;
+    [
+        ("camera", first.clone()),
+        (
+            "above",
+            Camera::looking_at("above", eye, bounds.center(), 0.8),
+        ),
+    ]
+}
+
+/// Compares each `(name, RGBA8)` frame with `dir/NAME.png` (or writes the
+/// goldens when `bless`), reporting every frame before failing.
+fn pin(dir: &Path, bless: bool, frames: &[(&str, Vec<u8>)], (w, h): (u32, u32)) -> Result<()> {
+    let save = |path: &Path, data: &[u8], kind| {
+        image::save_buffer(path, data, w, h, kind)
+            .with_context(|| format!("writing {}", path.display()))
+    };
+    if bless {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let tolerance = Tolerance::default();
+    let mut failures = Vec::new();
+    for (name, rgba) in frames {
+        let golden = dir.join(format!("{name}.png"));
+        if bless {
+            save(&golden, rgba, image::ExtendedColorType::Rgba8)?;
+            println!("{name}: blessed {}", golden.display());
+            continue;
+        }
+        let reference = match image::open(&golden) {
+            Ok(image) => image.to_rgba8(),
+            Err(e) => {
+                println!("{name}: no golden {} ({e})", golden.display());
+                failures.push(format!(
+                    "{name}: no golden {}: run with --bless to write it",
+                    golden.display()
+                ));
+                continue;
+            }
+        };
+        if reference.dimensions() != (w, h) {
+            failures.push(format!(
+                "{name}: the golden {} is {}x{}, the frame {w}x{h}",
+                golden.display(),
+                reference.width(),
+                reference.height()
+            ));
+            continue;
+        }
+        let comparison = penumbra_compare::compare(reference.as_raw(), rgba, w, h, &tolerance)?;
+        println!("{name}: {}", comparison.summary());
+        let Some(reason) = comparison.failure(&tolerance) else {
+            continue;
+        };
+        let out = dir.join("failures");
+        std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+        let actual = out.join(format!("{name}-actual.png"));
+        let difference = out.join(format!("{name}-difference.png"));
+        save(&actual, rgba, image::ExtendedColorType::Rgba8)?;
+        save(
+            &difference,
+            &comparison.difference_image(),
+            image::ExtendedColorType::Rgb8,
+        )?;
+        failures.push(format!(
+            "{name}: {reason}; actual {}, difference {}",
+            actual.display(),
+            difference.display()
+        ));
+    }
+    if !failures.is_empty() {
+        bail!(
+            "{} of {} pinned frame(s) changed:\n{}",
+            failures.len(),
+            frames.len(),
+            failures.join("\n")
+        );
+    }
+    if !bless {
+        println!(
+            "{} pinned frame(s) match their goldens in {}",
+            frames.len(),
+            dir.display()
+        );
+    }
+    Ok(())
 }
 
 /// The host's own Vulkan objects.
@@ -392,44 +509,62 @@ fn main() -> Result<()> {
         },
     )
     .with_final_state(ResourceState::Access(Access::TransferSrc));
-    let mut last = None;
-    for _ in 0..o.frames.max(1) {
-        last = Some(renderer.render_into(&camera, &settings, &target)?);
-    }
-    if let Some(s) = last {
-        renderer.executor().wait(s)?;
-    }
-    renderer.finish()?;
-    let profile = renderer.executor().profile();
-    println!("per-pass GPU time, median of {} frame(s):", o.frames.max(1));
-    for pass in profile.summary() {
-        match pass.gpu_ms_median {
-            Some(ms) => println!("  {:<28} {ms:8.3} ms", pass.name),
-            None => println!("  {:<28}      n/a", pass.name),
+    let frames = o.frames.max(1);
+    // Renders `frames` frames from `camera` into the host image and reads the
+    // last one back with the host's own commands.
+    let render_and_read = |renderer: &mut Renderer, camera: &Camera| -> Result<Vec<u8>> {
+        let mut last = None;
+        for _ in 0..frames {
+            last = Some(renderer.render_into(camera, &settings, &target)?);
         }
-    }
-    if let Some(total) = profile.gpu_frame_ms_median() {
-        println!("  {:<28} {total:8.3} ms", "frame");
-    }
-
-    let pixels = read_back(
-        &gpu,
-        &raw.instance,
-        raw.physical_device,
-        &raw.device,
-        raw.queue_family,
-        target_image.image,
-        o.size,
-    )?;
-    image::save_buffer(
-        &o.out,
-        &pixels,
-        o.size.0,
-        o.size.1,
-        image::ExtendedColorType::Rgba8,
-    )
-    .with_context(|| format!("writing {}", o.out))?;
-    println!("wrote {} ({}x{})", o.out, o.size.0, o.size.1);
+        if let Some(s) = last {
+            renderer.executor().wait(s)?;
+        }
+        read_back(
+            &gpu,
+            &raw.instance,
+            raw.physical_device,
+            &raw.device,
+            raw.queue_family,
+            target_image.image,
+            o.size,
+        )
+    };
+    let pinned = match &o.pin {
+        Some(dir) => {
+            let mut captured = Vec::new();
+            for (name, camera) in pinned_cameras(&scene, &camera) {
+                captured.push((name, render_and_read(&mut renderer, &camera)?));
+            }
+            renderer.finish()?;
+            Some(pin(dir, o.bless, &captured, o.size))
+        }
+        None => {
+            let pixels = render_and_read(&mut renderer, &camera)?;
+            renderer.finish()?;
+            let profile = renderer.executor().profile();
+            println!("per-pass GPU time, median of {frames} frame(s):");
+            for pass in profile.summary() {
+                match pass.gpu_ms_median {
+                    Some(ms) => println!("  {:<28} {ms:8.3} ms", pass.name),
+                    None => println!("  {:<28}      n/a", pass.name),
+                }
+            }
+            if let Some(total) = profile.gpu_frame_ms_median() {
+                println!("  {:<28} {total:8.3} ms", "frame");
+            }
+            image::save_buffer(
+                &o.out,
+                &pixels,
+                o.size.0,
+                o.size.1,
+                image::ExtendedColorType::Rgba8,
+            )
+            .with_context(|| format!("writing {}", o.out))?;
+            println!("wrote {} ({}x{})", o.out, o.size.0, o.size.1);
+            None
+        }
+    };
 
     drop(renderer);
     // SAFETY: the renderer is dropped and its last frame finished (`wait` above), so nothing uses
@@ -449,5 +584,6 @@ fn main() -> Result<()> {
             h.instance.destroy_instance(None);
         }
     }
-    Ok(())
+    // A changed frame fails only after the host has destroyed its objects.
+    pinned.unwrap_or(Ok(()))
 }
