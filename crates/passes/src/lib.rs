@@ -17,6 +17,8 @@
 //! - [`target`]: application-owned render targets (the embedding API);
 //!   [`debug_view`]: cascades, atlas, shadow visibility, AO and bent normals
 //!   as images (`settings.debug_view`).
+//! - [`recipe`]: capture recipes (scene, camera, settings, views in one
+//!   versioned JSON file) and rendering them.
 //!
 //! # Embedding
 //!
@@ -86,6 +88,7 @@ pub mod gbuffer;
 pub mod gpu_scene;
 pub mod lighting;
 pub mod pipelines;
+pub mod recipe;
 pub mod renderer;
 pub mod scene;
 pub mod settings;
