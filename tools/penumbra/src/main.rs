@@ -5,6 +5,8 @@
 //! - `penumbra info`: the Vulkan device, driver, limits and optional features,
 //!   and what the cache folder holds.
 //! - `penumbra view SCENE`: the interactive viewer (see `view.rs`).
+//! - `penumbra regress DIR`: render a folder of recipes and compare each
+//!   view with its golden (see `regress.rs`).
 //!
 //! A first run compiles shaders and builds pipelines before anything else;
 //! `progress.rs` says so. Options that can be checked without the GPU
@@ -25,6 +27,7 @@ use std::path::PathBuf;
 
 mod bench;
 mod progress;
+mod regress;
 mod view;
 
 #[derive(Parser)]
@@ -62,6 +65,8 @@ enum Command {
     View(view::ViewArgs),
     /// Time every shadow/AO variant on the GPU and measure its error against the ray-traced reference.
     Bench(bench::BenchArgs),
+    /// Render every recipe in a folder, compare each view with its golden beside it, report (--bless writes the goldens).
+    Regress(regress::RegressArgs),
 }
 
 /// Shadow filters selectable on the command line.
@@ -335,6 +340,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Render(args) => render(&options, &args, &progress)?,
         Command::View(args) => view::run(&options, &args, &progress)?,
         Command::Bench(args) => bench::run(&options, &args, &progress)?,
+        Command::Regress(args) => {
+            regress::run(&options, &args, progress.mode() == progress::Mode::Quiet)?
+        }
     }
     Ok(())
 }
