@@ -361,15 +361,15 @@ pub struct ViewCapture {
 #[non_exhaustive]
 pub enum RecipeError {
     /// The file could not be read or written.
-    #[error("{file}: cannot {action} the recipe: {source}")]
+    #[error("{file}: cannot {action} the recipe: {error}")]
     Io {
         /// The recipe file.
         file: String,
         /// `read` or `write`.
         action: &'static str,
-        /// The operating system's reason.
-        #[source]
-        source: std::io::Error,
+        /// The operating system's reason (in the message, so not also a
+        /// `source()`: a report would print it twice).
+        error: std::io::Error,
     },
     /// The file is not well-formed JSON.
     #[error("{file}:{line}:{column}: not valid JSON: {message}")]
@@ -432,15 +432,14 @@ pub enum RecipeError {
         file: String,
     },
     /// The scene could not be loaded.
-    #[error("{file}: `scene` {scene:?}: {source}")]
+    #[error("{file}: `scene` {scene:?}: {error}")]
     Scene {
         /// The recipe file.
         file: String,
         /// The recipe's `scene`.
         scene: String,
-        /// The loader's error (boxed: it is large).
-        #[source]
-        source: Box<SceneError>,
+        /// The loader's error (boxed: it is large; in the message).
+        error: Box<SceneError>,
     },
     /// `camera.index` is past the scene's cameras.
     #[error("{file}: `camera.index`: camera {index} does not exist: scene `{scene}` has {count} camera(s)")]
@@ -464,15 +463,14 @@ pub enum RecipeError {
     },
     /// Rendering a view failed (e.g. a debug view whose input the settings
     /// do not produce, or an impossible setting).
-    #[error("{file}: view `{view}`: {source}")]
+    #[error("{file}: view `{view}`: {error}")]
     Render {
         /// The recipe file.
         file: String,
         /// The view's name.
         view: String,
-        /// The renderer's error (boxed: it is large).
-        #[source]
-        source: Box<PassesError>,
+        /// The renderer's error (boxed: it is large; in the message).
+        error: Box<PassesError>,
     },
 }
 
@@ -507,10 +505,10 @@ impl Recipe {
     /// Reads and checks a recipe file.
     pub fn load(path: &Path) -> Result<Recipe, RecipeError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| RecipeError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| RecipeError::Io {
             file: file.clone(),
             action: "read",
-            source,
+            error,
         })?;
         Recipe::from_json_str(&text, &file)
     }
@@ -520,10 +518,10 @@ impl Recipe {
         let file = path.display().to_string();
         let mut text = self.to_json_string();
         text.push('\n');
-        std::fs::write(path, text).map_err(|source| RecipeError::Io {
+        std::fs::write(path, text).map_err(|error| RecipeError::Io {
             file,
             action: "write",
-            source,
+            error,
         })
     }
 
@@ -633,10 +631,10 @@ impl Recipe {
                 })
             }
         };
-        result.map_err(|source| RecipeError::Scene {
+        result.map_err(|error| RecipeError::Scene {
             file: self.file_name().to_owned(),
             scene: self.scene.clone(),
-            source: Box::new(source),
+            error: Box::new(error),
         })
     }
 
@@ -678,14 +676,14 @@ pub fn render_recipe(
 ) -> Result<Vec<ViewCapture>, RecipeError> {
     let scene = recipe.load_scene(recipe_dir)?;
     let file = recipe.file_name().to_owned();
-    let render_error = |source: PassesError| RecipeError::Render {
+    let render_error = |error: PassesError| RecipeError::Render {
         file: file.clone(),
         view: recipe
             .views
             .first()
             .map(RecipeView::name)
             .unwrap_or_default(),
-        source: Box::new(source),
+        error: Box::new(error),
     };
     let mut renderer = Renderer::new(gpu, &scene).map_err(render_error)?;
     let captures = render_recipe_with(&mut renderer, &scene, recipe)?;
@@ -706,10 +704,10 @@ pub fn render_recipe_with(
     let mut out = Vec::with_capacity(recipe.views.len());
     for view in &recipe.views {
         let name = view.name();
-        let render_error = |source: PassesError| RecipeError::Render {
+        let render_error = |error: PassesError| RecipeError::Render {
             file: file.to_owned(),
             view: name.clone(),
-            source: Box::new(source),
+            error: Box::new(error),
         };
         let settings = recipe.view_settings(*view);
         renderer.prepare(&settings).map_err(render_error)?;
@@ -1289,7 +1287,7 @@ mod tests {
             "{msg}"
         );
         assert!(
-            matches!(&e, RecipeError::Scene { source, .. } if matches!(**source, SceneError::Json { .. })),
+            matches!(&e, RecipeError::Scene { error, .. } if matches!(**error, SceneError::Json { .. })),
             "{msg}"
         );
         let missing = Recipe {
@@ -1298,7 +1296,7 @@ mod tests {
         };
         assert!(matches!(
             missing.load_scene(&dir),
-            Err(RecipeError::Scene { source, .. }) if matches!(*source, SceneError::NoSuchScene { .. })
+            Err(RecipeError::Scene { error, .. }) if matches!(*error, SceneError::NoSuchScene { .. })
         ));
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -27,6 +27,7 @@ use std::path::PathBuf;
 
 mod bench;
 mod progress;
+mod recipe;
 mod regress;
 mod view;
 
@@ -281,7 +282,55 @@ struct RenderArgs {
     /// The light `--view visibility` shows.
     #[arg(long, default_value_t = 0)]
     view_light: u32,
+    /// Render the recipe FILE (scene, camera, frames, size, settings,
+    /// views) instead of a command line. Only --out goes with it (every
+    /// other option is refused: the recipe decides); several views are
+    /// written to --out's name with `-VIEW` appended (shot-lit.png, shot-ao.png).
+    #[arg(long, value_name = "FILE", conflicts_with_all = RECIPE_CONFLICTS)]
+    recipe: Option<PathBuf>,
+    /// After rendering, write the recipe of this command line (scene,
+    /// --camera, --frames, size, every setting, --view) to FILE as JSON.
+    #[arg(long, value_name = "FILE")]
+    save_recipe: Option<PathBuf>,
 }
+
+/// The render options a recipe decides, refused beside `--recipe`.
+const RECIPE_CONFLICTS: [&str; 34] = [
+    "scene",
+    "camera",
+    "size",
+    "frames",
+    "shadows",
+    "taps",
+    "blocker_taps",
+    "grid_size",
+    "filter_radius",
+    "light_radius_scale",
+    "bias",
+    "cascades",
+    "fit",
+    "depth_range_fit",
+    "atlas_size",
+    "ao",
+    "ao_samples",
+    "ao_slices",
+    "ao_radius",
+    "ao_ray_jitter",
+    "ao_half_res",
+    "ao_no_blur",
+    "ao_diffuse",
+    "ao_no_bent_normal",
+    "ao_bounce",
+    "ambient",
+    "sky_intensity",
+    "ao_out",
+    "exposure",
+    "stats",
+    "trace",
+    "view",
+    "view_light",
+    "save_recipe",
+];
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
@@ -453,8 +502,14 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
 }
 
 fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progress) -> Result<()> {
+    if let Some(path) = &args.recipe {
+        return recipe::render(options, path, &args.out, progress);
+    }
     let start = std::time::Instant::now();
     check_png_path("--out", &args.out)?;
+    if let Some(path) = &args.save_recipe {
+        check_folder("--save-recipe", path)?;
+    }
     if let Some(path) = &args.ao.ao_out {
         check_png_path("--ao-out", path)?;
     }
@@ -610,6 +665,10 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
             eprintln!("penumbra: validation: {}", m.text);
         }
         bail!("{} validation message(s) during the render", messages.len());
+    }
+    if let Some(path) = &args.save_recipe {
+        let recipe = recipe::command_line_recipe(path, &args.scene, args.camera, frames, &settings);
+        recipe::save(&recipe, path, progress.mode() == progress::Mode::Quiet)?;
     }
     Ok(())
 }
