@@ -15,7 +15,16 @@
 //! - C: cascade count (1-4); F: cascade fit (stable / tight);
 //! - O: ambient-occlusion method; V: debug view (cascades, atlas,
 //!   visibility, AO, bent normals, lit); Y: vsync on/off;
+//! - R: save the current camera (as an explicit pose), settings and debug
+//!   view as a recipe, `penumbra-recipe-N.json` (the first free N) in the
+//!   working folder or `--recipe-dir`, with the frame beside it as
+//!   `penumbra-recipe-N.png`; `penumbra render --recipe` renders it again;
 //! - H: print this help; Esc: quit.
+//!
+//! `--save-recipe-at-exit FILE` does what R does on the last frame of
+//! `--frames` (the frame beside it as FILE with `.png`), so a test can save
+//! a recipe without a keyboard; `--orbit DEGREES` starts the camera orbited
+//! away from the scene's camera, so that test shows the pose is saved.
 //!
 //! The title shows the settings and the median GPU time of each pass group
 //! over the last frames.
@@ -26,6 +35,7 @@ use penumbra_device::ash::vk;
 use penumbra_device::surface::{Surface, Swapchain};
 use penumbra_device::{DeviceOptions, Gpu};
 use penumbra_frame::execute::{SemaphoreOp, SubmitSync};
+use penumbra_passes::recipe::{scene_reference, Recipe, RecipeCamera, RecipeView};
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::settings::AoMethod;
 use penumbra_passes::shadow::{CascadeFit, ShadowFilter};
@@ -105,13 +115,32 @@ pub struct ViewArgs {
     /// run ends only once frames of the new size are presented.
     #[arg(long, value_parser = super::parse_size)]
     resize_to: Option<(u32, u32)>,
+    /// Start from the recipe FILE: its scene, camera, size, settings and
+    /// first view (instead of SCENE, --camera, --size, --view and --ao).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "camera", "size", "view", "ao"])]
+    recipe: Option<PathBuf>,
+    /// The folder R saves recipes into (default: the working folder).
+    #[arg(long, value_name = "DIR")]
+    recipe_dir: Option<PathBuf>,
+    /// Save the last frame's recipe to FILE and the frame beside it as a
+    /// PNG (FILE with `.png`), then exit (after `--frames`, default 1).
+    #[arg(long, value_name = "FILE")]
+    save_recipe_at_exit: Option<PathBuf>,
+    /// Start with the camera orbited around its target by this many
+    /// degrees (yaw), as a left drag would.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    orbit: f32,
 }
 
 const HELP: &str = "\
 penumbra view: left drag orbit, right drag look, middle drag pan, wheel zoom,
   W/A/S/D move, Q/E down/up (Shift: faster)
   0 shadows off, 1-8 filter families (again: next size), C cascades, F fit,
-  O occlusion method, V debug view, Y vsync, H help, Esc quit";
+  O occlusion method, V debug view, Y vsync, R save a recipe and the frame,
+  H help, Esc quit";
+
+/// Radians of orbit per pixel of left drag.
+const ORBIT_PER_PIXEL: f32 = 0.006;
 
 /// Orbit/fly camera state around the scene's camera.
 struct CameraRig {
@@ -164,8 +193,9 @@ impl CameraRig {
     }
 
     fn orbit(&mut self, dx: f32, dy: f32) {
-        self.yaw += dx * 0.006;
-        self.pitch = (self.pitch + dy * 0.006).clamp(-1.5, 1.5);
+        // 0.006 radians per pixel dragged (`--orbit` divides by it).
+        self.yaw += dx * ORBIT_PER_PIXEL;
+        self.pitch = (self.pitch + dy * ORBIT_PER_PIXEL).clamp(-1.5, 1.5);
     }
 
     /// Turns the view around the eye (the target moves).
@@ -271,6 +301,10 @@ struct App {
     resize_to: Option<(u32, u32)>,
     resize_requested: Option<Instant>,
     screenshot: Option<PathBuf>,
+    recipe_dir: PathBuf,
+    save_recipe_at_exit: Option<PathBuf>,
+    /// R was pressed: the next frame is captured and saved as a recipe.
+    save_recipe_pending: bool,
     size: (u32, u32),
     vsync: bool,
     scene: Scene,
@@ -356,11 +390,53 @@ impl App {
     }
 
     fn last_frame(&self) -> Option<u64> {
-        match (self.args_frames, &self.screenshot) {
+        let exits = self.screenshot.is_some() || self.save_recipe_at_exit.is_some();
+        match (self.args_frames, exits) {
             (Some(n), _) => Some(n.max(1)),
-            (None, Some(_)) => Some(1),
-            (None, None) => None,
+            (None, true) => Some(1),
+            (None, false) => None,
         }
+    }
+
+    /// Writes the recipe of this frame (`camera`, the settings it was
+    /// rendered with) to `path` and its image beside it as a PNG.
+    fn save_recipe(
+        &self,
+        path: &std::path::Path,
+        camera: &Camera,
+        image: &penumbra_passes::Capture,
+    ) -> Result<()> {
+        let recipe = Recipe::new(
+            scene_reference(&self.scene_name, path),
+            RecipeCamera::from_camera(camera),
+            self.settings.clone(),
+            vec![RecipeView::from_debug_view(self.settings.debug_view)],
+        );
+        recipe.save(path)?;
+        let png = path.with_extension("png");
+        image::save_buffer(
+            &png,
+            &image.rgba,
+            image.width,
+            image.height,
+            image::ExtendedColorType::Rgba8,
+        )
+        .with_context(|| format!("writing {}", png.display()))?;
+        eprintln!(
+            "penumbra: saved the recipe {} and the frame {}",
+            path.display(),
+            png.display()
+        );
+        Ok(())
+    }
+
+    /// `penumbra-recipe-N.json` in the recipe folder, the first N whose
+    /// recipe and PNG are both free.
+    fn next_recipe_path(&self) -> PathBuf {
+        (1u32..)
+            .map(|n| self.recipe_dir.join(format!("penumbra-recipe-{n}.json")))
+            .find(|p| !p.exists() && !p.with_extension("png").exists())
+            .expect("a free recipe name")
     }
 
     /// Renders and presents one frame. Returns `false` when done.
@@ -421,7 +497,8 @@ impl App {
                 vk::PipelineStageFlags2::ALL_COMMANDS,
             )],
         };
-        let captures: &[CaptureTarget] = if last && self.screenshot.is_some() {
+        let save_now = self.save_recipe_pending || (last && self.save_recipe_at_exit.is_some());
+        let captures: &[CaptureTarget] = if save_now || (last && self.screenshot.is_some()) {
             &[CaptureTarget::Display]
         } else {
             &[]
@@ -471,12 +548,33 @@ impl App {
             }
             self.progress.finish();
         }
-        if last {
-            if let Some(path) = self.screenshot.clone() {
-                let frame = viewer.renderer.read_capture(submission)?;
-                let image = frame
+        // Read once: the screenshot and the recipe's frame are the same image.
+        let image = if !captures.is_empty() {
+            let frame = viewer.renderer.read_capture(submission)?;
+            Some(
+                frame
                     .display_capture()
-                    .context("the display image was not captured")?;
+                    .context("the display image was not captured")?,
+            )
+        } else {
+            None
+        };
+        if let Some(image) = &image {
+            // The settings are the ones this frame used (a debug view whose
+            // input was missing has been dropped above).
+            if self.save_recipe_pending {
+                self.save_recipe_pending = false;
+                let path = self.next_recipe_path();
+                self.save_recipe(&path, &camera, image)?;
+            }
+            if last {
+                if let Some(path) = &self.save_recipe_at_exit {
+                    self.save_recipe(path, &camera, image)?;
+                }
+            }
+        }
+        if last {
+            if let (Some(path), Some(image)) = (self.screenshot.clone(), image) {
                 image::save_buffer(
                     &path,
                     &image.rgba,
@@ -616,6 +714,7 @@ impl App {
                     self.resize = Some(v.swapchain.extent());
                 }
             }
+            KeyCode::KeyR => self.save_recipe_pending = true,
             KeyCode::KeyH => println!("{HELP}"),
             _ => return,
         }
@@ -712,6 +811,22 @@ impl ApplicationHandler for App {
     }
 }
 
+/// The scene, camera, settings (of the first view) and scene name (from
+/// the working folder) of `penumbra view --recipe FILE`.
+fn start_from_recipe(path: &std::path::Path) -> Result<(Scene, Camera, RenderSettings, String)> {
+    let recipe = Recipe::load(path)?;
+    let dir = path.parent().unwrap_or(std::path::Path::new(""));
+    let (scene, camera) = recipe.scene_and_camera(dir)?;
+    let settings = recipe.view_settings(recipe.views[0]);
+    // Recipes saved from here name the scene from the working folder.
+    let scene_name = if penumbra_passes::scene::BUILTIN_SCENES.contains(&recipe.scene.as_str()) {
+        recipe.scene.clone()
+    } else {
+        dir.join(&recipe.scene).to_string_lossy().into_owned()
+    };
+    Ok((scene, camera, settings, scene_name))
+}
+
 /// Runs the viewer until the window closes, Esc, or `--frames`.
 pub fn run(
     options: &DeviceOptions,
@@ -721,38 +836,54 @@ pub fn run(
     if let Some(path) = &args.screenshot {
         crate::check_png_path("--screenshot", path)?;
     }
-    let scene = Scene::from_name_or_path(&args.scene)
-        .with_context(|| format!("loading scene `{}`", args.scene))?;
+    if let Some(path) = &args.save_recipe_at_exit {
+        crate::check_folder("--save-recipe-at-exit", path)?;
+    }
+    let recipe_dir = args
+        .recipe_dir
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("."));
+    if !recipe_dir.is_dir() {
+        bail!("--recipe-dir {}: not a folder", recipe_dir.display());
+    }
+    let (scene, camera, settings, scene_name) = match &args.recipe {
+        Some(path) => start_from_recipe(path)?,
+        None => {
+            let scene = Scene::from_name_or_path(&args.scene)
+                .with_context(|| format!("loading scene `{}`", args.scene))?;
+            let camera = match scene.cameras.get(args.camera) {
+                Some(c) => c.clone(),
+                None if scene.cameras.is_empty() => Camera::framing(&scene.bounds()),
+                None => bail!(
+                    "scene `{}` has {} camera(s); --camera {} does not exist",
+                    args.scene,
+                    scene.cameras.len(),
+                    args.camera
+                ),
+            };
+            let ao = AoMethod::ALL
+                .into_iter()
+                .find(|m| m.name() == args.ao)
+                .ok_or_else(|| {
+                    anyhow!(
+                        "--ao {}: not one of off, hemisphere, disc, horizon, ssdo",
+                        args.ao
+                    )
+                })?;
+            let mut settings = RenderSettings {
+                width: args.size.0,
+                height: args.size.1,
+                ..RenderSettings::default()
+            };
+            settings.shadows.filter = ShadowFilter::Hw2x2;
+            settings.ao.method = ao;
+            settings.debug_view = args.view.map(|v| v.debug_view(0));
+            (scene, camera, settings, args.scene.clone())
+        }
+    };
     for warning in &scene.warnings {
         eprintln!("penumbra: warning: {warning}");
     }
-    let camera = match scene.cameras.get(args.camera) {
-        Some(c) => c.clone(),
-        None if scene.cameras.is_empty() => Camera::framing(&scene.bounds()),
-        None => bail!(
-            "scene `{}` has {} camera(s); --camera {} does not exist",
-            args.scene,
-            scene.cameras.len(),
-            args.camera
-        ),
-    };
-    let ao = AoMethod::ALL
-        .into_iter()
-        .find(|m| m.name() == args.ao)
-        .ok_or_else(|| {
-            anyhow!(
-                "--ao {}: not one of off, hemisphere, disc, horizon, ssdo",
-                args.ao
-            )
-        })?;
-    let mut settings = RenderSettings {
-        width: args.size.0,
-        height: args.size.1,
-        ..RenderSettings::default()
-    };
-    settings.shadows.filter = ShadowFilter::Hw2x2;
-    settings.ao.method = ao;
-    settings.debug_view = args.view.map(|v| v.debug_view(0));
     let event_loop = EventLoop::new().context(
         "opening the window system (is DISPLAY or WAYLAND_DISPLAY set? under CI run Xvfb)",
     )?;
@@ -762,11 +893,20 @@ pub fn run(
         progress: progress.clone(),
         args_frames: args.frames,
         screenshot: args.screenshot.clone(),
-        size: args.size,
+        recipe_dir,
+        save_recipe_at_exit: args.save_recipe_at_exit.clone(),
+        save_recipe_pending: false,
+        size: (settings.width, settings.height),
         vsync: !args.no_vsync,
-        rig: CameraRig::new(camera, &scene),
+        rig: {
+            let mut rig = CameraRig::new(camera, &scene);
+            if args.orbit != 0.0 {
+                rig.orbit(args.orbit.to_radians() / ORBIT_PER_PIXEL, 0.0);
+            }
+            rig
+        },
         scene,
-        scene_name: args.scene.clone(),
+        scene_name,
         settings,
         viewer: None,
         error: None,

@@ -2,7 +2,10 @@
 //! it opens a window, presents frames through the swapchain, handles a
 //! resize (`--resize-to`) and no-vsync presentation, and writes its last
 //! frame; the screenshot must show the scene. An X screenshot of the
-//! window taken with `xwd` while it runs must show it too.
+//! window taken with `xwd` while it runs must show it too. A recipe the
+//! viewer saves (camera moved away from the scene's) renders offscreen,
+//! with `penumbra render --recipe`, to the viewer's frame within the
+//! portable comparison's default tolerance.
 //!
 //! `Xvfb` and `xwd` come with `scripts/ensure-deps.sh` (packages `xvfb` and
 //! `x11-apps`). Where one is missing the test, or its X screenshot part,
@@ -292,4 +295,96 @@ fn window_pixels(xwd: &[u8]) -> Result<(u32, u32, Vec<u8>), String> {
         }
     }
     Ok((w, h, rgba))
+}
+
+/// Renders `recipe` offscreen with `penumbra render --recipe` into `out`.
+fn render_recipe(recipe: &Path, out: &Path) -> (u32, u32, Vec<u8>) {
+    let result = Command::new(env!("CARGO_BIN_EXE_penumbra"))
+        .args(["--validation", "render", "--recipe"])
+        .arg(recipe)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("running penumbra render --recipe");
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(
+        result.status.success() && !stderr.contains("validation:"),
+        "penumbra render --recipe {} failed:\n{stderr}",
+        recipe.display()
+    );
+    load_png(out)
+}
+
+#[test]
+fn a_recipe_saved_by_the_viewer_reproduces_its_frame() {
+    let Some(xvfb) = find_program("Xvfb") else {
+        skip_or_fail(
+            "Xvfb is not installed (package xvfb, from scripts/ensure-deps.sh): no viewer recipe test",
+        );
+        return;
+    };
+    let server = Xvfb::start(&xvfb);
+    let dir = temp_path("recipe");
+    std::fs::create_dir_all(&dir).unwrap();
+    let recipe = dir.join("orbited.json");
+    // The camera orbited away from the scene's, AO on: the recipe must
+    // carry the pose and the settings, not only the scene.
+    let out = run_viewer(
+        &server.display,
+        &[
+            "--size",
+            "160x120",
+            "--frames",
+            "3",
+            "--orbit",
+            "35",
+            "--ao",
+            "hemisphere",
+            "--save-recipe-at-exit",
+            recipe.to_str().unwrap(),
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "penumbra view failed:\n{stderr}");
+    assert!(
+        !stderr.contains("validation:"),
+        "validation messages:\n{stderr}"
+    );
+    let text = std::fs::read_to_string(&recipe).expect("the viewer wrote the recipe");
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert!(json["camera"]["pose"].is_object(), "{text}");
+    assert_eq!(json["settings"]["ao"]["method"], "hemisphere", "{text}");
+    let (w, h, frame) = load_png(&recipe.with_extension("png"));
+    assert_eq!((w, h), (160, 120));
+    shows_scene(&frame).expect("the viewer's frame shows the scene");
+
+    let tolerance = penumbra_compare::Tolerance::default();
+    let (rw, rh, replay) = render_recipe(&recipe, &dir.join("replay.png"));
+    assert_eq!((rw, rh), (w, h), "the recipe's size");
+    let comparison = penumbra_compare::compare(&frame, &replay, w, h, &tolerance).unwrap();
+    if let Some(why) = comparison.failure(&tolerance) {
+        panic!(
+            "the recipe does not reproduce the viewer's frame: {why} ({})",
+            comparison.summary()
+        );
+    }
+
+    // The pose matters: the scene's own camera gives another image, so a
+    // recipe that lost the viewer's camera would fail above.
+    let mut unmoved = json.clone();
+    unmoved["camera"] = serde_json::json!({ "index": 0 });
+    let unmoved_path = dir.join("unmoved.json");
+    std::fs::write(
+        &unmoved_path,
+        serde_json::to_string_pretty(&unmoved).unwrap(),
+    )
+    .unwrap();
+    let (_, _, other) = render_recipe(&unmoved_path, &dir.join("unmoved.png"));
+    let comparison = penumbra_compare::compare(&frame, &other, w, h, &tolerance).unwrap();
+    assert!(
+        !comparison.passes(&tolerance),
+        "the orbited frame passes as the scene camera's: {}",
+        comparison.summary()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
