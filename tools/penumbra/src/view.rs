@@ -280,6 +280,15 @@ fn next_view(current: Option<DebugView>, s: &RenderSettings) -> Option<DebugView
     }
 }
 
+/// `penumbra-recipe-N.json` in `dir`, the first N whose recipe and PNG
+/// are both free (earlier saves are never overwritten).
+fn next_recipe_path(dir: &std::path::Path) -> PathBuf {
+    (1u32..)
+        .map(|n| dir.join(format!("penumbra-recipe-{n}.json")))
+        .find(|p| !p.exists() && !p.with_extension("png").exists())
+        .expect("a free recipe name")
+}
+
 /// Groups pass names by their first component (`shadow.tile3` → `shadow`).
 fn pass_group(name: &str) -> &str {
     name.split(['.', '[']).next().unwrap_or(name)
@@ -430,15 +439,6 @@ impl App {
         Ok(())
     }
 
-    /// `penumbra-recipe-N.json` in the recipe folder, the first N whose
-    /// recipe and PNG are both free.
-    fn next_recipe_path(&self) -> PathBuf {
-        (1u32..)
-            .map(|n| self.recipe_dir.join(format!("penumbra-recipe-{n}.json")))
-            .find(|p| !p.exists() && !p.with_extension("png").exists())
-            .expect("a free recipe name")
-    }
-
     /// Renders and presents one frame. Returns `false` when done.
     fn frame(&mut self) -> Result<bool> {
         let now = Instant::now();
@@ -564,7 +564,7 @@ impl App {
             // input was missing has been dropped above).
             if self.save_recipe_pending {
                 self.save_recipe_pending = false;
-                let path = self.next_recipe_path();
+                let path = next_recipe_path(&self.recipe_dir);
                 self.save_recipe(&path, &camera, image)?;
             }
             if last {
@@ -985,6 +985,18 @@ mod tests {
         assert!(seen.contains(&DebugView::Ao));
         assert!(!seen.contains(&DebugView::BentNormals));
         assert_eq!(pass_group("shadow.tile3"), "shadow");
+    }
+
+    #[test]
+    fn recipe_names_skip_earlier_saves() {
+        let dir = std::env::temp_dir().join(format!("penumbra-view-names-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        assert_eq!(next_recipe_path(&dir), dir.join("penumbra-recipe-1.json"));
+        std::fs::write(dir.join("penumbra-recipe-1.json"), "{}").unwrap();
+        // A frame left without its recipe still takes its number.
+        std::fs::write(dir.join("penumbra-recipe-2.png"), "").unwrap();
+        assert_eq!(next_recipe_path(&dir), dir.join("penumbra-recipe-3.json"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
