@@ -1,6 +1,8 @@
 //! `penumbra`: the command-line program.
 //!
 //! - `penumbra render SCENE --out PNG`: render a scene headless to a PNG (the main job).
+//!   `--save-recipe FILE` also writes the command line's capture recipe;
+//!   `penumbra render --recipe FILE` renders one again (see `recipe.rs`).
 //! - `penumbra bench`: every variant's GPU time against its error (see `bench/mod.rs`).
 //! - `penumbra info`: the Vulkan device, driver, limits and optional features,
 //!   and what the cache folder holds.
@@ -389,9 +391,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Render(args) => render(&options, &args, &progress)?,
         Command::View(args) => view::run(&options, &args, &progress)?,
         Command::Bench(args) => bench::run(&options, &args, &progress)?,
-        Command::Regress(args) => {
-            regress::run(&options, &args, progress.mode() == progress::Mode::Quiet)?
-        }
+        Command::Regress(args) => regress::run(&options, &args, &progress)?,
     }
     Ok(())
 }
