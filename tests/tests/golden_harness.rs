@@ -134,39 +134,65 @@ fn most_detailed_block(image: &image::RgbaImage, size: u32) -> ((u32, u32), [u8;
     best
 }
 
-/// A 16×16 patch of detail painted over with its surroundings' colour (an
-/// object or contact shadow gone) fails on every golden.
+/// Every golden with its most detailed `size`×`size` block painted over
+/// with its surroundings' colour (an object or contact shadow gone), and
+/// the comparison of each with its golden.
+fn erased_patches(size: u32) -> Vec<(String, golden::Comparison)> {
+    let tolerance = Tolerance::default();
+    all_goldens()
+        .into_iter()
+        .map(|(name, image)| {
+            let (w, h) = image.dimensions();
+            let ((x0, y0), fill, _) = most_detailed_block(&image, size);
+            let mut erased = image.clone();
+            for y in y0..y0 + size {
+                for x in x0..x0 + size {
+                    erased.get_pixel_mut(x, y).0[..3].copy_from_slice(&fill);
+                }
+            }
+            let comparison = compare(image.as_raw(), erased.as_raw(), w, h, &tolerance);
+            (format!("{name} at ({x0}, {y0})"), comparison)
+        })
+        .collect()
+}
+
+/// A lost 16×16 patch fails every golden.
 #[test]
 fn an_erased_16x16_patch_fails_every_golden() {
-    const SIZE: u32 = 16;
     let tolerance = Tolerance::default();
-    let mut weakest: Option<(String, golden::Comparison)> = None;
-    for (name, image) in all_goldens() {
-        let (w, h) = image.dimensions();
-        let ((x0, y0), fill, _) = most_detailed_block(&image, SIZE);
-        let mut erased = image.clone();
-        for y in y0..y0 + SIZE {
-            for x in x0..x0 + SIZE {
-                let p = erased.get_pixel_mut(x, y);
-                p.0[..3].copy_from_slice(&fill);
-            }
-        }
-        let comparison = compare(image.as_raw(), erased.as_raw(), w, h, &tolerance);
+    let results = erased_patches(16);
+    for (name, comparison) in &results {
         assert!(
             !comparison.passes(&tolerance),
-            "{name}: erasing the 16x16 block at ({x0}, {y0}) passed: {}",
+            "{name}: erasing a 16x16 block passed: {}",
             comparison.summary()
         );
-        if weakest
-            .as_ref()
-            .is_none_or(|(_, c)| comparison.visible_pixels < c.visible_pixels)
-        {
-            weakest = Some((name, comparison));
+    }
+    if let Some((name, c)) = results.iter().min_by_key(|(_, c)| c.visible_pixels) {
+        eprintln!("weakest 16x16 erasure caught: {name}: {}", c.summary());
+    }
+}
+
+/// A lost 6×6 patch (36 pixels) is too small to move the mean FLIP past its
+/// limit: the count of visibly changed pixels is what catches it.
+#[test]
+fn an_erased_6x6_patch_is_caught_by_the_changed_pixel_count() {
+    let tolerance = Tolerance::default();
+    let results = erased_patches(6);
+    let mut by_count_alone = 0;
+    for (name, comparison) in &results {
+        let reason = comparison.failure(&tolerance);
+        eprintln!("6x6 erasure of {name}: {}", comparison.summary());
+        assert!(reason.is_some(), "{name}: erasing a 6x6 block passed");
+        if comparison.mean_flip <= tolerance.mean_flip {
+            by_count_alone += 1;
         }
     }
-    if let Some((name, c)) = weakest {
-        eprintln!("weakest erasure caught: {name}: {}", c.summary());
-    }
+    assert!(
+        by_count_alone >= results.len() / 2,
+        "only {by_count_alone} of {} 6x6 erasures depend on the count",
+        results.len()
+    );
 }
 
 /// Pixels where two images differ by more than `level` code values.
