@@ -391,9 +391,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Render(args) => render(&options, &args, &progress)?,
         Command::View(args) => view::run(&options, &args, &progress)?,
         Command::Bench(args) => bench::run(&options, &args, &progress)?,
-        Command::Regress(args) => {
-            regress::run(&options, &args, progress.mode() == progress::Mode::Quiet)?
-        }
+        Command::Regress(args) => regress::run(&options, &args, &progress)?,
     }
     Ok(())
 }

@@ -6,6 +6,10 @@
 //!   `DIR/failures/`) and anything else kept below DIR are never taken for
 //!   recipes; a report written into DIR itself (`--report DIR/x.json`) is
 //!   skipped too.
+//! - **Rendering:** one device for the whole folder; each recipe gets its
+//!   own renderer and is captured by `penumbra_passes::recipe`'s
+//!   `render_recipe_with` (what `render_recipe` does, with the renderer made
+//!   here so a first run's shader builds show progress like other commands).
 //! - **Goldens:** beside the recipe, one PNG per view, named
 //!   `NAME.VIEW.png` (`shadows.json` with views `lit` and `visibility0`
 //!   gives `shadows.lit.png` and `shadows.visibility0.png`). `--bless`
@@ -23,10 +27,12 @@
 //!   regression, missing golden or bad recipe makes the exit code non-zero.
 
 use crate::check_folder;
+use crate::progress::{Mode, Progress};
 use anyhow::{bail, Context, Result};
 use penumbra_compare::{compare, Comparison, Tolerance};
 use penumbra_device::{DeviceOptions, Gpu};
-use penumbra_passes::recipe::{render_recipe, Recipe, ViewCapture};
+use penumbra_passes::recipe::{render_recipe_with, Recipe, ViewCapture};
+use penumbra_passes::Renderer;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -178,7 +184,8 @@ fn totals(results: &[RecipeResult]) -> Totals {
 }
 
 /// Runs `penumbra regress`.
-pub fn run(options: &DeviceOptions, args: &RegressArgs, quiet: bool) -> Result<()> {
+pub fn run(options: &DeviceOptions, args: &RegressArgs, progress: &Progress) -> Result<()> {
+    let quiet = progress.mode() == Mode::Quiet;
     for (option, path) in [("--report", &args.report), ("--junit", &args.junit)] {
         if let Some(path) = path {
             check_folder(option, path)?;
@@ -203,9 +210,7 @@ pub fn run(options: &DeviceOptions, args: &RegressArgs, quiet: bool) -> Result<(
             eprintln!("penumbra: regress: {name}");
         }
         let start = Instant::now();
-        let rendered = Recipe::load(file)
-            .map_err(|e| format!("{e}"))
-            .and_then(|recipe| render_recipe(&gpu, &recipe, &args.dir).map_err(|e| e.to_string()));
+        let rendered = render(&gpu, file, &args.dir, progress);
         // Validation messages belong to the recipe that raised them.
         let messages = gpu.validation_log().take();
         let mut result = RecipeResult {
@@ -273,6 +278,31 @@ pub fn run(options: &DeviceOptions, args: &RegressArgs, quiet: bool) -> Result<(
         eprintln!("penumbra: regress: {summary}");
     }
     Ok(())
+}
+
+/// Reads and renders one recipe: what `render_recipe` does, with the
+/// renderer made here so that a first run's shader and pipeline builds show
+/// progress as in the other commands.
+fn render(
+    gpu: &Gpu,
+    file: &Path,
+    dir: &Path,
+    progress: &Progress,
+) -> Result<Vec<ViewCapture>, String> {
+    let recipe = Recipe::load(file).map_err(|e| e.to_string())?;
+    let scene = recipe.load_scene(dir).map_err(|e| e.to_string())?;
+    for warning in &scene.warnings {
+        eprintln!("penumbra: warning: {}: {warning}", file.display());
+    }
+    let mut renderer = Renderer::new_with_progress(gpu, &scene, progress.hook())
+        .map_err(|e| format!("{}: preparing the renderer: {e}", file.display()))?;
+    let captures = render_recipe_with(&mut renderer, &scene, &recipe);
+    progress.finish();
+    let captures = captures.map_err(|e| e.to_string())?;
+    renderer
+        .finish()
+        .map_err(|e| format!("{}: finishing the frames: {e}", file.display()))?;
+    Ok(captures)
 }
 
 /// The recipes in `dir` (see the module docs), sorted, without `skip`.
