@@ -13,7 +13,9 @@
 //! - **Goldens:** beside the recipe, one PNG per view, named
 //!   `NAME.VIEW.png` (`shadows.json` with views `lit` and `visibility0`
 //!   gives `shadows.lit.png` and `shadows.visibility0.png`). `--bless`
-//!   writes them from the current captures.
+//!   writes them from the current captures. A golden of a recipe for a
+//!   view it does not have (a view dropped or renamed) is warned about and
+//!   listed in the JSON report as `orphan_goldens`; it fails nothing.
 //! - **Comparison:** `penumbra_compare` with its default [`Tolerance`]
 //!   (rounding forgiven, then mean FLIP and visibly changed pixels), the
 //!   same judgement as Penumbra's own goldens.
@@ -246,8 +248,15 @@ pub fn run(options: &DeviceOptions, args: &RegressArgs, progress: &Progress) -> 
         results.push(result);
     }
     print!("{}", table(&results));
+    let orphans = orphan_goldens(&args.dir, &results);
+    for golden in &orphans {
+        eprintln!(
+            "penumbra: warning: {} is no view of its recipe (remove it, or add the view)",
+            golden.display()
+        );
+    }
     if let Some(path) = &args.report {
-        let json = json_report(&args.dir, args.bless, &tolerance, &results);
+        let json = json_report(&args.dir, args.bless, &tolerance, &results, &orphans);
         std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
             .with_context(|| format!("writing {}", path.display()))?;
     }
@@ -330,6 +339,35 @@ fn recipe_files(dir: &Path, skip: &[PathBuf]) -> Result<Vec<PathBuf>> {
     }
     files.sort();
     Ok(files)
+}
+
+/// Goldens in `dir` of a recipe that rendered (`NAME.*.png`) for a view it
+/// no longer has: left behind when a view was dropped or renamed, they
+/// would pin nothing without anyone noticing.
+fn orphan_goldens(dir: &Path, results: &[RecipeResult]) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut orphans: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|path| {
+            let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
+                return false;
+            };
+            let Some(stem) = name.strip_suffix(".png") else {
+                return false;
+            };
+            results.iter().filter(|r| r.error.is_none()).any(|r| {
+                stem.strip_prefix(&r.recipe)
+                    .and_then(|rest| rest.strip_prefix('.'))
+                    .is_some_and(|view| {
+                        !view.contains('.') && !r.views.iter().any(|v| v.view == view)
+                    })
+            })
+        })
+        .collect();
+    orphans.sort();
+    orphans
 }
 
 /// The recipe's name: its file name without `.json`.
@@ -547,10 +585,12 @@ fn json_report(
     bless: bool,
     tolerance: &Tolerance,
     results: &[RecipeResult],
+    orphans: &[PathBuf],
 ) -> serde_json::Value {
     serde_json::json!({
         "dir": dir,
         "bless": bless,
+        "orphan_goldens": orphans,
         "passed": results.iter().all(RecipeResult::is_ok),
         "totals": totals(results),
         "tolerance": {

@@ -1,8 +1,9 @@
 //! `penumbra regress`: the example folder of recipes passes against its
 //! goldens and its reports parse; in a copy with one setting changed in one
 //! recipe, a golden removed and a broken recipe added, exactly those fail
-//! (with actual and difference images for the changed views only) and the
-//! run goes on to the end; `--bless` then writes the goldens from the captures.
+//! (with actual and difference images for the changed views only), a
+//! golden of no view is warned about, and the run goes on to the end;
+//! `--bless` then writes the goldens from the captures.
 
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -163,6 +164,9 @@ fn example_recipes_pass_and_one_changed_setting_fails_only_its_views() {
         "{\"version\": 1, \"scene\": 5}",
     )
     .unwrap();
+    // A golden of a view the recipe does not have (say, one dropped from it).
+    let orphan = changed.join(format!("{CHANGED}.ao.png"));
+    std::fs::copy(changed.join(format!("{CHANGED}.lit.png")), &orphan).unwrap();
     let reports = tmp.join("reports");
     std::fs::create_dir_all(&reports).unwrap();
     let o = regress(&changed, &[], &reports);
@@ -173,8 +177,13 @@ fn example_recipes_pass_and_one_changed_setting_fails_only_its_views() {
         "a missing golden says how to make it: {out}"
     );
 
+    assert!(
+        out.contains(&format!("{} is no view of its recipe", orphan.display())),
+        "{out}"
+    );
     let report = read_report(&reports);
     assert_eq!(report["passed"], false);
+    assert_eq!(report["orphan_goldens"], serde_json::json!([orphan]));
     let (views, errors) = results(&report);
     assert_eq!(errors.keys().collect::<Vec<_>>(), ["broken"], "{errors:?}");
     assert!(errors["broken"].contains("broken.json"), "{errors:?}");
@@ -247,8 +256,10 @@ fn example_recipes_pass_and_one_changed_setting_fails_only_its_views() {
         assert_eq!(verdict, expect, "{class}.{name}");
     }
 
-    // --bless (the broken recipe removed) writes the goldens from the captures.
+    // --bless (the broken recipe and the orphan removed) writes the goldens
+    // from the captures.
     std::fs::remove_file(changed.join("broken.json")).unwrap();
+    std::fs::remove_file(&orphan).unwrap();
     let o = regress(&changed, &["--bless"], &reports);
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(goldens(&changed), expected);
