@@ -920,6 +920,15 @@ impl Renderer {
         Ok(())
     }
 
+    /// Forgets the shadow planner's memory of earlier frames (the tile sizes
+    /// its hysteresis holds on to), so the next frame sizes every light's
+    /// tile as a fresh renderer would: for measurements that must not depend
+    /// on what was rendered before, such as one benchmark variant after
+    /// another.
+    pub fn reset_shadow_history(&mut self) {
+        self.shadow_planner = None;
+    }
+
     /// What the shadow planner decided for the last frame.
     pub fn shadow_stats(&self) -> &ShadowStats {
         &self.shadow_stats

@@ -30,13 +30,18 @@ const LABELS: [&str; 7] = [
 /// budget`; returns its stdout and stderr. `cache` keeps the reference cache of this
 /// test out of the user's, and lets the second run reuse the first's.
 fn bench(out: &Path, cache: &Path, budget: &str) -> (String, String) {
+    bench_variants(VARIANTS, out, cache, budget)
+}
+
+/// [`bench`] with other variants.
+fn bench_variants(variants: &str, out: &Path, cache: &Path, budget: &str) -> (String, String) {
     let output = Command::new(env!("CARGO_BIN_EXE_penumbra"))
         .args([
             "bench",
             "--scenes",
             "bench",
             "--variants",
-            VARIANTS,
+            variants,
             "--size",
             "64x64",
             "--frames",
@@ -184,7 +189,34 @@ fn bench_writes_every_output() {
     );
 
     budget_choices_are_the_cheapest_within(&json, &root, &cache);
+    a_variants_error_does_not_depend_on_the_others(&json, &root, &cache);
     let _ = std::fs::remove_dir_all(&root);
+}
+
+/// A variant measured alone has the error it has beside others: `hard`
+/// after `res2` (larger tiles) must not inherit their sizes through the
+/// atlas planner's hysteresis.
+fn a_variants_error_does_not_depend_on_the_others(
+    first: &serde_json::Value,
+    root: &Path,
+    cache: &Path,
+) {
+    let out = root.join("alone");
+    bench_variants("hard", &out, cache, "1.0");
+    let alone: serde_json::Value =
+        serde_json::from_str(&read(&out.join("results.json"))).expect("valid JSON");
+    let mae = |json: &serde_json::Value| {
+        members(json, "shadows")
+            .into_iter()
+            .find(|m| m.0 == "hard")
+            .expect("hard measured")
+            .2
+    };
+    assert_eq!(
+        mae(&alone),
+        mae(first),
+        "`hard` alone and `hard` beside res0.5..res2 have different errors"
+    );
 }
 
 /// `(label, gpu_ms, mae)` of every result of `family` in a results.json.

@@ -169,6 +169,9 @@ impl Timer {
             ..variant.settings.clone()
         };
         renderer.prepare(&settings)?;
+        // Each variant's tiles are sized as in a run of its own, not held at
+        // the previous variant's sizes by the planner's hysteresis.
+        renderer.reset_shadow_history();
         for i in 0..warmup {
             let start = Instant::now();
             renderer.render(camera, &settings, &[])?;
@@ -297,6 +300,7 @@ pub fn measure_errors(
     } else {
         CaptureTarget::AmbientVisibility
     };
+    renderer.reset_shadow_history();
     let submission = renderer.render(camera, &settings, &[visibility, CaptureTarget::Display])?;
     let (full, lookups) = renderer.shadow_kernel_counts(submission)?;
     let frame = renderer.read_capture(submission)?;
