@@ -50,14 +50,14 @@ pub struct RegressArgs {
     #[arg(long)]
     bless: bool,
     /// Also write the results as JSON to this file.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     report: Option<PathBuf>,
     /// Also write the results as JUnit XML (for CI systems) to this file.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     junit: Option<PathBuf>,
     /// Folder for the actual and difference images of failing views
     /// (created when needed; default `DIR/failures`).
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
 }
 
@@ -281,7 +281,7 @@ pub fn run(options: &DeviceOptions, args: &RegressArgs, progress: &Progress) -> 
                 out_dir.display()
             );
         }
-        bail!("regressions in {}: {summary}{hint}", args.dir.display());
+        bail!("{} did not pass: {summary}{hint}", args.dir.display());
     }
     if !quiet {
         eprintln!("penumbra: regress: {summary}");
