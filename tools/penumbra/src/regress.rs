@@ -13,13 +13,14 @@
 //! - **Goldens:** beside the recipe, one PNG per view, named
 //!   `NAME.VIEW.png` (`shadows.json` with views `lit` and `visibility0`
 //!   gives `shadows.lit.png` and `shadows.visibility0.png`). `--bless`
-//!   writes them from the current captures. A golden of a recipe for a
-//!   view it does not have (a view dropped or renamed) is warned about and
-//!   listed in the JSON report as `orphan_goldens`; it fails nothing.
+//!   writes them from the current captures (not from a render that raised
+//!   validation messages). A golden of a recipe for a view it does not
+//!   have (a view dropped or renamed) is warned about and listed in the
+//!   JSON report as `orphan_goldens`; it fails nothing.
 //! - **Comparison:** `penumbra_compare` with its default [`Tolerance`]
 //!   (rounding forgiven, then mean FLIP and visibly changed pixels), the
 //!   same judgement as Penumbra's own goldens.
-//! - **Failures:** `VIEW_NAME-actual.png` and `VIEW_NAME-difference.png`
+//! - **Failures:** `NAME.VIEW-actual.png` and `NAME.VIEW-difference.png`
 //!   (the FLIP map) in `--out` (default `DIR/failures/`); the images of a
 //!   view that passes again are removed, so the folder shows the last run.
 //! - **Result:** a table on stdout, optionally a JSON report (`--report`)
@@ -226,7 +227,11 @@ pub fn run(options: &DeviceOptions, args: &RegressArgs, progress: &Progress) -> 
             Ok(captures) => {
                 for capture in &captures {
                     let golden = args.dir.join(format!("{name}.{}.png", capture.view));
-                    result.views.push(if args.bless {
+                    result.views.push(if args.bless && !messages.is_empty() {
+                        // A render the validation layer objected to pins nothing.
+                        let why = "not blessed: the render raised validation messages";
+                        view_result(&capture.view, Outcome::Error, golden, Some(why.into()))
+                    } else if args.bless {
                         bless(capture, golden)
                     } else {
                         check(capture, golden, &name, &out_dir, &tolerance)
