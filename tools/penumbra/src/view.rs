@@ -18,7 +18,8 @@
 //! - R: save the current camera (as an explicit pose), settings and debug
 //!   view as a recipe, `penumbra-recipe-N.json` (the first free N) in the
 //!   working folder or `--recipe-dir`, with the frame beside it as
-//!   `penumbra-recipe-N.png`; `penumbra render --recipe` renders it again;
+//!   `penumbra-recipe-N.VIEW.png` (the golden name `penumbra regress`
+//!   reads); `penumbra render --recipe` renders it again;
 //! - H: print this help; Esc: quit.
 //!
 //! `--save-recipe-at-exit FILE` does what R does on the last frame of
@@ -280,13 +281,31 @@ fn next_view(current: Option<DebugView>, s: &RenderSettings) -> Option<DebugView
     }
 }
 
-/// `penumbra-recipe-N.json` in `dir`, the first N whose recipe and PNG
-/// are both free (earlier saves are never overwritten).
+/// `penumbra-recipe-N.json` in `dir`, the first N with neither a recipe
+/// nor a frame of any view (earlier saves are never overwritten).
 fn next_recipe_path(dir: &std::path::Path) -> PathBuf {
+    let taken: Vec<String> = std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok()?.file_name().into_string().ok())
+                .collect()
+        })
+        .unwrap_or_default();
     (1u32..)
+        .find(|n| {
+            let stem = format!("penumbra-recipe-{n}.");
+            !taken
+                .iter()
+                .any(|f| f.starts_with(&stem) && (f.ends_with(".json") || f.ends_with(".png")))
+        })
         .map(|n| dir.join(format!("penumbra-recipe-{n}.json")))
-        .find(|p| !p.exists() && !p.with_extension("png").exists())
         .expect("a free recipe name")
+}
+
+/// The frame saved beside the recipe `recipe` for `view`: `NAME.VIEW.png`,
+/// the name of that view's golden for `penumbra regress`.
+fn recipe_frame_path(recipe: &std::path::Path, view: &RecipeView) -> PathBuf {
+    recipe.with_extension(format!("{}.png", view.name()))
 }
 
 /// Groups pass names by their first component (`shadow.tile3` → `shadow`).
@@ -415,14 +434,15 @@ impl App {
         camera: &Camera,
         image: &penumbra_passes::Capture,
     ) -> Result<()> {
+        let view = RecipeView::from_debug_view(self.settings.debug_view);
+        let png = recipe_frame_path(path, &view);
         let recipe = Recipe::new(
             scene_reference(&self.scene_name, path),
             RecipeCamera::from_camera(camera),
             self.settings.clone(),
-            vec![RecipeView::from_debug_view(self.settings.debug_view)],
+            vec![view],
         );
         recipe.save(path)?;
-        let png = path.with_extension("png");
         image::save_buffer(
             &png,
             &image.rgba,
@@ -994,7 +1014,7 @@ mod tests {
         assert_eq!(next_recipe_path(&dir), dir.join("penumbra-recipe-1.json"));
         std::fs::write(dir.join("penumbra-recipe-1.json"), "{}").unwrap();
         // A frame left without its recipe still takes its number.
-        std::fs::write(dir.join("penumbra-recipe-2.png"), "").unwrap();
+        std::fs::write(dir.join("penumbra-recipe-2.lit.png"), "").unwrap();
         assert_eq!(next_recipe_path(&dir), dir.join("penumbra-recipe-3.json"));
         let _ = std::fs::remove_dir_all(&dir);
     }

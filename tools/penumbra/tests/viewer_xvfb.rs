@@ -354,7 +354,8 @@ fn a_recipe_saved_by_the_viewer_reproduces_its_frame() {
     let json: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert!(json["camera"]["pose"].is_object(), "{text}");
     assert_eq!(json["settings"]["ao"]["method"], "hemisphere", "{text}");
-    let (w, h, frame) = load_png(&recipe.with_extension("png"));
+    // Named as `penumbra regress` names the view's golden.
+    let (w, h, frame) = load_png(&recipe.with_extension("lit.png"));
     assert_eq!((w, h), (160, 120));
     shows_scene(&frame).expect("the viewer's frame shows the scene");
 
