@@ -501,6 +501,18 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
     s
 }
 
+/// Camera `index` of `scene` (named `name` in the error), or one that frames
+/// the whole scene when the scene has no cameras.
+pub(crate) fn scene_camera(scene: &Scene, name: &str, index: usize) -> Result<Camera> {
+    match scene.cameras.get(index) {
+        Some(c) => Ok(c.clone()),
+        None if scene.cameras.is_empty() => Ok(Camera::framing(&scene.bounds())),
+        None => bail!(
+            "scene `{name}` has {} camera(s); --camera {index} does not exist",
+            scene.cameras.len()
+        ),
+    }
+}
 fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progress) -> Result<()> {
     if let Some(path) = &args.recipe {
         return recipe::render(options, path, &args.out, progress);
@@ -521,16 +533,7 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
     for warning in &scene.warnings {
         eprintln!("penumbra: warning: {warning}");
     }
-    let camera = match scene.cameras.get(args.camera) {
-        Some(c) => c.clone(),
-        None if scene.cameras.is_empty() => Camera::framing(&scene.bounds()),
-        None => bail!(
-            "scene `{}` has {} camera(s); --camera {} does not exist",
-            args.scene,
-            scene.cameras.len(),
-            args.camera
-        ),
-    };
+    let camera = scene_camera(&scene, &args.scene, args.camera)?;
     tracing::info!("creating the Vulkan device");
     let gpu = Gpu::new(options).context("creating the Vulkan device")?;
     let mut renderer = Renderer::new_with_progress(&gpu, &scene, progress.hook())

@@ -401,14 +401,7 @@ fn view_result(
 }
 
 fn write_rgba(path: &Path, capture: &ViewCapture) -> Result<(), String> {
-    image::save_buffer(
-        path,
-        &capture.rgba,
-        capture.width,
-        capture.height,
-        image::ExtendedColorType::Rgba8,
-    )
-    .map_err(|e| format!("writing {}: {e}", path.display()))
+    crate::recipe::write_png(path, capture).map_err(|e| format!("{e:#}"))
 }
 
 fn bless(capture: &ViewCapture, golden: PathBuf) -> ViewResult {

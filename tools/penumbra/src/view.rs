@@ -871,16 +871,7 @@ pub fn run(
         None => {
             let scene = Scene::from_name_or_path(&args.scene)
                 .with_context(|| format!("loading scene `{}`", args.scene))?;
-            let camera = match scene.cameras.get(args.camera) {
-                Some(c) => c.clone(),
-                None if scene.cameras.is_empty() => Camera::framing(&scene.bounds()),
-                None => bail!(
-                    "scene `{}` has {} camera(s); --camera {} does not exist",
-                    args.scene,
-                    scene.cameras.len(),
-                    args.camera
-                ),
-            };
+            let camera = crate::scene_camera(&scene, &args.scene, args.camera)?;
             let ao = AoMethod::ALL
                 .into_iter()
                 .find(|m| m.name() == args.ao)
