@@ -92,6 +92,21 @@ pub fn draw(
         .with_context(|| format!("writing {}", path.display()))
 }
 
+/// Most labels per axis.
+const AXIS_LABELS: usize = 10;
+
+/// Decimals that tell apart the labels of an axis spanning `span` with at
+/// most `labels` ticks: the ticks are at least `span / labels` apart, and
+/// at steps of 1, 2 or 5 times a power of ten, so that many decimals show
+/// every step (0.0005 needs four; a fixed three printed 0.004 twice).
+fn tick_decimals(span: f64, labels: usize) -> usize {
+    let step = span / labels.max(1) as f64;
+    if !(step.is_finite() && step > 0.0) {
+        return 2;
+    }
+    (-step.log10()).ceil().max(0.0) as usize
+}
+
 fn render(
     buffer: &mut [u8],
     title: &str,
@@ -113,6 +128,10 @@ fn render(
             .x_label_area_size(48)
             .y_label_area_size(72);
     }
+    let x_digits = tick_decimals(x_range.end - x_range.start, AXIS_LABELS);
+    let y_digits = tick_decimals(y_range.end - y_range.start, AXIS_LABELS);
+    let x_label = |v: &f64| format!("{v:.x_digits$}");
+    let y_label = |v: &f64| format!("{v:.y_digits$}");
     let mut chart = builder.build_cartesian_2d(x_range, y_range)?;
     let mut mesh = chart.configure_mesh();
     mesh.light_line_style(RGBColor(235, 235, 235));
@@ -121,8 +140,10 @@ fn render(
             .y_desc(error_name)
             .label_style(("sans-serif", 15))
             .axis_desc_style(("sans-serif", 17))
-            .y_label_formatter(&|v| format!("{v:.3}"))
-            .x_label_formatter(&|v| format!("{v:.2}"));
+            .x_labels(AXIS_LABELS)
+            .y_labels(AXIS_LABELS)
+            .y_label_formatter(&y_label)
+            .x_label_formatter(&x_label);
     }
     mesh.draw()?;
     if !text {
@@ -260,6 +281,35 @@ pub fn place_labels(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Ticks at a 1-2-5 step of at least `span / labels` (as plotters picks
+    /// them) print as distinct labels, for spans from 1e-4 to 1e3.
+    #[test]
+    fn tick_labels_are_distinct() {
+        for exponent in -4..=3 {
+            for mantissa in [1.0, 1.15, 2.3, 3.45, 5.75, 8.05] {
+                let span = mantissa * 10f64.powi(exponent);
+                let digits = tick_decimals(span, AXIS_LABELS);
+                let least = span / AXIS_LABELS as f64;
+                let power = 10f64.powf(least.log10().floor());
+                let step = [1.0, 2.0, 5.0, 10.0]
+                    .iter()
+                    .map(|m| m * power)
+                    .find(|&s| s >= least)
+                    .unwrap();
+                let labels: Vec<String> = (0..=AXIS_LABELS)
+                    .map(|i| i as f64 * step)
+                    .take_while(|&v| v <= span)
+                    .map(|v| format!("{v:.digits$}"))
+                    .collect();
+                let mut unique = labels.clone();
+                unique.dedup();
+                assert_eq!(unique, labels, "span {span}: {digits} digits");
+            }
+        }
+        // The reported case: an error axis of 0.0046 printed 0.004 twice.
+        assert_eq!(tick_decimals(0.0046, AXIS_LABELS), 4);
+    }
 
     #[test]
     fn pareto_front_keeps_undominated_points() {
