@@ -22,8 +22,13 @@
 //! error, RMSE and the fraction misclassified (`|d| > 0.5`) against the
 //! reference, over the pixels that have a surface and receive the light
 //! (elsewhere the light contributes nothing whatever the mask says); the
-//! pooled numbers count every scored pixel of every light once. Then the
-//! same frame lit with the reference visibility
+//! pooled numbers count every scored pixel of every light once.
+//!
+//! Every shadow variant is scored against one truth per scene, the
+//! physically right visibility ([`ScoredReference::truth`]): per light the
+//! soft reference where the light has a size, the hard one where it is a
+//! true point. The numbers against the hard reference (and the soft one)
+//! are kept beside it. Then the same frame lit with the truth
 //! ([`Renderer::set_visibility_override`]) gives the image the variant
 //! should have produced; FLIP and SSIM compare the two display images.
 
@@ -31,6 +36,7 @@ use super::variants::{Family, Target, Variant};
 use anyhow::{Context, Result};
 use penumbra_frame::profile::{FrameTimings, Profile};
 use penumbra_passes::scene::Camera;
+use penumbra_passes::scene::Light;
 use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
 use penumbra_reference::metrics;
 use penumbra_reference::ReferenceMaps;
@@ -72,6 +78,10 @@ pub struct ChannelErrors {
     pub light: usize,
     /// The light's name.
     pub name: String,
+    /// This light's truth: `Soft` where it has a size, else `Hard`.
+    pub truth_kind: Target,
+    /// Against the truth (the primary error).
+    pub truth: Option<ErrorStats>,
     /// Against the hard reference.
     pub hard: Option<ErrorStats>,
     /// Against the soft reference (when computed).
@@ -99,7 +109,7 @@ pub struct Timing {
 /// Errors and image metrics of one variant.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Errors {
-    /// Against the variant's own target (hard, soft or ambient).
+    /// Against the scene's truth (shadows) or the ambient reference (AO).
     pub primary: Option<ErrorStats>,
     /// Pooled over lights, against the hard reference (shadow families).
     pub hard: Option<ErrorStats>,
@@ -221,20 +231,64 @@ pub fn frames_in_round(frames: u32, rounds: u32, round: u32) -> u32 {
 pub struct ScoredReference {
     /// The maps as the reference crate returned them.
     pub maps: ReferenceMaps,
+    /// The lights as the reference evaluated them (source radius scaled), in mask order.
+    pub lights: Vec<Light>,
     /// Names of the lights, in mask order.
     pub light_names: Vec<String>,
+    /// The scene's shadow truth: soft, hard or mixed ([`Target::of_lights`]).
+    pub truth_kind: Target,
+    /// Per light, its truth (NaN for background): the soft map where the
+    /// light has a size, the hard map where it is a point. `None` when no
+    /// shadow reference was computed.
+    pub truth_maps: Option<Vec<Vec<f32>>>,
+    /// Per light, the truth with NaN where the pixel is not scored.
+    pub truth: Option<Vec<Vec<f32>>>,
     /// Per light, hard visibility with NaN where the pixel is not scored.
     pub hard: Option<Vec<Vec<f32>>>,
     /// Per light, soft visibility with NaN where the pixel is not scored.
     pub soft: Option<Vec<Vec<f32>>>,
 }
 
+/// Whether a light's physically right visibility is soft: it has a size.
+pub fn has_size(light: &Light) -> bool {
+    light.source_radius > 0.0
+}
+
+/// Per light, the truth: `soft[i]` where `sized[i]`, else `hard[i]`. A
+/// sized light without a soft map is an error (the request asked for too little).
+pub fn physical_truth(
+    sized: &[bool],
+    hard: &[Vec<f32>],
+    soft: Option<&[Vec<f32>]>,
+) -> Result<Vec<Vec<f32>>> {
+    sized
+        .iter()
+        .enumerate()
+        .map(|(i, &sized)| {
+            let map = if sized {
+                soft.and_then(|s| s.get(i))
+                    .with_context(|| format!("light {i} has a size but no soft reference"))?
+            } else {
+                hard.get(i)
+                    .with_context(|| format!("light {i} has no hard reference"))?
+            };
+            Ok(map.clone())
+        })
+        .collect()
+}
+
 impl ScoredReference {
-    /// Masks `maps`' shadow channels with [`ReferenceMaps::receives`].
-    pub fn new(maps: ReferenceMaps, light_names: Vec<String>) -> Result<Self> {
-        let restrict = |channels: &Option<Vec<Vec<f32>>>| -> Result<Option<Vec<Vec<f32>>>> {
+    /// Builds the truth of `lights` (as evaluated, in mask order) from
+    /// `maps` and masks every shadow channel with [`ReferenceMaps::receives`].
+    pub fn new(maps: ReferenceMaps, lights: Vec<Light>) -> Result<Self> {
+        let sized: Vec<bool> = lights.iter().map(has_size).collect();
+        let truth_maps = maps
+            .hard
+            .as_ref()
+            .map(|hard| physical_truth(&sized, hard, maps.soft.as_deref()))
+            .transpose()?;
+        let restrict = |channels: Option<&Vec<Vec<f32>>>| -> Result<Option<Vec<Vec<f32>>>> {
             channels
-                .as_ref()
                 .map(|c| {
                     c.iter()
                         .zip(&maps.receives)
@@ -244,14 +298,28 @@ impl ScoredReference {
                 .transpose()
                 .map_err(Into::into)
         };
-        let hard = restrict(&maps.hard)?;
-        let soft = restrict(&maps.soft)?;
+        let hard = restrict(maps.hard.as_ref())?;
+        let soft = restrict(maps.soft.as_ref())?;
+        let truth = restrict(truth_maps.as_ref())?;
         Ok(Self {
+            light_names: lights.iter().map(|l| l.name.clone()).collect(),
+            truth_kind: Target::of_lights(&sized),
+            lights,
             maps,
-            light_names,
+            truth_maps,
+            truth,
             hard,
             soft,
         })
+    }
+
+    /// Per light, its truth's kind (`Soft` or `Hard`).
+    pub fn light_truth(&self, light: usize) -> Target {
+        if self.lights.get(light).is_some_and(has_size) {
+            Target::Soft
+        } else {
+            Target::Hard
+        }
     }
 }
 
@@ -283,13 +351,22 @@ fn channel_errors(
     Ok((per, pooled))
 }
 
+/// A variant's errors and what it captured.
+pub struct Measured {
+    /// Its errors.
+    pub errors: Errors,
+    /// Shadow families: per light, the captured shadow mask; AO: one
+    /// channel, the ambient visibility (0..1, row-major, rows top to bottom).
+    pub visibility: Vec<Vec<f32>>,
+}
+
 /// Captures `variant` once and measures it against `reference`.
 pub fn measure_errors(
     renderer: &mut Renderer,
     camera: &Camera,
     variant: &Variant,
     reference: &ScoredReference,
-) -> Result<Errors> {
+) -> Result<Measured> {
     let settings = RenderSettings {
         measure_floors: false,
         ..variant.settings.clone()
@@ -314,6 +391,11 @@ pub fn measure_errors(
             .shadow_visibility
             .as_ref()
             .context("the frame has no shadow mask")?;
+        let truth = reference
+            .truth
+            .as_ref()
+            .map(|r| channel_errors(r, mask))
+            .transpose()?;
         let hard = reference
             .hard
             .as_ref()
@@ -333,14 +415,13 @@ pub fn measure_errors(
             .map(|(i, name)| ChannelErrors {
                 light: i,
                 name: name.clone(),
+                truth_kind: reference.light_truth(i),
+                truth: truth.as_ref().and_then(|t| t.0.get(i).copied().flatten()),
                 hard: hard.as_ref().and_then(|h| h.0.get(i).copied().flatten()),
                 soft: soft.as_ref().and_then(|s| s.0.get(i).copied().flatten()),
             })
             .collect();
-        errors.primary = match variant.target {
-            Target::Soft => errors.soft,
-            _ => errors.hard,
-        };
+        errors.primary = truth.as_ref().and_then(|t| t.1);
     } else {
         let test = frame
             .ambient_visibility
@@ -367,11 +448,16 @@ pub fn measure_errors(
         size,
         &mut errors,
     )?;
-    Ok(errors)
+    let visibility = if variant.family.is_shadow() {
+        frame.shadow_visibility.unwrap_or_default()
+    } else {
+        frame.ambient_visibility.into_iter().collect()
+    };
+    Ok(Measured { errors, visibility })
 }
 
 /// FLIP and SSIM of `frame`'s display image against the same frame lit
-/// with the reference visibility.
+/// with the truth (shadows) or the reference ambient visibility (AO).
 #[allow(clippy::too_many_arguments)]
 fn image_metrics(
     renderer: &mut Renderer,
@@ -391,11 +477,11 @@ fn image_metrics(
         );
         return Ok(());
     }
-    let maps = &reference.maps;
-    let (shadow, ambient) = match variant.target {
-        Target::Hard => (maps.hard.as_deref(), None),
-        Target::Soft => (maps.soft.as_deref(), None),
-        Target::Ambient => (None, maps.ambient.as_ref().map(|a| a.visibility.as_slice())),
+    let (shadow, ambient) = if variant.family.is_shadow() {
+        (reference.truth_maps.as_deref(), None)
+    } else {
+        let ambient = reference.maps.ambient.as_ref();
+        (None, ambient.map(|a| a.visibility.as_slice()))
     };
     if shadow.is_none() && ambient.is_none() {
         errors.image_note = Some("no reference map for this variant's target".into());
@@ -466,6 +552,18 @@ mod tests {
         );
         assert_eq!(frames_in_round(10, 1, 0), 10);
         assert_eq!((0..4).map(|r| frames_in_round(4, 4, r)).sum::<u32>(), 4);
+    }
+
+    #[test]
+    fn the_truth_is_soft_only_for_lights_with_a_size() {
+        let hard = vec![vec![0.0, 1.0], vec![0.0, 0.0]];
+        let soft = vec![vec![0.25, 0.75], vec![0.5, 0.5]];
+        assert_eq!(
+            physical_truth(&[true, false], &hard, Some(&soft)).unwrap(),
+            [vec![0.25, 0.75], vec![0.0, 0.0]]
+        );
+        assert_eq!(physical_truth(&[false, false], &hard, None).unwrap(), hard);
+        assert!(physical_truth(&[false, true], &hard, None).is_err());
     }
 
     #[test]

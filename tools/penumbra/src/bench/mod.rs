@@ -4,18 +4,24 @@
 //! Per scene: one renderer; every variant of the run is prepared first (so
 //! pipeline compile time is reported apart from the frames); one frame
 //! captures depth and normals, from which the reference tracer
-//! (`penumbra-reference`, cached on disk) computes hard and soft visibility
-//! and ambient visibility at exactly those surface points. Then per
-//! variant: warm-up, timed frames and one captured frame ([`measure`]).
-//! Outputs ([`report`]): `results.csv`, `results.json`, `charts/*.png`
-//! ([`charts`]) and `report.md` in `--out`; with `--sweeps DIR` the report
-//! also draws the stability sweeps the tests recorded ([`sweeps`]).
+//! (`penumbra-reference`, cached on disk) computes hard visibility, soft
+//! visibility (when a light has a size) and ambient visibility at exactly
+//! those surface points. Every shadow variant is scored against the
+//! scene's one truth, soft for lights with a size and hard for points
+//! ([`measure::ScoredReference`]). Then per variant: warm-up, timed frames
+//! and one captured frame ([`measure`]). Outputs ([`report`]):
+//! `results.csv`, `results.json`, `charts/*.png` ([`charts`]) and
+//! `report.md` in `--out`; with `--sweeps DIR` the report also draws the
+//! stability sweeps the tests recorded ([`sweeps`]); with `--images DIR`
+//! every captured and reference map is written as 16-bit PNG with its
+//! camera and lights ([`images`]).
 //!
 //! The light source radius is scaled by `--light-radius-scale` in the
 //! renderer and in the reference alike (default 4: the real sun's 0.27°
 //! gives penumbrae too thin to tell PCSS variants apart at benchmark sizes).
 
 pub mod charts;
+pub mod images;
 pub mod measure;
 pub mod report;
 pub mod sweeps;
@@ -74,6 +80,10 @@ pub struct BenchArgs {
     /// (`./penumbra.sh test` writes them to target/sweeps) into the report.
     #[arg(long)]
     pub sweeps: Option<PathBuf>,
+    /// Also write, per scene and camera, every variant's captured visibility and the
+    /// reference's as 16-bit grey PNG, with a view.json of camera, lights and files, into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub images: Option<PathBuf>,
 }
 
 fn check(args: &BenchArgs) -> Result<()> {
@@ -232,6 +242,17 @@ pub fn run(
         bar.set_message(format!("{name}: reference"));
         let reference = scene_reference(&mut renderer, &scene, &camera, &variants, args, &bar)
             .with_context(|| format!("computing the reference of `{name}`"))?;
+        let mut export = args
+            .images
+            .as_ref()
+            .map(|dir| {
+                images::Export::new(dir, name, args.camera, &camera, args, &reference)
+                    .with_context(|| format!("writing the reference images of `{name}`"))
+            })
+            .transpose()?;
+        if let (Some(export), true) = (&mut export, scene.cameras.is_empty()) {
+            export.framed_automatically();
+        }
         let mut timers: Vec<measure::Timer> =
             variants.iter().map(|_| measure::Timer::default()).collect();
         for round in 0..args.rounds {
@@ -253,12 +274,32 @@ pub fn run(
         }
         for (v, timer) in variants.iter().zip(&timers) {
             bar.set_message(format!("{name}: {} (error)", v.label));
-            let errors = measure::measure_errors(&mut renderer, &camera, v, &reference)
+            let measured = measure::measure_errors(&mut renderer, &camera, v, &reference)
                 .with_context(|| format!("measuring `{}` on `{name}`", v.label))?;
-            rows.push(Row::new(name, v, timer.timing(v.family), errors));
+            if let Some(export) = &mut export {
+                export
+                    .variant(v, &measured.visibility)
+                    .with_context(|| format!("writing the images of `{}` on `{name}`", v.label))?;
+            }
+            let truth = if v.family.is_shadow() {
+                reference.truth_kind
+            } else {
+                Target::Ambient
+            };
+            rows.push(Row::new(
+                name,
+                v,
+                truth,
+                timer.timing(v.family),
+                measured.errors,
+            ));
             if args.rounds > 1 {
                 bar.inc(1);
             }
+        }
+        if let Some(export) = export {
+            let path = export.finish()?;
+            bar.suspend(|| eprintln!("penumbra: wrote {}", path.display()));
         }
         renderer.finish()?;
     }
@@ -352,14 +393,15 @@ fn scene_reference(
             l
         })
         .collect();
-    let names = lights.iter().map(|l| l.name.clone()).collect();
-    let reference = Reference::with_lights(scene, lights)?;
+    let reference = Reference::with_lights(scene, lights.clone())?;
     let k = args.reference_samples;
+    let shadows = variants.iter().any(|v| v.family.is_shadow());
     let mut request = Request {
-        hard: variants.iter().any(|v| v.family.is_shadow()),
+        hard: shadows,
         ..Request::default()
     };
-    if variants.iter().any(|v| v.target == Target::Soft) {
+    // The soft map is the truth of every light with a size, whatever filter is scored.
+    if shadows && lights.iter().any(measure::has_size) {
         request = request.with_soft(SoftShadowParams {
             samples_per_axis: k,
         });
@@ -369,17 +411,17 @@ fn scene_reference(
             request.with_ambient(AoParams::new(v.settings.ao.radius).with_samples_per_axis(k));
     }
     let maps = bar.suspend(|| reference.evaluate_points(&points, &request))?;
-    ScoredReference::new(maps, names)
+    ScoredReference::new(maps, lights)
 }
 
 fn print_table(rows: &[Row]) {
     let num = |v: Option<f64>, d: usize| v.map_or("-".to_string(), |v| format!("{v:.d$}"));
     println!(
-        "{:<10} {:<9} {:<20} {:<7} {:>8} {:>8} {:>6} {:>8} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6}",
+        "{:<10} {:<9} {:<20} {:<7} {:>8} {:>8} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6}",
         "scene",
         "family",
         "variant",
-        "ref",
+        "truth",
         "gpu ms",
         "floor ms",
         "ratio",
@@ -387,13 +429,14 @@ fn print_table(rows: &[Row]) {
         "MAE",
         "RMSE",
         "miscl",
+        "hard MAE",
         "FLIP",
         "SSIM",
         "pareto"
     );
     for r in rows {
         println!(
-            "{:<10} {:<9} {:<20} {:<7} {:>8} {:>8} {:>6} {:>8} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6}",
+            "{:<10} {:<9} {:<20} {:<7} {:>8} {:>8} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6}",
             r.scene,
             r.family.name(),
             r.label,
@@ -405,6 +448,7 @@ fn print_table(rows: &[Row]) {
             num(r.mae, 4),
             num(r.rmse, 4),
             num(r.misclassified, 4),
+            num(r.hard.map(|e| e.mae), 4),
             num(r.flip, 4),
             num(r.ssim, 4),
             if r.pareto { "*" } else { "" }

@@ -20,7 +20,8 @@ pub struct Row {
     pub family: Family,
     /// The variant's label.
     pub label: String,
-    /// What the primary error is measured against.
+    /// What the primary error is measured against: the scene's truth
+    /// (shadows: soft, hard or mixed, from its lights' sizes) or ambient.
     pub reference: Target,
     /// The effect's GPU ms (sum of its passes' medians).
     pub gpu_ms: Option<f64>,
@@ -42,7 +43,7 @@ pub struct Row {
     pub flip: Option<f64>,
     /// Mean SSIM of the same pair.
     pub ssim: Option<f64>,
-    /// Pooled errors against the hard reference.
+    /// Pooled errors against the hard reference (shadows), kept beside the truth's.
     pub hard: Option<ErrorStats>,
     /// Pooled errors against the soft reference.
     pub soft: Option<ErrorStats>,
@@ -68,10 +69,11 @@ pub struct Row {
 }
 
 impl Row {
-    /// A row from a variant's measurements.
+    /// A row from a variant's measurements against `truth`.
     pub fn new(
         scene: &str,
         variant: &super::variants::Variant,
+        truth: Target,
         timing: Timing,
         errors: Errors,
     ) -> Self {
@@ -83,7 +85,7 @@ impl Row {
             scene: scene.to_string(),
             family: variant.family,
             label: variant.label.clone(),
-            reference: variant.target,
+            reference: truth,
             gpu_ms: timing.gpu_ms,
             floor_ms: timing.floor_ms,
             ratio,
@@ -286,7 +288,7 @@ fn csv_field(s: &str) -> String {
 }
 
 /// Columns of `results.csv`.
-pub const CSV_COLUMNS: [&str; 19] = [
+pub const CSV_COLUMNS: [&str; 21] = [
     "scene",
     "family",
     "label",
@@ -301,6 +303,8 @@ pub const CSV_COLUMNS: [&str; 19] = [
     "flip",
     "ssim",
     "hard_mae",
+    "hard_rmse",
+    "hard_misclassified",
     "soft_mae",
     "full_kernel_fraction",
     "frame_ms",
@@ -329,6 +333,8 @@ pub fn csv(rows: &[Row]) -> String {
             num(r.flip),
             num(r.ssim),
             num(r.hard.map(|e| e.mae)),
+            num(r.hard.map(|e| e.rmse)),
+            num(r.hard.map(|e| e.misclassified)),
             num(r.soft.map(|e| e.mae)),
             num(r.full_kernel_fraction),
             num(r.frame_ms),
@@ -388,15 +394,18 @@ pub fn draw_charts(dir: &Path, rows: &[Row], text: bool) -> Result<Vec<PathBuf>>
             continue;
         }
         let path = dir.join(chart_name(&scene, family));
-        let error_name = if family.is_shadow() {
-            "MAE of the shadow mask"
-        } else {
-            "MAE of the ambient visibility"
+        let truth = rows
+            .iter()
+            .find(|r| r.scene == scene && r.family == family)
+            .map_or(Target::Ambient, |r| r.reference);
+        let error_name = match truth {
+            Target::Ambient => "MAE of the ambient visibility".to_string(),
+            t => format!("MAE of the shadow mask against the {} truth", t.name()),
         };
         charts::draw(
             &path,
             &format!("{} on `{scene}`: GPU time against error", family.name()),
-            error_name,
+            &error_name,
             &points,
             text,
         )?;
@@ -464,9 +473,14 @@ pub fn markdown(info: &RunInfo, rows: &[Row], choices: &[Choice], charts_drawn: 
         "- **Errors** (MAE, RMSE, misclassified = fraction with |d| > 0.5): the captured shadow mask \
          (or ambient visibility) against the ray-traced reference at the same surface points. \
          Background pixels are skipped; for shadows, only pixels that receive the light (in range, \
-         in the cone, facing it) are scored, per light, and the numbers pool all lights. Hard \
-         filters are measured against the hard reference, PCSS against the soft reference (column \
-         *reference*); results.csv has both. Misclassified is meaningful for hard references."
+         in the cone, facing it) are scored, per light, and the numbers pool all lights. Every \
+         shadow variant of a scene is scored against one truth, the scene's physically right \
+         visibility: per light the soft reference where the light has a size (source radius > 0 \
+         after the scale above), the hard reference where it is a true point (column *truth*: \
+         soft, hard, or mixed when the scene has both); each section says which truth its chart \
+         uses. The errors against the hard reference are kept beside it (*hard MAE*, *hard \
+         miscl.*; results.csv and results.json also have the soft reference's). Misclassified is \
+         most meaningful against a hard truth."
     );
     let _ = writeln!(
         md,
@@ -503,18 +517,19 @@ pub fn markdown(info: &RunInfo, rows: &[Row], choices: &[Choice], charts_drawn: 
             .filter(|r| r.scene == scene && r.family == family)
             .collect();
         let _ = writeln!(md, "\n## `{scene}`: {}\n", family.name());
+        let _ = writeln!(md, "{}\n", truth_line(&members));
         let _ = writeln!(
             md,
-            "| variant | reference | GPU ms | floor ms | ratio | resolve ms | MAE | RMSE | misclassified | FLIP | SSIM | full kernel | Pareto |"
+            "| variant | truth | GPU ms | floor ms | ratio | resolve ms | MAE | RMSE | misclassified | hard MAE | hard miscl. | FLIP | SSIM | full kernel | Pareto |"
         );
         let _ = writeln!(
             md,
-            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|"
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|"
         );
         for r in &members {
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 r.label,
                 r.reference.name(),
                 cell(r.gpu_ms, 3),
@@ -524,6 +539,8 @@ pub fn markdown(info: &RunInfo, rows: &[Row], choices: &[Choice], charts_drawn: 
                 cell(r.mae, 4),
                 cell(r.rmse, 4),
                 cell(r.misclassified, 4),
+                cell(r.hard.map(|e| e.mae), 4),
+                cell(r.hard.map(|e| e.misclassified), 4),
                 cell(r.flip, 4),
                 cell(r.ssim, 4),
                 r.full_kernel_fraction
@@ -568,6 +585,44 @@ pub fn markdown(info: &RunInfo, rows: &[Row], choices: &[Choice], charts_drawn: 
         }
     }
     md
+}
+
+/// The sentence that says which truth a chart's rows (one scene and
+/// family) are scored against, naming each light's.
+pub fn truth_line(members: &[&Row]) -> String {
+    let Some(first) = members.first() else {
+        return String::new();
+    };
+    let lights = |kind: Target| {
+        first
+            .channels
+            .iter()
+            .filter(|c| c.truth_kind == kind)
+            .map(|c| format!("`{}`", c.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match first.reference {
+        Target::Ambient => {
+            "Truth: the reference ambient visibility (cosine-weighted rays within the AO radius)."
+                .to_string()
+        }
+        Target::Soft => format!(
+            "Truth: soft visibility, sampled over each light's extent; every light has a size ({}). \
+             *hard MAE* is against the hard reference.",
+            lights(Target::Soft)
+        ),
+        Target::Hard => format!(
+            "Truth: hard visibility (one ray per light); every light is a true point ({}).",
+            lights(Target::Hard)
+        ),
+        Target::Mixed => format!(
+            "Truth: soft visibility for the lights with a size ({}), hard for the point lights ({}). \
+             *hard MAE* is against the hard reference for all.",
+            lights(Target::Soft),
+            lights(Target::Hard)
+        ),
+    }
 }
 
 /// AO's target: the cheapest variant of a scene with at most the MAE of
@@ -642,9 +697,15 @@ mod tests {
             light_radius_scale: 1.0,
         };
         let v = variants::resolve(label, &options).unwrap().remove(0);
+        let truth = if v.family.is_shadow() {
+            Target::Soft
+        } else {
+            Target::Ambient
+        };
         Row::new(
             "bench",
             &v,
+            truth,
             Timing {
                 gpu_ms: Some(ms),
                 floor_ms: Some(ms / 2.0),
@@ -705,6 +766,76 @@ mod tests {
         assert!(target_lines(&rows)[0].contains("`hemisphere4`"));
         assert!(target_lines(&rows)[0].ends_with(": met"));
         assert!(target_lines(&rows[1..3]).is_empty());
+    }
+
+    #[test]
+    fn each_chart_names_its_truth() {
+        let channel = |light: usize, name: &str, truth_kind| ChannelErrors {
+            light,
+            name: name.into(),
+            truth_kind,
+            truth: None,
+            hard: None,
+            soft: None,
+        };
+        let mut r = row("hard", 1.0, 0.2);
+        r.hard = Some(ErrorStats {
+            pixels: 10,
+            mae: 0.125,
+            rmse: 0.25,
+            misclassified: 0.0625,
+        });
+        r.channels = vec![
+            channel(0, "sun", Target::Soft),
+            channel(1, "bulb", Target::Hard),
+        ];
+        r.reference = Target::Mixed;
+        let line = truth_line(&[&r]);
+        assert!(line.contains("soft visibility for the lights with a size (`sun`)"));
+        assert!(line.contains("hard for the point lights (`bulb`)"));
+        r.reference = Target::Soft;
+        assert!(truth_line(&[&r]).starts_with("Truth: soft"));
+        r.reference = Target::Hard;
+        assert!(truth_line(&[&r]).starts_with("Truth: hard"));
+        let info = RunInfo {
+            command: "penumbra bench".into(),
+            device: "d".into(),
+            device_type: "cpu".into(),
+            driver: "x".into(),
+            driver_info: "y".into(),
+            api: "1.3.0".into(),
+            cpus: 2,
+            size: (8, 8),
+            frames: 1,
+            rounds: 1,
+            warmup_frames: 2,
+            light_radius_scale: 4.0,
+            reference_samples: 2,
+            compile: Vec::new(),
+            notes: Vec::new(),
+            budget: None,
+        };
+        r.reference = Target::Mixed;
+        let md = markdown(&info, &[r.clone()], &[], false);
+        assert!(md.contains("hard for the point lights (`bulb`)"), "{md}");
+        // The hard reference's numbers stand beside the truth's in the table.
+        assert!(
+            md.contains("| hard | mixed |") && md.contains("| 0.1250 | 0.0625 |"),
+            "{md}"
+        );
+        let text = csv(&[r]);
+        let (header, line) = text.split_once('\n').unwrap();
+        let cells: Vec<&str> = line.trim_end().split(',').collect();
+        let at = |name: &str| cells[header.split(',').position(|h| h == name).unwrap()];
+        assert_eq!(
+            (
+                at("reference"),
+                at("mae"),
+                at("hard_mae"),
+                at("hard_misclassified")
+            ),
+            ("mixed", "0.200000", "0.125000", "0.062500")
+        );
     }
 
     #[test]

@@ -70,14 +70,22 @@ impl Family {
     }
 }
 
-/// What a variant's error is measured against.
+/// What a row's primary error is measured against: the scene's truth.
+///
+/// For the shadow families it is the physically right visibility of the
+/// scene's lights, not something the variant picks: soft where a light has
+/// a size (source radius > 0 after `--light-radius-scale`), hard for a true
+/// point (or parallel) light. A hard filter on a scene whose sun has a size
+/// is thus scored against the penumbra it fails to draw.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Target {
-    /// Hard visibility of each light (one ray).
+    /// Hard visibility (one ray): every light of the scene is a point.
     Hard,
-    /// Soft visibility over each light's extent (PCSS).
+    /// Soft visibility over each light's extent: every light has a size.
     Soft,
+    /// Soft for the lights with a size, hard for the point lights.
+    Mixed,
     /// Ambient visibility within the AO radius.
     Ambient,
 }
@@ -88,7 +96,18 @@ impl Target {
         match self {
             Target::Hard => "hard",
             Target::Soft => "soft",
+            Target::Mixed => "mixed",
             Target::Ambient => "ambient",
+        }
+    }
+
+    /// The shadow truth of lights whose per-light truths are `soft`
+    /// (`true`: the light has a size); `Hard` for none.
+    pub fn of_lights(soft: &[bool]) -> Target {
+        match (soft.iter().any(|&s| s), soft.iter().all(|&s| s)) {
+            (true, true) => Target::Soft,
+            (true, false) => Target::Mixed,
+            (false, _) => Target::Hard,
         }
     }
 }
@@ -102,8 +121,6 @@ pub struct Variant {
     pub label: String,
     /// The settings it renders with (size set by the run).
     pub settings: RenderSettings,
-    /// The reference its primary error is measured against.
-    pub target: Target,
 }
 
 /// What every variant of a run shares.
@@ -136,11 +153,6 @@ fn shadow_variant(
     shadows: ShadowSettings,
     options: &Options,
 ) -> Variant {
-    let target = if matches!(shadows.filter, ShadowFilter::Pcss { .. }) {
-        Target::Soft
-    } else {
-        Target::Hard
-    };
     Variant {
         family,
         label,
@@ -151,7 +163,6 @@ fn shadow_variant(
             },
             ..base(options)
         },
-        target,
     }
 }
 
@@ -195,7 +206,6 @@ pub fn ao_variant(method: AoMethod, samples: u32, half: bool, options: &Options)
             },
             ..base(options)
         },
-        target: Target::Ambient,
     }
 }
 
@@ -370,6 +380,14 @@ mod tests {
     }
 
     #[test]
+    fn the_truth_follows_the_lights() {
+        assert_eq!(Target::of_lights(&[true, true]), Target::Soft);
+        assert_eq!(Target::of_lights(&[false, true]), Target::Mixed);
+        assert_eq!(Target::of_lights(&[false]), Target::Hard);
+        assert_eq!(Target::of_lights(&[]), Target::Hard);
+    }
+
+    #[test]
     fn every_filter_label_parses_back() {
         for f in ShadowFilter::all_variants() {
             assert_eq!(parse_filter(&f.label()), Some(f), "{}", f.label());
@@ -419,7 +437,14 @@ mod tests {
         )
         .unwrap();
         assert_eq!(v.len(), 5 + 3);
-        assert_eq!(v[5].target, Target::Soft);
+        assert_eq!(
+            v[5].settings.shadows.filter,
+            ShadowFilter::Pcss {
+                blocker_taps: 16,
+                filter_taps: 16,
+                adaptive: true
+            }
+        );
         assert_eq!(v[6].family, Family::Ao);
         assert_eq!(v[6].settings.ao.samples, 16);
         assert!(v[6].settings.ao.half_resolution);
