@@ -1,8 +1,14 @@
 //! `penumbra bench` end to end, small: two shadow families of three
 //! variants and one AO variant on `bench` at 64×64; every output exists and
-//! parses, and every variant has its floor. Reruns with error budgets
-//! derived from the first run's errors, each excluding some variants, check
-//! that the budget's choice is the cheapest variant within it.
+//! parses, every variant has its floor, and every shadow variant is scored
+//! against the scene's one truth (soft: its sun has a size) with the hard
+//! reference's numbers beside it. Reruns with error budgets derived from
+//! the first run's errors, each excluding some variants, check that the
+//! budget's choice is the cheapest variant within it.
+//!
+//! `bench --images` (a second test): the exported 16-bit maps decode to
+//! the values the bench scored, so the MAE recomputed from the PNGs is the
+//! reported one within quantization; with point lights the truth is hard.
 
 use std::path::Path;
 use std::process::Command;
@@ -35,11 +41,21 @@ fn bench(out: &Path, cache: &Path, budget: &str) -> (String, String) {
 
 /// [`bench`] with other variants.
 fn bench_variants(variants: &str, out: &Path, cache: &Path, budget: &str) -> (String, String) {
+    bench_with(&["--scenes", "bench"], variants, out, cache, budget)
+}
+
+/// [`bench`] with other variants and `extra` arguments.
+fn bench_with(
+    extra: &[&str],
+    variants: &str,
+    out: &Path,
+    cache: &Path,
+    budget: &str,
+) -> (String, String) {
     let output = Command::new(env!("CARGO_BIN_EXE_penumbra"))
+        .arg("bench")
+        .args(extra)
         .args([
-            "bench",
-            "--scenes",
-            "bench",
             "--variants",
             variants,
             "--size",
@@ -95,11 +111,25 @@ fn bench_writes_every_output() {
         assert_eq!(row.len(), header.len());
         assert_eq!(row[column("scene")], "bench");
         let (family, reference) = (row[column("family")], row[column("reference")]);
+        // The sun of `bench` has a size: every shadow variant, hard filters
+        // included, is scored against the soft truth.
         assert!(
-            [("shadows", "hard"), ("atlas", "hard"), ("ao", "ambient")]
+            [("shadows", "soft"), ("atlas", "soft"), ("ao", "ambient")]
                 .contains(&(family, reference)),
             "{family} against {reference}"
         );
+        if family != "ao" {
+            assert_eq!(
+                row[column("mae")],
+                row[column("soft_mae")],
+                "{family} {}: the primary MAE is not the soft truth's",
+                row[column("label")]
+            );
+            for name in ["hard_mae", "hard_rmse", "hard_misclassified"] {
+                let cell = row[column(name)];
+                assert!(cell.parse::<f64>().is_ok(), "{name} = `{cell}`");
+            }
+        }
         for name in [
             "gpu_ms",
             "floor_ms",
@@ -121,6 +151,12 @@ fn bench_writes_every_output() {
     }
     let labels: Vec<&str> = rows.iter().map(|r| r[column("label")]).collect();
     assert_eq!(labels, LABELS);
+    // The two references differ, so the check above tells them apart.
+    assert!(
+        rows.iter()
+            .any(|r| r[column("family")] != "ao" && r[column("hard_mae")] != r[column("mae")]),
+        "the hard and soft references agree everywhere: {csv}"
+    );
 
     // JSON: run info and results with per-pass medians.
     let json: serde_json::Value =
@@ -167,7 +203,7 @@ fn bench_writes_every_output() {
     let img = image::open(&chart).unwrap_or_else(|e| panic!("decoding {}: {e}", chart.display()));
     assert!(img.width() > 100 && img.height() > 100);
 
-    // Report: names both variants and embeds the chart.
+    // Report: names both variants, the truth and embeds the chart.
     let report = read(&out.join("report.md"));
     for needle in [
         "hard",
@@ -175,6 +211,8 @@ fn bench_writes_every_output() {
         "charts/bench-shadows.png",
         "Pareto",
         "compile",
+        "Truth: soft visibility",
+        "| hard MAE |",
     ] {
         assert!(
             report.contains(needle),
@@ -318,4 +356,144 @@ fn check_budget(budget: f64, excluding: &[(&str, usize)], root: &Path, cache: &P
             }
         }
     }
+}
+
+/// A 16-bit grey PNG as visibilities in 0..1, checked to be `size`.
+fn map(dir: &Path, file: &serde_json::Value, size: u32) -> Vec<f64> {
+    let path = dir.join(
+        file.as_str()
+            .unwrap_or_else(|| panic!("no file name: {file}")),
+    );
+    let img = image::open(&path).unwrap_or_else(|e| panic!("decoding {}: {e}", path.display()));
+    assert_eq!(img.color(), image::ColorType::L16, "{}", path.display());
+    assert_eq!(
+        (img.width(), img.height()),
+        (size, size),
+        "{}",
+        path.display()
+    );
+    img.to_luma16()
+        .into_raw()
+        .into_iter()
+        .map(|v| f64::from(v) / 65535.0)
+        .collect()
+}
+
+/// Mean absolute difference of `a` and `b` where `mask` is set.
+fn masked_mae(a: &[f64], b: &[f64], mask: &[f64]) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for ((a, b), m) in a.iter().zip(b).zip(mask) {
+        if *m > 0.5 {
+            sum += (a - b).abs();
+            n += 1;
+        }
+    }
+    assert!(n > 0, "no scored pixel");
+    sum / n as f64
+}
+
+/// `bench --images`: per scene and camera a view.json naming camera,
+/// lights and files; the reference PNGs decode to the values the bench
+/// scored against (MAE from the PNGs = reported MAE within 16-bit
+/// quantization, for the truth, the hard reference and AO); with
+/// `--light-radius-scale 0` the lights are points and the truth is hard.
+#[test]
+fn bench_exports_the_truth() {
+    let root =
+        Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("bench-images-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let cache = root.join("cache");
+    // Half a level for each of the two maps, per pixel, so at most one level on the mean.
+    let quantization = 1.0 / 65535.0 + 1e-9;
+    for (scale, variants, truth) in [
+        ("4", "hard,pcss16x16,hemisphere8", "soft"),
+        ("0", "hard,poisson16", "hard"),
+    ] {
+        let (out, images) = (
+            root.join(format!("out{scale}")),
+            root.join(format!("img{scale}")),
+        );
+        bench_with(
+            &[
+                "--scenes",
+                "bench,room",
+                "--light-radius-scale",
+                scale,
+                "--images",
+                images.to_str().expect("a UTF-8 path"),
+            ],
+            variants,
+            &out,
+            &cache,
+            "1.0",
+        );
+        let json: serde_json::Value =
+            serde_json::from_str(&read(&out.join("results.json"))).expect("valid JSON");
+        let results = json["results"].as_array().expect("results array");
+        for scene in ["bench", "room"] {
+            let dir = images.join(format!("{scene}-camera0"));
+            let view: serde_json::Value =
+                serde_json::from_str(&read(&dir.join("view.json"))).expect("valid view.json");
+            assert_eq!(view["scene"], scene);
+            assert_eq!(view["size"], serde_json::json!([64, 64]));
+            assert_eq!(view["truth"], truth, "{scene} at scale {scale}");
+            for key in [
+                "position",
+                "rotation_xyzw",
+                "projection",
+                "view_matrix_column_major",
+            ] {
+                assert!(!view["camera"][key].is_null(), "camera.{key} missing");
+            }
+            let foreground = map(&dir, &view["foreground"], 64);
+            let lights = view["lights"].as_array().expect("lights");
+            assert!(!lights.is_empty());
+            for r in results.iter().filter(|r| r["scene"] == scene) {
+                let label = r["label"].as_str().expect("label");
+                if r["family"] == "ao" {
+                    let ambient = &view["ambient"];
+                    let reference = map(&dir, &ambient["reference"], 64);
+                    let captured = map(&dir, &ambient["variants"][label], 64);
+                    let mae = masked_mae(&reference, &captured, &foreground);
+                    let reported = r["mae"].as_f64().expect("mae");
+                    assert!(
+                        (mae - reported).abs() <= quantization,
+                        "{scene} {label}: MAE {mae} from the PNGs, {reported} reported"
+                    );
+                    continue;
+                }
+                assert_eq!(r["reference"], truth, "{scene} {label}");
+                for (i, light) in lights.iter().enumerate() {
+                    assert_eq!(light["truth"], truth, "{scene} light {i}");
+                    assert!(light["source_radius"].as_f64().is_some(), "{light}");
+                    let channel = &r["channels"][i];
+                    let scored = map(&dir, &light["scored"], 64);
+                    let captured = map(&dir, &light["variants"][label], 64);
+                    for (file, stats) in [
+                        (&light["truth_file"], &channel["truth"]),
+                        (&light["reference"]["hard"], &channel["hard"]),
+                    ] {
+                        let Some(reported) = stats["mae"].as_f64() else {
+                            continue; // no scored pixel of this light
+                        };
+                        let mae = masked_mae(&map(&dir, file, 64), &captured, &scored);
+                        assert!(
+                            (mae - reported).abs() <= quantization,
+                            "{scene} {label} light {i} ({file}): MAE {mae} from the PNGs, \
+                             {reported} reported"
+                        );
+                    }
+                    assert_eq!(
+                        light["reference"]["soft"].is_null(),
+                        truth == "hard",
+                        "{scene} light {i}: a soft map exactly when a light has a size"
+                    );
+                }
+                if truth == "hard" {
+                    assert_eq!(r["mae"], r["hard"]["mae"], "{scene} {label}");
+                }
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
 }
