@@ -446,6 +446,15 @@ fn bench_exports_the_truth() {
                 assert!(!view["camera"][key].is_null(), "camera.{key} missing");
             }
             let foreground = map(&dir, &view["foreground"], 64);
+            if scene == "bench" {
+                // Rows run top to bottom: `bench`'s camera sees sky above, ground below.
+                let row = |y: usize| foreground[y * 64..(y + 1) * 64].iter().sum::<f64>();
+                assert_eq!(
+                    (row(0), row(63)),
+                    (0.0, 64.0),
+                    "foreground.png upside down?"
+                );
+            }
             let lights = view["lights"].as_array().expect("lights");
             assert!(!lights.is_empty());
             for r in results.iter().filter(|r| r["scene"] == scene) {
