@@ -87,8 +87,11 @@ layout(push_constant) uniform Push {
 #ifndef FLOOR
 #define FLOOR 0
 #endif
-// Widest PCSS kernel, in texels: bounds the cost and keeps taps in the tile.
+// Widest PCSS kernel, in texels: bounds the cost and keeps taps in the tile
+// (set from shadow/resolve.rs, which widens cube faces by it).
+#ifndef MAX_KERNEL_TEXELS
 #define MAX_KERNEL_TEXELS 24.0
+#endif
 
 #if ADAPTIVE && !SUBGROUP_COUNTING
 shared uint group_full;
@@ -208,15 +211,22 @@ bool is_blocker_probe(uint i) {
     return i == 15u || i == 7u || i == 10u || i == 4u;
 }
 
-// PCSS filter radius in texels for an average blocker distance.
-float penumbra_radius(vec4 params, float source, float d_receiver, float d_blocker) {
+// Widest PCSS kernel in view vi: a cube face's guard band may be narrower
+// than MAX_KERNEL_TEXELS (small tiles), and a wider kernel would leave it.
+float pcss_max_kernel(uint vi) {
+    return max(min(MAX_KERNEL_TEXELS, views[vi].tile.w), 1.0);
+}
+
+// PCSS filter radius in texels for an average blocker distance, at most
+// `max_kernel`.
+float penumbra_radius(vec4 params, float source, float d_receiver, float d_blocker, float max_kernel) {
     float radius;
     if (params.y > 0.5) {
         radius = (d_receiver - d_blocker) * tan(source) / params.x;
     } else {
         radius = source * (d_receiver - d_blocker) / (d_blocker * params.x * d_receiver);
     }
-    return clamp(radius, 1.0, MAX_KERNEL_TEXELS);
+    return clamp(radius, 1.0, max_kernel);
 }
 
 // Percentage-closer soft shadows: blocker search over the region the
@@ -236,6 +246,7 @@ float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
     vec4 params = views[vi].params;
     float source = shadow_lights[li].position.w;  // meters (local) or radians (sun)
     float d_receiver = linear_depth(params, k.z);
+    float max_kernel = pcss_max_kernel(vi);
     // Search radius in texels: where an occluder between the source's edge
     // and the receiver can project.
     float search;
@@ -244,7 +255,7 @@ float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
     } else {
         search = source * (d_receiver - params.z) / (d_receiver * params.z * params.x);
     }
-    search = clamp(search, 1.0, MAX_KERNEL_TEXELS);
+    search = clamp(search, 1.0, max_kernel);
     float blockers = 0.0, blocker_depth = 0.0;
 #if ADAPTIVE && SUBGROUP_VOTE
     for (uint i = 0u; i < uint(BLOCKER_TAPS); ++i) {
@@ -256,7 +267,7 @@ float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
         return 1.0;
     }
     if (subgroupAll(blockers == 4.0)) {
-        float radius = penumbra_radius(params, source, d_receiver, blocker_depth / blockers);
+        float radius = penumbra_radius(params, source, d_receiver, blocker_depth / blockers, max_kernel);
         float lit_probes = poisson_taps(k, radius, 0u, 4u, rot);
         if (subgroupAll(lit_probes == 0.0)) {
             return 0.0;
@@ -277,7 +288,7 @@ float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
     if (blockers == 0.0) {
         return 1.0;
     }
-    float radius = penumbra_radius(params, source, d_receiver, blocker_depth / blockers);
+    float radius = penumbra_radius(params, source, d_receiver, blocker_depth / blockers, max_kernel);
     return poisson_taps(k, radius, 0u, uint(TAPS), rot) / float(TAPS);
 }
 
@@ -375,9 +386,13 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
         k.gradient = vec2(0.0);
 #endif
     }
-    // Tap centres stay a kernel radius (plus half a texel) inside the tile.
+    // Tap centres stay a kernel radius (plus half a texel) inside the tile,
+    // except in cube faces widened by at least that reach beyond the
+    // directions they own (tile.z texels): their taps may use the whole
+    // tile, and clamping them a reach inside would move a face edge's taps
+    // onto other surfaces and find false blockers there.
 #if FILTER_MODE == 5
-    float reach = MAX_KERNEL_TEXELS + 1.5;
+    float reach = pcss_max_kernel(vi) + 1.5;
 #elif FILTER_MODE == 2
     float reach = float(GRID_SIZE / 2) + 1.5;
 #elif FILTER_MODE == 3 || FILTER_MODE == 4
@@ -385,7 +400,8 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
 #else
     float reach = 1.5;
 #endif
-    vec2 inset = vec2(min(reach, 0.25 * views[vi].tile.x) / pc.atlas_size);
+    float inset_texels = views[vi].tile.z >= reach ? 1.5 : min(reach, 0.25 * views[vi].tile.x);
+    vec2 inset = vec2(inset_texels / pc.atlas_size);
     k.window = vec4(rect.xy + inset, rect.xy + rect.zw - inset);
     k.bias = bias;
     mat2 rot = rotation(6.2831853 * ign(pixel));

@@ -9,7 +9,9 @@ struct ShadowView {
                        // y: 1 for orthographic, 0 for perspective
                        // z: near, w: far (light-space distances)
     vec4 light_axis;   // xyz: view direction of the shadow camera (unit)
-    vec4 tile;         // xy: inner rect size in texels, zw: unused
+    vec4 tile;         // xy: inner rect size in texels, z: guard texels beyond the
+                       // owned region (cube faces; 0: the view owns its tile),
+                       // w: widest PCSS kernel radius the guard allows
 };
 
 struct ShadowLight {

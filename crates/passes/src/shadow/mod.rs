@@ -458,9 +458,14 @@ impl ShadowPlanner {
                         let Some(tile) = plan.tile(key(light, f)) else {
                             continue;
                         };
-                        // Two texels of margin so filters near face edges stay in the face.
+                        // Widened so kernels near face edges read this face's depth
+                        // rather than being clamped onto other surfaces.
+                        let guard = resolve::cube_face_guard_texels(
+                            settings.filter,
+                            settings.filter_radius,
+                        );
                         let view =
-                            views::cube_face_views(position, range, tile.inner().width, 2.0)[f];
+                            views::cube_face_views(position, range, tile.inner().width, guard)[f];
                         let view = match settings.near_far_ratio {
                             Some(ratio) => view.with_near(view.far / ratio),
                             None => view,
@@ -538,7 +543,18 @@ impl ShadowPlanner {
                     view.far,
                 ),
                 light_axis: axis.extend(0.0),
-                tile: Vec4::new(inner.width as f32, inner.height as f32, 0.0, 0.0),
+                // z: texels beyond the owned region the taps may read (cube
+                // faces); w: the widest kernel the tile supports there.
+                tile: Vec4::new(
+                    inner.width as f32,
+                    inner.height as f32,
+                    view.guard_texels,
+                    if view.guard_texels > 0.0 {
+                        (view.guard_texels - 1.5).max(1.0)
+                    } else {
+                        resolve::MAX_KERNEL_TEXELS
+                    },
+                ),
             });
             frame.stats.tiles.push(TileStats {
                 name: name.clone(),

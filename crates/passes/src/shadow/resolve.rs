@@ -39,6 +39,44 @@ impl Subgroups {
     }
 }
 
+/// Widest PCSS kernel radius in texels (the shader's `MAX_KERNEL_TEXELS`,
+/// passed to it as that define): bounds the cost.
+pub const MAX_KERNEL_TEXELS: f32 = 24.0;
+
+/// How far from a lookup's centre `filter` reads, in texels: its widest
+/// kernel radius plus 1.5 (the 2x2 footprint and rounding), as the resolve
+/// shader computes it. A cube face widened by at least this much beyond the
+/// directions it owns ([`cube_face_guard_texels`]) lets its taps use the
+/// whole tile; any other view clamps them this far inside.
+pub fn filter_reach_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
+    let radius = match filter {
+        ShadowFilter::Off | ShadowFilter::Hard | ShadowFilter::Hw2x2 => 0.0,
+        ShadowFilter::Grid { size } => (size / 2) as f32,
+        ShadowFilter::Poisson { .. }
+        | ShadowFilter::Jittered { .. }
+        | ShadowFilter::Adaptive { .. } => filter_radius.max(0.0),
+        ShadowFilter::Pcss { .. } => MAX_KERNEL_TEXELS,
+    };
+    radius + 1.5
+}
+
+/// How many texels a point light's cube faces are widened by beyond the
+/// directions they own, for `filter` (see [`super::views::cube_face_fov`]).
+///
+/// PCSS gets its whole reach: its kernels reach 25 texels, and clamped
+/// into a narrower band near a face edge they compare the receiver's plane
+/// with other surfaces and find false blockers (full umbrae). The
+/// fixed-radius filters keep a two-texel margin: they reach at most a texel
+/// or so past it, and widening costs every texel of the face resolution
+/// (Poisson 16 on `room` at 128 px: MAE 0.052 with the margin against 0.056
+/// widened by its reach).
+pub fn cube_face_guard_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
+    match filter {
+        ShadowFilter::Pcss { .. } => filter_reach_texels(filter, filter_radius),
+        _ => 2.0,
+    }
+}
+
 /// The resolve variant for a filter and a bias mode with the subgroup
 /// operations the device has.
 pub fn variant(filter: ShadowFilter, bias: BiasMode, subgroups: Subgroups) -> ShaderVariant {
@@ -48,6 +86,10 @@ pub fn variant(filter: ShadowFilter, bias: BiasMode, subgroups: Subgroups) -> Sh
         .map(|(k, v)| (k.to_string(), v))
         .collect();
     defines.push(("BIAS_MODE".into(), bias.define().into()));
+    defines.push((
+        "MAX_KERNEL_TEXELS".into(),
+        format!("{MAX_KERNEL_TEXELS:.1}"),
+    ));
     defines.push((
         "SUBGROUP_COUNTING".into(),
         u32::from(subgroups.arithmetic).to_string(),

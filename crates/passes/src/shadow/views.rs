@@ -105,6 +105,11 @@ pub struct ShadowView {
     pub resolution: u32,
     /// Projection kind.
     pub kind: ProjectionKind,
+    /// Texels the tile holds beyond the region this view owns on each side
+    /// (cube faces, see [`cube_face_fov`]); filter taps may read them.
+    /// Zero for views that own their whole tile (spots, cascades).
+    #[serde(default)]
+    pub guard_texels: f32,
 }
 
 impl ShadowView {
@@ -126,6 +131,7 @@ impl ShadowView {
             texel_scale,
             resolution,
             kind,
+            guard_texels: 0.0,
         }
     }
 
@@ -166,14 +172,17 @@ impl ShadowView {
         }
         let fov = 2.0 * (0.5 * self.texel_scale * res_f(self.resolution)).atan();
         let proj = vulkan::perspective(fov, 1.0, near, self.far);
-        ShadowView::new(
-            self.view,
-            proj,
-            (near, self.far),
-            self.texel_scale,
-            self.resolution,
-            self.kind,
-        )
+        ShadowView {
+            guard_texels: self.guard_texels,
+            ..ShadowView::new(
+                self.view,
+                proj,
+                (near, self.far),
+                self.texel_scale,
+                self.resolution,
+                self.kind,
+            )
+        }
     }
 
     /// What the shader needs for bias, packed for a uniform:
@@ -372,31 +381,46 @@ pub const CUBE_FACES: [(Vec3, Vec3); 6] = [
 /// Requiring tan α = 1 + 2k·tan α / R gives tan α = R / (R − 2k): exactly k
 /// texels lie beyond the owned region at every edge, so a kernel of radius k
 /// centred on an owned texel stays in the tile. (`1 + 2k/R` is the
-/// first-order approximation.) `k` is clamped to `0..=R/4` (fov ≤ ~127°).
+/// first-order approximation.) `k` is clamped to `0..=R/4` (fov ≤ ~127°),
+/// see [`cube_face_margin`].
 pub fn cube_face_fov(resolution: u32, margin_texels: f32) -> f32 {
     let r = res_f(resolution);
-    let k = finite_or(margin_texels, 0.0).clamp(0.0, 0.25 * r);
+    let k = cube_face_margin(resolution, margin_texels);
     2.0 * (r / (r - 2.0 * k)).atan()
+}
+
+/// The margin a cube face of `resolution` texels really gets for a request
+/// of `margin_texels`: clamped to `0..=R/4`, so that at least half the tile
+/// stays the face's own.
+pub fn cube_face_margin(resolution: u32, margin_texels: f32) -> f32 {
+    finite_or(margin_texels, 0.0).clamp(0.0, 0.25 * res_f(resolution))
 }
 
 /// The six cube-face shadow views of a point light, in [`CUBE_FACES`] order,
 /// each widened by `widen` texels (see [`cube_face_fov`]) at `resolution`.
+/// The renderer passes `resolve::cube_face_guard_texels`: for PCSS the
+/// filter's reach, so a kernel centred on an owned direction reads only
+/// this face's depth.
 /// Near/far follow [`spot_view`]'s rule for `range`.
 pub fn cube_face_views(position: Vec3, range: f32, resolution: u32, widen: f32) -> [ShadowView; 6] {
     let fov = cube_face_fov(resolution, widen);
+    let guard_texels = cube_face_margin(resolution, widen);
     let depth = perspective_depth_range(range);
     let proj = vulkan::perspective(fov, 1.0, depth.0, depth.1);
     let texel_scale = 2.0 * (0.5 * fov).tan() / res_f(resolution);
     CUBE_FACES.map(|(dir, up)| {
         let view = look_to_mat4(position, dir, up);
-        ShadowView::new(
-            view,
-            proj,
-            depth,
-            texel_scale,
-            resolution.max(1),
-            ProjectionKind::Perspective,
-        )
+        ShadowView {
+            guard_texels,
+            ..ShadowView::new(
+                view,
+                proj,
+                depth,
+                texel_scale,
+                resolution.max(1),
+                ProjectionKind::Perspective,
+            )
+        }
     })
 }
 
