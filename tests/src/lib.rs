@@ -56,6 +56,18 @@ pub mod scenes {
     use glam::{Vec3, Vec4};
     use penumbra_passes::scene::{Aabb, Camera, Light, LightKind, Material, Mesh, Scene};
 
+    /// The index and position of `scene`'s first point light.
+    pub fn first_point_light(scene: &Scene) -> Option<(usize, Vec3)> {
+        scene
+            .lights
+            .iter()
+            .enumerate()
+            .find_map(|(i, l)| match l.kind {
+                LightKind::Point { position, .. } => Some((i, position)),
+                _ => None,
+            })
+    }
+
     /// An axis-aligned box with outward normals (24 vertices, 12 triangles).
     pub fn cuboid(name: &str, center: Vec3, half: Vec3, material: usize) -> Mesh {
         let mut positions = Vec::new();

@@ -4,10 +4,11 @@
 //! there.
 
 use glam::Vec3;
-use penumbra_passes::scene::{LightKind, Scene};
+use penumbra_passes::scene::Scene;
 use penumbra_passes::shadow::{ShadowFilter, ShadowSettings};
 use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
 use penumbra_reference::{Reference, Request, SoftShadowParams};
+use penumbra_tests::scenes::first_point_light;
 use penumbra_tests::{assert_no_validation_messages, validated_gpu};
 
 const SIZE: u32 = 256;
@@ -105,15 +106,7 @@ impl Band {
 fn pcss_near_cube_face_edges_matches_reference() {
     let gpu = validated_gpu();
     let scene = Scene::builtin("room").unwrap();
-    let (light, position) = scene
-        .lights
-        .iter()
-        .enumerate()
-        .find_map(|(i, l)| match l.kind {
-            LightKind::Point { position, .. } => Some((i, position)),
-            _ => None,
-        })
-        .expect("room has a point light");
+    let (light, position) = first_point_light(&scene).expect("room has a point light");
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
     let reference = Reference::new(&scene).unwrap();
     for adaptive in [false, true] {

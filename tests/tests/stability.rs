@@ -4,25 +4,18 @@
 //! answer depends on sub-pixel position); everywhere else the rendered hard
 //! shadow must match the traced one.
 
-use penumbra_passes::scene::{LightKind, Scene};
+use penumbra_passes::scene::Scene;
 use penumbra_passes::shadow::{ShadowFilter, ShadowSettings};
 use penumbra_passes::RenderSettings;
 use penumbra_tests::reference::compare_hard_shadows as compare;
+use penumbra_tests::scenes::first_point_light;
 
 /// A point light in `room`: no pixel along the cube faces' edges disagrees
 /// with the reference (the faces are widened so filters never cross them).
 #[test]
 fn point_light_cube_faces_have_no_seams() {
     let scene = Scene::builtin("room").unwrap();
-    let (light, position) = scene
-        .lights
-        .iter()
-        .enumerate()
-        .find_map(|(i, l)| match l.kind {
-            LightKind::Point { position, .. } => Some((i, position)),
-            _ => None,
-        })
-        .expect("room has a point light");
+    let (light, position) = first_point_light(&scene).expect("room has a point light");
     let size = 192;
     let settings = RenderSettings {
         width: size,
