@@ -218,7 +218,10 @@ float pcss_max_kernel(uint vi) {
 }
 
 // PCSS filter radius in texels for an average blocker distance, at most
-// `max_kernel`.
+// `max_kernel`. There is no minimum: a penumbra narrower than a texel (the
+// real sun's, 0.27 degrees) shrinks the taps together until, at 0, they are
+// one hardware 2x2 compare; a one-texel floor drew such penumbrae some ten
+// times too wide (issue 16).
 float penumbra_radius(vec4 params, float source, float d_receiver, float d_blocker, float max_kernel) {
     float radius;
     if (params.y > 0.5) {
@@ -226,7 +229,7 @@ float penumbra_radius(vec4 params, float source, float d_receiver, float d_block
     } else {
         radius = source * (d_receiver - d_blocker) / (d_blocker * params.x * d_receiver);
     }
-    return clamp(radius, 1.0, max_kernel);
+    return clamp(radius, 0.0, max_kernel);
 }
 
 // Percentage-closer soft shadows: blocker search over the region the
@@ -337,11 +340,26 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     // planar receivers; a tenth of a texel of slack for rounding.
     plane = true;
     world_bias = texel * 0.1 * (1.0 + tan_theta);
+#elif FILTER_MODE == 0
+    // Automatic, hard compares: the receiver's plane at the texel's centre
+    // removes the depth slope exactly on planes at every angle, so only a
+    // tenth of a texel of slack is left. A normal offset covers what the
+    // plane cannot, concave creases (a kerb's foot under a lamp) and
+    // curvature, but its sideways part moves the shadow on the receiver by
+    // offset * sin / cos: a full texel moved a box's shadow 0.85 texels
+    // toward a 20-degree sun and lit facades under a 12-degree one (issue
+    // 16). Scaled by cos it is at most half a texel (at 45 degrees) and
+    // vanishes at grazing light. The price: faces smaller than a texel seen
+    // at grazing light (a kerb's side under a lamp) lose their protection
+    // and a few of their pixels shadow themselves.
+    offset_p = p + n * (light_params.y * texel * sin_theta * n_dot_l);
+    world_bias = texel * 0.1 * (1.0 + tan_theta);
+    plane = true;
 #else
-    // Automatic: offset along the normal by about one texel where the
-    // receiver is steep to the light (sin) plus half a texel of depth slope
-    // (tan), both from the texel's world size, so it holds at every light
-    // angle; the receiver plane tilts wide kernels.
+    // Automatic, filtered: offset along the normal by about one texel where
+    // the receiver is steep to the light (sin) plus half a texel of depth
+    // slope (tan), both from the texel's world size, so it holds at every
+    // light angle; the receiver plane tilts wide kernels.
     offset_p = p + n * (light_params.y * texel * sin_theta);
     world_bias = texel * (0.5 * tan_theta + 0.1);
     plane = FILTER_MODE >= 2;

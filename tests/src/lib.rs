@@ -49,6 +49,7 @@ pub mod sweeps {
     }
 }
 
+pub mod accuracy;
 pub mod golden;
 
 /// Tiny scenes built in code, for tests that need exact geometry.

@@ -6,65 +6,13 @@
 use glam::Vec3;
 use penumbra_passes::scene::Scene;
 use penumbra_passes::shadow::{ShadowFilter, ShadowSettings};
-use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
+use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
 use penumbra_reference::{Reference, Request, SoftShadowParams};
+use penumbra_tests::accuracy::face_edge_distance;
 use penumbra_tests::scenes::first_point_light;
 use penumbra_tests::{assert_no_validation_messages, validated_gpu};
 
 const SIZE: u32 = 256;
-
-/// Per pixel, the distance in texels of the light's own cube-face map from
-/// the point's direction to the nearest edge of the region its face owns
-/// (where its major axis changes). `None` for background and for points the
-/// light cannot reach.
-fn face_edge_distance(
-    frame: &FrameCapture,
-    renderer: &Renderer,
-    light: usize,
-    position: Vec3,
-) -> Vec<Option<f32>> {
-    const AXES: [Vec3; 6] = [
-        Vec3::X,
-        Vec3::NEG_X,
-        Vec3::Y,
-        Vec3::NEG_Y,
-        Vec3::Z,
-        Vec3::NEG_Z,
-    ];
-    const NAMES: [&str; 6] = ["+x", "-x", "+y", "-y", "+z", "-z"];
-    // Texels per tangent unit of each face, from its own view: a point one
-    // unit along the axis and one across projects to ndc 1/tan(half fov),
-    // and the inner tile spans ndc -1..1 over its side.
-    let stats = renderer.shadow_stats();
-    let texels_per_tangent: Vec<Option<f32>> = (0..6)
-        .map(|f| {
-            let name = format!("shadow.light{light}.face{}", NAMES[f]);
-            let tile = stats.tiles.iter().find(|t| t.name == name)?;
-            let view_proj = glam::Mat4::from_cols_array(&tile.view_proj);
-            let across = AXES[(f / 2 * 2 + 2) % 6];
-            let clip = view_proj * (position + AXES[f] + across).extend(1.0);
-            let ndc = (clip.truncate() / clip.w).truncate().abs().max_element();
-            // Inner side: the tile less one guard texel on each side.
-            let inner = tile.size as f32 - 2.0;
-            Some(ndc * 0.5 * inner)
-        })
-        .collect();
-    (0..frame.width * frame.height)
-        .map(|i| {
-            let p = frame.world_position(i % frame.width, i / frame.width)?;
-            let d = p - position;
-            let a = d.abs();
-            let face = penumbra_passes::shadow::views::cube_face_for_direction(d);
-            let major = a.max_element();
-            if major <= 0.0 {
-                return None;
-            }
-            let minor = (a.x + a.y + a.z - major - a.min_element()) / major;
-            let per_tangent = texels_per_tangent[face]?;
-            Some((1.0 - minor) * per_tangent)
-        })
-        .collect()
-}
 
 /// Error of one band of pixels.
 #[derive(Debug, Default, Clone, Copy)]
@@ -80,12 +28,16 @@ struct Band {
 }
 
 impl Band {
-    fn add(&mut self, rendered: f32, exact: f32) {
+    /// `beside_shadow`: a neighbouring pixel is more than half shadowed in
+    /// the truth, so this one's answer depends on where the edge falls
+    /// within it.
+    fn add(&mut self, rendered: f32, exact: f32, beside_shadow: bool) {
         self.pixels += 1;
         self.abs_sum += f64::from((rendered - exact).abs());
         self.wrong += usize::from((rendered - exact).abs() > 0.5);
-        // Full shadow where at least half the light is seen.
-        self.false_umbra += usize::from(rendered < 0.05 && exact > 0.5);
+        // Full shadow where at least half the light is seen, away from the
+        // true shadow's edge (a sharp but right edge is no false umbra).
+        self.false_umbra += usize::from(rendered < 0.05 && exact > 0.5 && !beside_shadow);
         let penumbra = |v: f32| v > 0.1 && v < 0.9;
         self.rendered_penumbra += usize::from(penumbra(rendered));
         self.exact_penumbra += usize::from(penumbra(exact));
@@ -181,8 +133,17 @@ fn check_view(
         } else {
             &mut rest
         };
-        band.add(rendered[i], exact[i]);
-        Band::add(&mut all, rendered[i], exact[i]);
+        let (x, y) = ((i as u32 % SIZE) as i64, (i as u32 / SIZE) as i64);
+        let beside_shadow = (-1..=1).any(|dy| {
+            (-1..=1).any(|dx| {
+                let (nx, ny) = (x + dx, y + dy);
+                (0..SIZE as i64).contains(&nx)
+                    && (0..SIZE as i64).contains(&ny)
+                    && exact[(ny * SIZE as i64 + nx) as usize] < 0.5
+            })
+        });
+        band.add(rendered[i], exact[i], beside_shadow);
+        Band::add(&mut all, rendered[i], exact[i], beside_shadow);
     }
     let label = filter.label();
     let report = |name: &str, b: &Band| {

@@ -1,7 +1,8 @@
 //! Shadow maps on lavapipe with validation on: goldens per light type, an
 //! atlas of 32 spot lights, tiles sized by each light's size on screen,
 //! cascade stability under sub-texel fit motion, and the depth bias
-//! against exact visibility from 2° to 88° of elevation.
+//! against exact visibility from 2° to 88° of elevation, including where
+//! it puts a shadow.
 
 use glam::Vec3;
 use penumbra_passes::scene::{Camera, Light, LightKind, Scene};
@@ -415,16 +416,13 @@ fn bias_errors(gpu: &penumbra_device::Gpu, mode: BiasMode, elevation: f32) -> Bi
     bias_errors_with(gpu, bias, elevation)
 }
 
-/// [`bias_errors`] with every bias parameter given.
-fn bias_errors_with(gpu: &penumbra_device::Gpu, bias: BiasSettings, elevation: f32) -> BiasErrors {
-    let (box_min, box_max) = (Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 1.0, 0.5));
-    let camera = Camera::looking_at(
-        "view",
-        Vec3::new(4.0, 3.0, 6.0),
-        Vec3::new(-1.0, 0.0, -1.0),
-        1.0,
-    );
-    let size = 256u32;
+/// The unit box of the bias tests, resting on the ground.
+const BOX: (Vec3, Vec3) = (Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 1.0, 0.5));
+
+/// [`BOX`] on a 40 m ground under a sun at `elevation`°, and the direction
+/// its light travels.
+fn box_on_ground(elevation: f32, camera: &Camera) -> (Scene, Vec3) {
+    let (box_min, box_max) = BOX;
     let sun = sun_at(elevation, 200.0);
     let LightKind::Directional { direction } = sun.kind else {
         unreachable!()
@@ -442,6 +440,20 @@ fn bias_errors_with(gpu: &penumbra_device::Gpu, bias: BiasSettings, elevation: f
         vec![sun],
         camera.clone(),
     );
+    (scene, direction)
+}
+
+/// [`bias_errors`] with every bias parameter given.
+fn bias_errors_with(gpu: &penumbra_device::Gpu, bias: BiasSettings, elevation: f32) -> BiasErrors {
+    let camera = Camera::looking_at(
+        "view",
+        Vec3::new(4.0, 3.0, 6.0),
+        Vec3::new(-1.0, 0.0, -1.0),
+        1.0,
+    );
+    let size = 256u32;
+    let (scene, direction) = box_on_ground(elevation, &camera);
+    let (box_min, box_max) = BOX;
     let mut renderer = Renderer::new(gpu, &scene).unwrap();
     let mut s = settings(size, ShadowFilter::Hard);
     s.shadows.bias = bias;
@@ -522,6 +534,103 @@ fn automatic_bias_holds_at_every_elevation() {
         );
     }
     assert_no_validation_messages(&gpu);
+}
+
+/// Mean position along the shadow's direction of the shadowed ground,
+/// rendered minus exact, in meters, and the world size of a texel of the
+/// cascade that holds the box.
+fn shadow_shift(elevation: f32, normal_offset: f32) -> (f32, f32) {
+    let gpu = validated_gpu();
+    let camera = Camera::looking_at("top", Vec3::new(0.0, 9.0, 0.01), Vec3::ZERO, 0.9);
+    let size = 256u32;
+    let (scene, direction) = box_on_ground(elevation, &camera);
+    let (box_min, box_max) = BOX;
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let mut settings = settings(size, ShadowFilter::Hard);
+    settings.shadows.bias.normal_offset = normal_offset;
+    let frame = renderer
+        .capture_frame(
+            &camera,
+            &settings,
+            &[CaptureTarget::Depth, CaptureTarget::ShadowMask],
+        )
+        .unwrap();
+    assert_no_validation_messages(&gpu);
+    let mask = &frame.shadow_visibility.as_ref().unwrap()[0];
+    let along = Vec3::new(direction.x, 0.0, direction.z).normalize();
+    let (mut rendered, mut exact) = ((0.0f64, 0.0f64), (0.0f64, 0.0f64));
+    for i in 0..size * size {
+        let Some(p) = frame.world_position(i % size, i / size) else {
+            continue;
+        };
+        if p.y.abs() > 1e-3 {
+            continue; // the box itself
+        }
+        let s = f64::from(p.dot(along));
+        let shadowed = 1.0 - f64::from(mask[i as usize]);
+        rendered.0 += shadowed * s;
+        rendered.1 += shadowed;
+        if ray_hits_box(p, -direction, box_min, box_max) {
+            exact.0 += s;
+            exact.1 += 1.0;
+        }
+    }
+    let texel = renderer
+        .shadow_stats()
+        .tiles
+        .iter()
+        .find(|t| {
+            // The first cascade that holds the box's corners.
+            let m = glam::Mat4::from_cols_array(&t.view_proj);
+            [
+                box_min,
+                box_max,
+                Vec3::new(2.0, 0.0, 2.0),
+                Vec3::new(-2.0, 0.0, -2.0),
+            ]
+            .iter()
+            .all(|c| {
+                let n = m * c.extend(1.0);
+                let n = n.truncate() / n.w;
+                n.x.abs() <= 1.0 && n.y.abs() <= 1.0 && (0.0..=1.0).contains(&n.z)
+            })
+        })
+        .map(|t| {
+            // The cascade's view_proj maps x world units to 2·x/extent ndc.
+            let m = glam::Mat4::from_cols_array(&t.view_proj);
+            let a = m * Vec3::ZERO.extend(1.0);
+            let b = m * Vec3::new(0.0, 0.0, 1.0).extend(1.0);
+            let c = m * Vec3::new(1.0, 0.0, 0.0).extend(1.0);
+            let per_meter = ((b - a).truncate().truncate().length())
+                .max((c - a).truncate().truncate().length());
+            2.0 / (per_meter * (t.size as f32 - 2.0))
+        })
+        .unwrap_or(f32::NAN);
+    ((rendered.0 / rendered.1 - exact.0 / exact.1) as f32, texel)
+}
+
+/// The automatic bias keeps the box's shadow where it is: its mean
+/// position along the shadow's direction within half a texel of the exact
+/// one, from low to steep sun (the former one-texel normal offset moved it
+/// up to 2.4 texels toward the light at 20°).
+#[test]
+fn automatic_bias_does_not_move_the_shadow() {
+    let mut failures = Vec::new();
+    for elevation in [20.0f32, 35.0, 50.0, 70.0] {
+        let (shift, texel) = shadow_shift(elevation, BiasSettings::default().normal_offset);
+        eprintln!(
+            "elevation {elevation}°: shadow shifted {shift:+.4} m ({:+.2} texels of {texel:.4} m) along its direction",
+            shift / texel
+        );
+        if shift.is_nan() || shift.abs() > 0.5 * texel {
+            failures.push(format!("{elevation}°: {:+.2} texels", shift / texel));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "the shadow moved: {}",
+        failures.join(", ")
+    );
 }
 
 /// One elevation of a bias curve: acne %, peter-panning %, base gap in px.
@@ -824,6 +933,13 @@ fn receiver_plane_bias_fails_along_a_concave_crease() {
     assert!(
         offset_near * 10 <= near && offset_far * 1000 <= far_counted,
         "normal offset: {offset_near} crease pixels and {offset_far} others shadowed"
+    );
+    // The automatic bias uses the receiver plane for hard compares too; its
+    // normal offset must keep the crease clean.
+    let (auto_near, auto_far, _, _, _) = acne(BiasMode::Auto, band);
+    assert!(
+        auto_near * 4 <= near && auto_far * 1000 <= far_counted,
+        "automatic: {auto_near} crease pixels and {auto_far} others shadowed"
     );
     assert_no_validation_messages(&gpu);
 }

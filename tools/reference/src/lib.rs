@@ -59,7 +59,7 @@ pub use tracer::{Tracer, EPSILON_SCALE};
 
 /// Bumped whenever a change to this crate can change a result, so that
 /// results cached by an older version are never read.
-pub const CODE_VERSION: u32 = 1;
+pub const CODE_VERSION: u32 = 2;
 
 /// Errors of the reference tracer and its metrics.
 #[derive(Debug, thiserror::Error)]

@@ -557,8 +557,59 @@ impl Reference {
     /// [`penumbra_passes::CaptureTarget::Depth`] and
     /// [`penumbra_passes::CaptureTarget::Normal`].
     pub fn evaluate(&self, capture: &FrameCapture, request: &Request) -> Result<ReferenceMaps> {
-        let points = SurfacePoints::from_capture(capture)?;
+        let points = self.surface_points(capture)?;
         self.evaluate_points(&points, request)
+    }
+
+    /// The surface points of a capture ([`SurfacePoints::from_capture`]),
+    /// each moved onto the exact surface that the camera ray through its
+    /// pixel centre hits first.
+    ///
+    /// A position rebuilt from 32-bit depth lies off its surface by an
+    /// error that grows with the square of the distance: at 144 m in
+    /// `street` it sits 6 cm inside a facade, more than the tracer's
+    /// epsilon, and rays from there start inside the building (false
+    /// shadow in bands of equal depth). The camera ray removes that error
+    /// without changing which surface a pixel shows: a hit farther than the
+    /// depth's own error from the rebuilt point (another surface grazed at a
+    /// silhouette) leaves the point as it was.
+    pub fn surface_points(&self, capture: &FrameCapture) -> Result<SurfacePoints> {
+        let mut points = SurfacePoints::from_capture(capture)?;
+        let inverse = capture.view_proj.inverse();
+        let width = capture.width as usize;
+        let (w, h) = (capture.width as f32, capture.height as f32);
+        let epsilon = self.tracer.epsilon();
+        points
+            .points
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(index, point)| {
+                let Some(point) = point else { return };
+                let (x, y) = ((index % width) as f32, (index / width) as f32);
+                let near = inverse.project_point3(Vec3::new(
+                    (x + 0.5) / w * 2.0 - 1.0,
+                    (y + 0.5) / h * 2.0 - 1.0,
+                    0.0,
+                ));
+                let to_point = point.position - near;
+                let distance = to_point.length();
+                if !(distance.is_finite() && distance > 0.0) {
+                    return;
+                }
+                // 32-bit depth is good to far better than 0.5 % of the
+                // distance in every built-in scene.
+                let tolerance = 0.005 * distance + 4.0 * epsilon;
+                let direction = to_point / distance;
+                if let Some(t) = self
+                    .tracer
+                    .closest_hit(near, direction, distance + tolerance)
+                {
+                    if (t - distance).abs() <= tolerance {
+                        point.position = near + direction * t;
+                    }
+                }
+            });
+        Ok(points)
     }
 
     /// Everything `request` asks for, at `points`.

@@ -366,6 +366,9 @@ impl Lcg {
     }
 }
 
+/// Radius of the street lamps' bulbs, meters.
+const LAMP_BULB_RADIUS: f32 = 0.12;
+
 /// A 200 m street at low sun, with street lamps.
 pub fn street() -> Vec<u8> {
     let mut b = Builder::default();
@@ -452,23 +455,27 @@ pub fn street() -> Vec<u8> {
                 v(x0.min(x1), 5.95, z - 0.05),
                 v(x0.max(x1), 6.05, z + 0.05),
             );
+            // The bulb (radius LAMP_BULB_RADIUS) hangs just clear of the
+            // head: an emitter reaching into its housing would be partly
+            // hidden by it, which no shadow map can show (issue 16).
+            let head_bottom = 5.85;
             block(
                 &mut b,
                 &format!("{name} head"),
                 metal,
-                v(sign * 5.1, 5.85, z),
+                v(sign * 5.1, head_bottom, z),
                 v(0.5, 0.15, 0.3),
                 0.0,
             );
             b.spot(
                 &name,
-                v(sign * 5.1, 5.8, z),
+                v(sign * 5.1, head_bottom - LAMP_BULB_RADIUS - 0.01, z),
                 Vec3::NEG_Y,
                 [1.0, 0.82, 0.55],
                 60.0,
                 25.0,
                 (0.5, 0.9),
-                0.12,
+                LAMP_BULB_RADIUS,
             );
         }
     }

@@ -33,7 +33,7 @@ use measure::ScoredReference;
 use penumbra_device::{DeviceOptions, Gpu};
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
-use penumbra_reference::{AoParams, Reference, Request, SoftShadowParams, SurfacePoints};
+use penumbra_reference::{AoParams, Reference, Request, SoftShadowParams};
 use report::{Compile, Row, RunInfo};
 use std::path::PathBuf;
 use variants::{Family, Target, Variant};
@@ -385,7 +385,6 @@ fn scene_reference(
         &base,
         &[CaptureTarget::Depth, CaptureTarget::Normal],
     )?;
-    let points = SurfacePoints::from_capture(&frame)?;
     let lights: Vec<_> = penumbra_passes::renderer::effective_lights(scene)
         .into_iter()
         .map(|mut l| {
@@ -394,6 +393,7 @@ fn scene_reference(
         })
         .collect();
     let reference = Reference::with_lights(scene, lights.clone())?;
+    let points = reference.surface_points(&frame)?;
     let k = args.reference_samples;
     let shadows = variants.iter().any(|v| v.family.is_shadow());
     let mut request = Request {

@@ -1,0 +1,216 @@
+//! The all-views accuracy sweep of issue 16: every built-in scene × camera ×
+//! light with the default filter and bias, against the reference, with
+//! limits that hold per view, never pooled (see `penumbra_tests::accuracy`):
+//!
+//! - hard shadows: at most 0.5 % of a light's lit receivers misclassified;
+//! - PCSS: mean absolute error at most 0.01 against the light's physical
+//!   truth, and the same within 8 texels of a cube-face edge;
+//! - AO: signed error at most 0.03 over pixels whose exact visibility is
+//!   below 0.9, and no 8-pixel border band worse than the interior by more
+//!   than 0.01.
+//!
+//! A few views do not meet a limit yet. Each is listed in [`KNOWN_GAPS`]
+//! with the level it measures today (plus a margin for another machine's
+//! rounding) as its ceiling, so the gap can only shrink; the test says when
+//! one closes, so that its entry goes. Images of every view (rendered |
+//! exact | signed difference) are written to `target/accuracy`.
+
+use penumbra_tests::accuracy::{sweep_scene, ViewReport, MIN_RECEIVERS};
+
+/// Hard shadows: the largest misclassified fraction of lit receivers.
+const HARD_LIMIT: f64 = 0.005;
+/// PCSS: the largest mean absolute error.
+const PCSS_LIMIT: f64 = 0.01;
+/// AO: the largest mean signed error where the truth is below 0.9.
+const AO_SIGNED_LIMIT: f64 = 0.03;
+/// AO: how much worse than the interior a border band may be.
+const AO_BAND_LIMIT: f64 = 0.01;
+/// AO: fewer occluded pixels than this are reported, not judged.
+const MIN_OCCLUDED: usize = 100;
+
+/// What a limit is about.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Metric {
+    /// Hard shadows of a light.
+    Hard,
+    /// PCSS of a light (its worst of all pixels and face-edge pixels).
+    Pcss,
+    /// AO's signed error.
+    AoSigned,
+    /// AO's worst border band, less the interior.
+    AoBand,
+}
+
+/// A view that does not meet a limit yet (issue 16 is open for it).
+struct Gap {
+    scene: &'static str,
+    camera: usize,
+    /// The light's name, or "AO".
+    subject: &'static str,
+    metric: Metric,
+    /// Today's level plus a margin for another machine's rounding.
+    ceiling: f64,
+}
+
+/// Measured 2026-12-17 (`cargo test -p penumbra-tests --test
+/// accuracy_sweep -- --nocapture`), ceilings about 15 % above:
+/// - the grazing 12° sun of `street` (facades seen edge-on by the light)
+///   and the overview of `bench` (many small shadows: edge pixels) miss the
+///   hard-shadow limit; so do the nearest lamps' pools in `street` (some
+///   8 pixels along a kerb's side, a face smaller than a texel at grazing
+///   light, since the automatic bias's normal offset shrinks there); the
+///   low sun's PCSS penumbrae are still too wide;
+/// - screen-space AO under-occludes at contacts and thin occluders (shelf
+///   boards, the balls on the ground) everywhere, and its error grows in
+///   the border bands of `room` and `crevices`, where the hemisphere's
+///   samples leave the screen.
+const KNOWN_GAPS: &[Gap] = &[
+    gap("bench", 0, "sun", Metric::Hard, 0.007),
+    gap("street", 0, "lamp west 1", Metric::Hard, 0.009),
+    gap("street", 0, "lamp east 1", Metric::Hard, 0.009),
+    gap("street", 1, "lamp west 1", Metric::Hard, 0.008),
+    gap("street", 1, "lamp east 1", Metric::Hard, 0.008),
+    gap("street", 0, "low sun", Metric::Hard, 0.014),
+    gap("street", 1, "low sun", Metric::Hard, 0.015),
+    gap("street", 0, "low sun", Metric::Pcss, 0.022),
+    gap("street", 1, "low sun", Metric::Pcss, 0.017),
+    gap("crevices", 0, "AO", Metric::AoSigned, 0.12),
+    gap("crevices", 1, "AO", Metric::AoSigned, 0.12),
+    gap("bench", 0, "AO", Metric::AoSigned, 0.17),
+    gap("bench", 1, "AO", Metric::AoSigned, 0.26),
+    gap("demo", 0, "AO", Metric::AoSigned, 0.085),
+    gap("room", 0, "AO", Metric::AoSigned, 0.19),
+    gap("room", 1, "AO", Metric::AoSigned, 0.17),
+    gap("street", 0, "AO", Metric::AoSigned, 0.33),
+    gap("street", 1, "AO", Metric::AoSigned, 0.28),
+    gap("crevices", 1, "AO", Metric::AoBand, 0.07),
+    gap("room", 0, "AO", Metric::AoBand, 0.23),
+    gap("room", 1, "AO", Metric::AoBand, 0.26),
+];
+
+const fn gap(
+    scene: &'static str,
+    camera: usize,
+    subject: &'static str,
+    metric: Metric,
+    ceiling: f64,
+) -> Gap {
+    Gap {
+        scene,
+        camera,
+        subject,
+        metric,
+        ceiling,
+    }
+}
+
+fn ceiling(scene: &str, camera: usize, subject: &str, metric: Metric) -> Option<f64> {
+    KNOWN_GAPS
+        .iter()
+        .find(|g| {
+            g.scene == scene && g.camera == camera && g.subject == subject && g.metric == metric
+        })
+        .map(|g| g.ceiling)
+}
+
+/// Judges one value: `Err` when it exceeds its limit (or its known gap's
+/// ceiling); a note when a known gap has closed.
+fn judge(
+    view: &ViewReport,
+    subject: &str,
+    metric: Metric,
+    value: f64,
+    limit: f64,
+    failures: &mut Vec<String>,
+) {
+    let name = format!(
+        "{} camera {} `{subject}` {metric:?}",
+        view.scene, view.camera
+    );
+    match ceiling(&view.scene, view.camera, subject, metric) {
+        Some(c) if value > c => failures.push(format!(
+            "{name}: {value:.4} is above its known gap's ceiling {c:.4} (limit {limit})"
+        )),
+        Some(_) if value <= limit => eprintln!(
+            "note: {name}: {value:.4} now meets the limit {limit}: remove its KNOWN_GAPS entry"
+        ),
+        Some(_) => {}
+        None if value > limit => failures.push(format!("{name}: {value:.4} > {limit}")),
+        None => {}
+    }
+}
+
+fn check_scene(name: &str) {
+    let views: Vec<ViewReport> = sweep_scene(name);
+    let mut failures = Vec::new();
+    for v in &views {
+        for line in v.lines() {
+            eprintln!("{line}");
+        }
+        for l in v.lights.iter().filter(|l| l.receivers >= MIN_RECEIVERS) {
+            let hard = l.hard_fraction();
+            judge(v, &l.name, Metric::Hard, hard, HARD_LIMIT, &mut failures);
+            let pcss = l
+                .pcss_face_edges
+                .map_or(l.pcss_mae, |(e, _)| e.max(l.pcss_mae));
+            judge(v, &l.name, Metric::Pcss, pcss, PCSS_LIMIT, &mut failures);
+        }
+        if v.ao.occluded_pixels >= MIN_OCCLUDED {
+            let signed = v.ao.occluded_signed;
+            judge(
+                v,
+                "AO",
+                Metric::AoSigned,
+                signed,
+                AO_SIGNED_LIMIT,
+                &mut failures,
+            );
+        }
+        let worst_band =
+            v.ao.band_mae
+                .iter()
+                .zip(v.ao.band_pixels)
+                .filter(|(_, n)| *n >= MIN_OCCLUDED)
+                .map(|(m, _)| m - v.ao.interior_mae)
+                .fold(0.0f64, f64::max);
+        judge(
+            v,
+            "AO",
+            Metric::AoBand,
+            worst_band,
+            AO_BAND_LIMIT,
+            &mut failures,
+        );
+    }
+    assert!(
+        failures.is_empty(),
+        "{name}: {} view limit(s) not met:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn bench() {
+    check_scene("bench");
+}
+
+#[test]
+fn demo() {
+    check_scene("demo");
+}
+
+#[test]
+fn crevices() {
+    check_scene("crevices");
+}
+
+#[test]
+fn room() {
+    check_scene("room");
+}
+
+#[test]
+fn street() {
+    check_scene("street");
+}
