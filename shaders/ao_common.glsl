@@ -41,7 +41,7 @@ layout(push_constant) uniform AoPush {
     uvec2 size;      // working resolution in pixels
     float radius;    // world-space radius R of the occlusion definition
     uint samples;    // samples (hemisphere, disc, ssdo) or taps per pixel (horizon)
-    uint aux;        // horizon: slices; blur: direction (0 x, 1 y); ssdo: flags
+    uint aux;        // horizon: slices; hemisphere: points per ray; blur: direction (0 x, 1 y); ssdo: flags
     float aux_f;     // ssdo: bounce strength
     float aux_f2;    // ssdo: sky intensity
     float aux_f3;    // hemisphere, ssdo: distance jitter (0: test points at R)

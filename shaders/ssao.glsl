@@ -3,8 +3,9 @@
 // visibility = 1 - (cosine-weighted fraction of the hemisphere around the
 // normal whose rays hit geometry within `radius`).
 //
-// AO_HEMISPHERE  cosine-weighted rays (Malley), each tested at one point at
-//                distance R (optionally jittered towards p); under the depth
+// AO_HEMISPHERE  cosine-weighted rays (Malley), each tested at pc.aux evenly
+//                spaced points up to R (optionally jittered towards p); rays
+//                leaving the screen are left out; under the depth
 //                buffer's solid-behind-surfaces assumption a point behind the
 //                surface means the ray crossed it (see ao_blocked). Gives a
 //                bent normal.
@@ -50,6 +51,7 @@ float hemisphere(vec3 p, vec3 n, ivec2 pixel, out vec3 bent) {
     float distance_noise = ao_ign(vec2(pixel) + vec2(37.0, 11.0));
     uint k = pc.samples;
     float occluded = 0.0;
+    float known = 0.0;
     vec3 open = vec3(0.0);
     for (uint i = 0u; i < k; ++i) {
         // Hammersley point: u1 offset within its stratum by the 4x4 dither,
@@ -61,18 +63,36 @@ float hemisphere(vec3 p, vec3 n, ivec2 pixel, out vec3 bent) {
         // Uniform on the disc, lifted to the hemisphere: cosine-weighted.
         float r = sqrt(u1);
         vec3 dir = t * (r * azimuth.x) + b * (r * azimuth.y) + n * sqrt(max(1.0 - u1, 0.0));
-        // A point at distance t only sees crossings before t: at R (jitter
-        // 0, the default) it detects any crossing within R under the solid
-        // assumption; jitter spreads points down towards p (thin occluders).
-        vec3 s = p + dir * (pc.radius * (1.0 - pc.aux_f3 * u3));
-        if (ao_blocked(p, n, s, ao_surface_at(ao_project(s)), pc.radius)) {
+        // Under the solid assumption a point behind a visible surface means
+        // the ray crossed one: the point at R (jitter 0, the default) finds
+        // thick occluders, the nearer ones thin occluders it would pass
+        // through; jitter shortens each ray towards p.
+        float reach = pc.radius * (1.0 - pc.aux_f3 * u3);
+        bool blocked = false;
+        bool unknown = false;
+        // pc.aux points per ray, evenly spaced up to its length: an
+        // occluder thinner than their spacing can still be passed through.
+        // A ray that leaves the screen before any point is blocked says
+        // nothing and is left out of the average.
+        for (uint j = 1u; j <= pc.aux && !blocked && !unknown; ++j) {
+            vec3 s = p + dir * (reach * float(j) / float(pc.aux));
+            vec4 clip = frame.proj * vec4(s, 1.0);
+            vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
+            unknown = clip.w <= 0.0 || !ao_on_screen(uv);
+            blocked = !unknown && ao_blocked(p, n, s, ao_surface_at(uv), pc.radius);
+        }
+        if (unknown) {
+            continue;
+        }
+        known += 1.0;
+        if (blocked) {
             occluded += 1.0;
         } else {
             open += dir;
         }
     }
     bent = dot(open, open) > 1e-8 ? normalize(open) : n;
-    return 1.0 - occluded / float(k);
+    return known > 0.0 ? 1.0 - occluded / known : 1.0;
 }
 #endif
 

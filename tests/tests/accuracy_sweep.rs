@@ -60,10 +60,10 @@ struct Gap {
 ///   8 pixels along a kerb's side, a face smaller than a texel at grazing
 ///   light, since the automatic bias's normal offset shrinks there); the
 ///   low sun's PCSS penumbrae are still too wide;
-/// - screen-space AO under-occludes at contacts and thin occluders (shelf
-///   boards, the balls on the ground) everywhere, and its error grows in
-///   the border bands of `room` and `crevices`, where the hemisphere's
-///   samples leave the screen.
+/// - screen-space AO still under-occludes at contacts and behind thin
+///   occluders (what no visible surface shows: the underside of a ball, a
+///   shelf board seen edge-on), and in the border bands of `room`, where
+///   the occluders of a wall seen edge-on lie behind the camera.
 const KNOWN_GAPS: &[Gap] = &[
     gap("bench", 0, "sun", Metric::Hard, 0.007),
     gap("street", 0, "lamp west 1", Metric::Hard, 0.009),
@@ -74,18 +74,18 @@ const KNOWN_GAPS: &[Gap] = &[
     gap("street", 1, "low sun", Metric::Hard, 0.015),
     gap("street", 0, "low sun", Metric::Pcss, 0.022),
     gap("street", 1, "low sun", Metric::Pcss, 0.017),
-    gap("crevices", 0, "AO", Metric::AoSigned, 0.12),
-    gap("crevices", 1, "AO", Metric::AoSigned, 0.12),
-    gap("bench", 0, "AO", Metric::AoSigned, 0.17),
-    gap("bench", 1, "AO", Metric::AoSigned, 0.26),
-    gap("demo", 0, "AO", Metric::AoSigned, 0.085),
-    gap("room", 0, "AO", Metric::AoSigned, 0.19),
-    gap("room", 1, "AO", Metric::AoSigned, 0.17),
-    gap("street", 0, "AO", Metric::AoSigned, 0.33),
-    gap("street", 1, "AO", Metric::AoSigned, 0.28),
-    gap("crevices", 1, "AO", Metric::AoBand, 0.07),
-    gap("room", 0, "AO", Metric::AoBand, 0.23),
-    gap("room", 1, "AO", Metric::AoBand, 0.26),
+    gap("crevices", 0, "AO", Metric::AoSigned, 0.08),
+    gap("crevices", 1, "AO", Metric::AoSigned, 0.05),
+    gap("bench", 0, "AO", Metric::AoSigned, 0.15),
+    gap("bench", 1, "AO", Metric::AoSigned, 0.19),
+    gap("demo", 0, "AO", Metric::AoSigned, 0.056),
+    gap("room", 0, "AO", Metric::AoSigned, 0.13),
+    gap("room", 1, "AO", Metric::AoSigned, 0.1),
+    gap("street", 0, "AO", Metric::AoSigned, 0.28),
+    gap("street", 1, "AO", Metric::AoSigned, 0.27),
+    gap("crevices", 1, "AO", Metric::AoBand, 0.042),
+    gap("room", 0, "AO", Metric::AoBand, 0.21),
+    gap("room", 1, "AO", Metric::AoBand, 0.2),
 ];
 
 const fn gap(

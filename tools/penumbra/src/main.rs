@@ -162,6 +162,9 @@ struct AoArgs {
     /// surface (0..=1; 1 is the classic SSDO's random offset).
     #[arg(long, default_value_t = AoSettings::default().ray_jitter)]
     ao_ray_jitter: f32,
+    /// Hemisphere: test points per ray (1..=4; more catch thinner occluders).
+    #[arg(long, default_value_t = AoSettings::default().ray_points)]
+    ao_ray_points: u32,
     /// Compute occlusion at half resolution.
     #[arg(long)]
     ao_half_res: bool,
@@ -201,6 +204,7 @@ fn ao_settings(args: &AoArgs) -> AoSettings {
         slices: args.ao_slices,
         radius: args.ao_radius,
         ray_jitter: args.ao_ray_jitter,
+        ray_points: args.ao_ray_points,
         half_resolution: args.ao_half_res,
         blur: !args.ao_no_blur,
         affects_diffuse: args.ao_diffuse,
@@ -297,7 +301,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 34] = [
+const RECIPE_CONFLICTS: [&str; 35] = [
     "scene",
     "camera",
     "size",
@@ -318,6 +322,7 @@ const RECIPE_CONFLICTS: [&str; 34] = [
     "ao_slices",
     "ao_radius",
     "ao_ray_jitter",
+    "ao_ray_points",
     "ao_half_res",
     "ao_no_blur",
     "ao_diffuse",

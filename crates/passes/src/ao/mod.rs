@@ -19,21 +19,31 @@
 //! - The depth buffer is treated as the boundary of a solid that extends
 //!   behind every visible surface; thin occluders therefore occlude more
 //!   than they do in the ray-traced truth (behind a pole everything is solid).
-//! - Hemisphere and SSDO test one point on each ray (at R unless
-//!   [`AoSettings::ray_jitter`]) against the tangent plane of the surface
-//!   seen at its pixel (a plane test, not a depth compare, so planes at
-//!   grazing angles never self-occlude), and count it only when that surface
-//!   lies above p's tangent plane (no darkening at convex edges) and within
-//!   2R of p (an object floating far in front of p casts no halo).
-//!   Under the solid assumption a point behind a surface means its ray
-//!   crossed one; thin occluders the ray passes through are missed.
+//! - Hemisphere tests [`AoSettings::ray_points`] evenly spaced points on
+//!   each ray (the last at R unless [`AoSettings::ray_jitter`]), SSDO one,
+//!   against the tangent plane of the surface seen at each point's pixel (a
+//!   plane test, not a depth compare, so planes at grazing angles never
+//!   self-occlude), and count one only when that surface lies above p's
+//!   tangent plane (no darkening at convex edges) and within 2R of p (an
+//!   object floating far in front of p casts no halo). Under the solid
+//!   assumption a point behind a surface means its ray crossed one; an
+//!   occluder thinner than the points' spacing can be passed through (one
+//!   point at R missed shelf boards, chair legs and the contact under
+//!   balls). The default of two (at R/2 and R), with off-screen rays left
+//!   out, took the signed error where the truth is below 0.9 from +0.07 to
+//!   +0.29 down to +0.04 to +0.25 over the built-in views (issue 16), and
+//!   lowered the wall error beside a thin rod; three points reach +0.03 to
+//!   +0.23 but take a rod R/5 wide for a slab (wall error 0.108).
 //! - Horizon ignores points farther than R from p (faded over the last 10%
 //!   of R so the boundary does not flicker) and assumes infinite thickness.
 //! - Disc averages per-tap sin² elevations instead of taking each
 //!   direction's horizon, then scales by 4 so that the foot of a wall (0.5
 //!   true occlusion) comes out right; elsewhere it is only roughly calibrated.
-//! - Samples that project off screen carry no information and count as
-//!   open, so visibility near the borders does not pop as the camera moves.
+//! - Samples that project off screen carry no information. Disc, horizon
+//!   and SSDO count them as open; hemisphere leaves such rays out and
+//!   averages over the rest (counted open, they under-occluded every border
+//!   band, by up to 0.08 in `crevices`), and a ray that leaves the screen
+//!   before any of its points is blocked is one of them.
 //! - Screen-space kernels are capped at a quarter of the image height:
 //!   surfaces very close to the camera see a smaller effective radius.
 //! - Per-pixel noise (interleaved gradient noise for rotations, a 4×4 Bayer
@@ -180,6 +190,9 @@ pub struct AoSettings {
     /// (mean absolute error on crevices 0.011 against 0.016 for points in
     /// [R/2, R]); 1 is the classic SSDO's random offset in (0, R].
     pub ray_jitter: f32,
+    /// Hemisphere only: test points per ray, 1..=4, evenly spaced up to its
+    /// length. More points catch thinner occluders and cost more taps.
+    pub ray_points: u32,
     /// Compute at half resolution and upsample depth-aware.
     pub half_resolution: bool,
     /// Depth-aware separable blur (two passes) of the noisy estimate.
@@ -207,6 +220,7 @@ impl Default for AoSettings {
             slices: 2,
             radius: 0.5,
             ray_jitter: 0.0,
+            ray_points: 2,
             half_resolution: false,
             blur: true,
             affects_diffuse: false,
@@ -256,6 +270,9 @@ impl AoSettings {
         }
         if !(0.0..=1.0).contains(&self.ray_jitter) {
             return bad("ray_jitter", format!("{} is not in 0..=1", self.ray_jitter));
+        }
+        if !(1..=4).contains(&self.ray_points) {
+            return bad("ray_points", format!("{} is not in 1..=4", self.ray_points));
         }
         if !(self.bounce.is_finite() && self.bounce >= 0.0) {
             return bad(
@@ -711,6 +728,13 @@ mod tests {
                 ..s()
             }),
             "ao.ray_jitter"
+        );
+        assert_eq!(
+            bad(AoSettings {
+                ray_points: 0,
+                ..s()
+            }),
+            "ao.ray_points"
         );
         assert_eq!(
             bad(AoSettings {

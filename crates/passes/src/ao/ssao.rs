@@ -77,7 +77,12 @@ pub fn ssao<'a>(
     let out = ao_image(g, "ao.raw", work.value.format(), size);
     let nearest = frame.samplers.nearest.raw();
     let push = AoPush {
-        aux: settings.slices,
+        // Horizon reads its slices, hemisphere its points per ray.
+        aux: if method == AoMethod::Horizon {
+            settings.slices
+        } else {
+            settings.ray_points
+        },
         aux_f3: settings.ray_jitter,
         ..AoPush::new(size, settings)
     };
