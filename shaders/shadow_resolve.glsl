@@ -356,11 +356,14 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     world_bias = texel * 0.1 * (1.0 + tan_theta);
     plane = true;
 #else
-    // Automatic, filtered: offset along the normal by about one texel where
-    // the receiver is steep to the light (sin) plus half a texel of depth
-    // slope (tan), both from the texel's world size, so it holds at every
-    // light angle; the receiver plane tilts wide kernels.
-    offset_p = p + n * (light_params.y * texel * sin_theta);
+    // Automatic, filtered: offset along the normal where the receiver is
+    // steep to the light (sin; at most half a texel beyond 60 degrees, for
+    // the sideways shift above) plus half a texel of depth slope (tan),
+    // both from the texel's world size, so it holds at every light angle;
+    // the receiver plane tilts wide kernels. Their taps reach neighbouring
+    // texels the plane only approximates, so they keep the larger slack
+    // and more of the offset than hard compares.
+    offset_p = p + n * (light_params.y * texel * sin_theta * max(n_dot_l, 0.5));
     world_bias = texel * (0.5 * tan_theta + 0.1);
     plane = FILTER_MODE >= 2;
 #endif
