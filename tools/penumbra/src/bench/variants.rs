@@ -176,12 +176,32 @@ pub fn filter_variant(filter: ShadowFilter, options: &Options) -> Variant {
     )
 }
 
-/// The label of an AO configuration.
-pub fn ao_label(method: AoMethod, samples: u32, half: bool) -> String {
+/// One AO configuration of the benchmark: the method, its samples,
+/// whether at half resolution, and the hemisphere's test points per ray
+/// (`None`: the default, [`AoSettings::ray_points`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AoConfig {
+    /// The method.
+    pub method: AoMethod,
+    /// Samples per pixel.
+    pub samples: u32,
+    /// Half resolution.
+    pub half: bool,
+    /// Test points per ray, when not the default.
+    pub ray_points: Option<u32>,
+}
+
+/// The label of an AO configuration: `hemisphere16`, `horizon8-half`,
+/// `hemisphere16-points1`.
+pub fn ao_label(c: AoConfig) -> String {
     format!(
-        "{}{samples}{}",
-        method.name(),
-        if half { "-half" } else { "" }
+        "{}{}{}{}",
+        c.method.name(),
+        c.samples,
+        c.ray_points
+            .map(|p| format!("-points{p}"))
+            .unwrap_or_default(),
+        if c.half { "-half" } else { "" }
     )
 }
 
@@ -190,17 +210,18 @@ pub fn ao_label(method: AoMethod, samples: u32, half: bool) -> String {
 /// normal: the visibility override the image metrics use carries no bent
 /// normal, so with bent normals on the two images would differ in more
 /// than the occlusion.
-pub fn ao_variant(method: AoMethod, samples: u32, half: bool, options: &Options) -> Variant {
+pub fn ao_variant(c: AoConfig, options: &Options) -> Variant {
     let defaults = AoSettings::default();
     Variant {
         family: Family::Ao,
-        label: ao_label(method, samples, half),
+        label: ao_label(c),
         settings: RenderSettings {
             ao: AoSettings {
-                method,
-                samples,
-                slices: defaults.slices.min(samples / 2).max(1),
-                half_resolution: half,
+                method: c.method,
+                samples: c.samples,
+                slices: defaults.slices.min(c.samples / 2).max(1),
+                half_resolution: c.half,
+                ray_points: c.ray_points.unwrap_or(defaults.ray_points),
                 bent_normals: false,
                 ..defaults
             },
@@ -268,7 +289,17 @@ pub fn family_variants(family: Family, options: &Options) -> Vec<Variant> {
         Family::Ao => AoMethod::ENABLED
             .into_iter()
             .flat_map(|m| AO_SAMPLES.map(|s| (m, s)))
-            .flat_map(|(m, s)| [false, true].map(|half| ao_variant(m, s, half, options)))
+            .flat_map(|(method, samples)| {
+                [false, true].map(|half| {
+                    let c = AoConfig {
+                        method,
+                        samples,
+                        half,
+                        ray_points: None,
+                    };
+                    ao_variant(c, options)
+                })
+            })
             .collect(),
     }
 }
@@ -308,14 +339,23 @@ pub fn parse_filter(label: &str) -> Option<ShadowFilter> {
 }
 
 /// Parses an AO label as [`ao_label`] writes it.
-pub fn parse_ao(label: &str) -> Option<(AoMethod, u32, bool)> {
+pub fn parse_ao(label: &str) -> Option<AoConfig> {
     let (rest, half) = match label.strip_suffix("-half") {
         Some(r) => (r, true),
         None => (label, false),
     };
-    AoMethod::ENABLED.into_iter().find_map(|m| {
-        let samples = rest.strip_prefix(m.name())?.parse::<u32>().ok()?;
-        Some((m, samples, half))
+    let (rest, ray_points) = match rest.split_once("-points") {
+        Some((r, p)) => (r, Some(p.parse::<u32>().ok()?)),
+        None => (rest, None),
+    };
+    AoMethod::ENABLED.into_iter().find_map(|method| {
+        let samples = rest.strip_prefix(method.name())?.parse::<u32>().ok()?;
+        Some(AoConfig {
+            method,
+            samples,
+            half,
+            ray_points,
+        })
     })
 }
 
@@ -346,10 +386,11 @@ pub fn resolve(spec: &str, options: &Options) -> Result<Vec<Variant>> {
                     bail!("variant `off` renders no shadows: there is nothing to measure")
                 }
                 (Some(filter), _) => filter_variant(filter, options),
-                (None, Some((m, s, half))) => ao_variant(m, s, half, options),
+                (None, Some(c)) => ao_variant(c, options),
                 (None, None) => bail!(
                     "unknown variant `{item}`: give a family ({}) or a label such as hard, hw2x2, \
-                     poisson16, pcss16x16-adaptive, bias-auto, stable-c4, res0.5, horizon16-half",
+                     poisson16, pcss16x16-adaptive, bias-auto, stable-c4, res0.5, horizon16-half, \
+                     hemisphere16-points1",
                     Family::ALL.map(Family::name).join(", ")
                 ),
             },
@@ -422,6 +463,24 @@ mod tests {
             AoMethod::ENABLED.len() * AO_SAMPLES.len() * 2
         );
         assert_eq!(family_variants(Family::Cascades, &options()).len(), 8);
+    }
+
+    #[test]
+    fn ao_labels_parse_back_with_their_ray_points() {
+        for label in [
+            "hemisphere16",
+            "hemisphere16-points1",
+            "horizon8-half",
+            "hemisphere4-points3-half",
+        ] {
+            let c = parse_ao(label).unwrap_or_else(|| panic!("{label} does not parse"));
+            assert_eq!(ao_label(c), label);
+        }
+        let v = resolve("hemisphere16-points1", &options()).unwrap();
+        assert_eq!(v[0].settings.ao.ray_points, 1);
+        assert_eq!(parse_ao("hemisphere16-pointsx"), None);
+        let err = resolve("hemisphere16-points9", &options()).unwrap_err();
+        assert!(err.to_string().contains("ao.ray_points"), "{err}");
     }
 
     #[test]
