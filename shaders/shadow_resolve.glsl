@@ -344,8 +344,8 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     // Automatic, hard compares: the receiver's plane at the texel's centre
     // removes the depth slope exactly on planes at every angle, so only a
     // tenth of a texel of slack is left. A normal offset covers what the
-    // plane cannot, concave creases (a kerb's foot under a lamp) and
-    // curvature, but its sideways part moves the shadow on the receiver by
+    // plane cannot, concave creases and curvature, but its sideways part
+    // moves the shadow on the receiver by
     // offset * sin / cos: a full texel moved a box's shadow 0.85 texels
     // toward a 20-degree sun and lit facades under a 12-degree one (issue
     // 16). Scaled by cos it is at most half a texel (at 45 degrees) and

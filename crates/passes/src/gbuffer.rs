@@ -1,9 +1,10 @@
 //! G-buffer pass: depth (D32), world normal and base colour of the visible
 //! surfaces, from the scene's meshes (shaders/gbuffer.glsl).
 
-use crate::gpu_scene::{GpuScene, ATTRIBUTE_STRIDE, POSITION_STRIDE};
+use crate::gpu_scene::{Draw, GpuScene, ATTRIBUTE_STRIDE, POSITION_STRIDE};
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
 use crate::renderer::FrameInputs;
+use crate::shadow::views::aabb_in_view;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::pipeline::GraphicsDesc;
@@ -30,6 +31,20 @@ pub struct GBuffer {
     pub normal: Handle<Image>,
     /// Linear base colour (sRGB-encoded storage).
     pub base_color: Handle<Image>,
+    /// What the pass draws.
+    pub stats: GeometryStats,
+}
+
+/// The G-buffer's draws in one frame: clusters outside the camera's
+/// frustum are skipped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct GeometryStats {
+    /// Clusters in the scene.
+    pub clusters: usize,
+    /// Clusters drawn (one draw each).
+    pub draws: usize,
+    /// Triangles drawn.
+    pub triangles: u64,
 }
 
 /// The G-buffer pipelines: untextured and textured.
@@ -142,6 +157,17 @@ pub fn gbuffer<'a>(
     let uniforms = frame.uniforms;
     let arena = frame.arena;
     let material_sets = frame.material_sets;
+    // Clusters outside the camera's frustum are not drawn.
+    let visible: Vec<&'a Draw> = scene
+        .draws
+        .iter()
+        .filter(|d| aabb_in_view(&frame.view_proj, d.bounds.min, d.bounds.max))
+        .collect();
+    let stats = GeometryStats {
+        clusters: scene.draws.len(),
+        draws: visible.len(),
+        triangles: visible.iter().map(|d| u64::from(d.index_count / 3)).sum(),
+    };
     pass.record(move |ctx| {
         let d = ctx.device;
         let cmd = ctx.cmd;
@@ -203,21 +229,28 @@ pub fn gbuffer<'a>(
             set_viewport(d, cmd, area);
         }
         scene.bind_geometry(d, cmd, true);
-        for draw in &scene.draws {
-            let material = &scene.materials[draw.material];
-            let pipeline = match material_sets.get(draw.material).copied().flatten() {
-                Some(texture_set) => {
-                    textured.bind(d, cmd);
-                    textured.bind_sets(d, cmd, &[set, texture_set]);
-                    textured
-                }
-                None => {
-                    plain.bind(d, cmd);
-                    plain.bind_sets(d, cmd, &[set]);
-                    plain
-                }
-            };
-            pipeline.push_constants(d, cmd, bytemuck::bytes_of(&material.base_color.to_array()));
+        // Pipeline, sets and colour change only where the material does (a
+        // mesh's clusters are consecutive): one bind per run, not per draw.
+        let mut bound: Option<usize> = None;
+        for &draw in &visible {
+            if bound != Some(draw.material) {
+                let material = &scene.materials[draw.material];
+                let pipeline = match material_sets.get(draw.material).copied().flatten() {
+                    Some(texture_set) => {
+                        textured.bind(d, cmd);
+                        textured.bind_sets(d, cmd, &[set, texture_set]);
+                        textured
+                    }
+                    None => {
+                        plain.bind(d, cmd);
+                        plain.bind_sets(d, cmd, &[set]);
+                        plain
+                    }
+                };
+                let color = material.base_color.to_array();
+                pipeline.push_constants(d, cmd, bytemuck::bytes_of(&color));
+                bound = Some(draw.material);
+            }
             scene.draw(d, cmd, draw);
         }
         // SAFETY: the rendering begun above is still active in `cmd`, and nothing in between ended
@@ -229,6 +262,7 @@ pub fn gbuffer<'a>(
         depth,
         normal,
         base_color,
+        stats,
     }
 }
 

@@ -15,9 +15,11 @@ pub const POSITION_STRIDE: u32 = 12;
 /// Bytes per vertex in the attribute stream (normal xyz, uv).
 pub const ATTRIBUTE_STRIDE: u32 = 20;
 
-/// Triangles per draw cluster: small enough for tight per-tile culling,
-/// large enough that draw calls stay few.
-pub const CLUSTER_TRIANGLES: usize = 8;
+/// Triangles per draw cluster, meshlet-sized: clusters are spatially
+/// coherent (see [`coherent_triangles`]), so their bounds stay tight for
+/// per-tile culling, and a 54k-triangle model is some 420 draws instead of
+/// the 6,700 that clusters of 8 consecutive triangles made (issue 17).
+pub const CLUSTER_TRIANGLES: usize = 128;
 
 /// One indexed draw.
 #[derive(Debug, Clone, Copy)]
@@ -32,6 +34,50 @@ pub struct Draw {
     pub material: usize,
     /// World-space bounds.
     pub bounds: Aabb,
+}
+
+/// The triangles of `indices` (over `positions`) in Morton order of their
+/// centroids within the mesh's bounds: consecutive runs are compact in
+/// space whatever order the file stored them in. The sort is stable, so
+/// the result is deterministic; a trailing partial triangle stays last.
+pub fn coherent_triangles(positions: &[glam::Vec3], indices: &[u32]) -> Vec<u32> {
+    let triangles = indices.chunks_exact(3);
+    let rest = triangles.remainder();
+    let centroid = |t: &[u32]| {
+        t.iter()
+            .filter_map(|&i| positions.get(i as usize))
+            .fold(glam::Vec3::ZERO, |a, &p| a + p)
+            / 3.0
+    };
+    let bounds = Aabb::from_points(positions.iter());
+    let extent = (bounds.max - bounds.min).max(glam::Vec3::splat(1e-20));
+    let mut keyed: Vec<(u32, &[u32])> = triangles
+        .map(|t| {
+            let unit =
+                ((centroid(t) - bounds.min) / extent).clamp(glam::Vec3::ZERO, glam::Vec3::ONE);
+            let cell = (unit * 1023.0).as_uvec3();
+            (morton3(cell.x, cell.y, cell.z), t)
+        })
+        .collect();
+    keyed.sort_by_key(|&(code, _)| code);
+    let mut out: Vec<u32> = keyed
+        .into_iter()
+        .flat_map(|(_, t)| t.iter().copied())
+        .collect();
+    out.extend_from_slice(rest);
+    out
+}
+
+/// Interleaves the low 10 bits of x, y and z (x lowest).
+fn morton3(x: u32, y: u32, z: u32) -> u32 {
+    fn spread(v: u32) -> u32 {
+        let mut v = v & 0x3ff;
+        v = (v | (v << 16)) & 0x0300_00ff;
+        v = (v | (v << 8)) & 0x0300_f00f;
+        v = (v | (v << 4)) & 0x030c_30c3;
+        (v | (v << 2)) & 0x0924_9249
+    }
+    spread(x) | (spread(y) << 1) | (spread(z) << 2)
 }
 
 /// A material as the G-buffer pass uses it.
@@ -91,10 +137,11 @@ impl GpuScene {
                     .unwrap_or_default();
                 attributes.extend_from_slice(&[n.x, n.y, n.z, uv.x, uv.y]);
             }
-            // Clusters of consecutive triangles, each with its own bounds, so
+            // Clusters of nearby triangles, each with its own bounds, so
             // shadow tiles cull the parts of large meshes outside their frusta.
             let material = mesh.material.min(scene.materials.len().saturating_sub(1));
-            for cluster in mesh.indices.chunks(CLUSTER_TRIANGLES * 3) {
+            let ordered = coherent_triangles(&mesh.positions, &mesh.indices);
+            for cluster in ordered.chunks(CLUSTER_TRIANGLES * 3) {
                 let bounds = Aabb::from_points(
                     cluster
                         .iter()
@@ -231,5 +278,66 @@ impl GpuScene {
                 0,
             )
         };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    #[test]
+    fn morton_codes_interleave_the_axes() {
+        assert_eq!(morton3(1, 0, 0), 0b001);
+        assert_eq!(morton3(0, 1, 0), 0b010);
+        assert_eq!(morton3(0, 0, 1), 0b100);
+        assert_eq!(morton3(3, 0, 0), 0b001_001);
+        assert_eq!(morton3(1023, 1023, 1023), (1 << 30) - 1);
+    }
+
+    /// A row of 1000 unit triangles along x, stored in a scrambled order:
+    /// the reordered clusters must each span a short stretch of the row,
+    /// with every triangle kept exactly once.
+    #[test]
+    fn clusters_of_a_scrambled_mesh_are_compact() {
+        let n = 1000u32;
+        let positions: Vec<Vec3> = (0..n)
+            .flat_map(|i| {
+                let x = i as f32;
+                [
+                    Vec3::new(x, 0.0, 0.0),
+                    Vec3::new(x + 1.0, 0.0, 0.0),
+                    Vec3::new(x, 1.0, 0.0),
+                ]
+            })
+            .collect();
+        // A fixed permutation: multiplying by a unit modulo n.
+        let indices: Vec<u32> = (0..n)
+            .flat_map(|i| {
+                let t = (i * 367) % n;
+                [3 * t, 3 * t + 1, 3 * t + 2]
+            })
+            .collect();
+        let ordered = coherent_triangles(&positions, &indices);
+        let mut seen: Vec<u32> = ordered.chunks(3).map(|t| t[0] / 3).collect();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..n).collect::<Vec<_>>());
+        for cluster in ordered.chunks(CLUSTER_TRIANGLES * 3) {
+            let b = Aabb::from_points(cluster.iter().map(|&i| &positions[i as usize]));
+            // 128 triangles side by side span 129 units; allow a split cell.
+            assert!(
+                b.max.x - b.min.x <= 2.0 * CLUSTER_TRIANGLES as f32 + 1.0,
+                "{b:?}"
+            );
+        }
+        let scrambled = Aabb::from_points(
+            indices[..CLUSTER_TRIANGLES * 3]
+                .iter()
+                .map(|&i| &positions[i as usize]),
+        );
+        assert!(
+            scrambled.max.x - scrambled.min.x > 900.0,
+            "the input was not scrambled"
+        );
     }
 }

@@ -4,7 +4,7 @@
 use crate::ao::environment::f32_to_f16;
 use crate::ao::{self, Environment};
 use crate::capture::{capture_bytes, copy_to_host, decode, Capture, CaptureTarget, FrameCapture};
-use crate::gbuffer::{self, gbuffer};
+use crate::gbuffer::{self, gbuffer, GeometryStats};
 use crate::gpu_scene::GpuScene;
 use crate::lighting::{self, lighting, LightingInputs};
 use crate::pipelines::PipelineSet;
@@ -58,6 +58,8 @@ pub struct FrameInputs<'a> {
     pub material_sets: &'a [Option<vk::DescriptorSet>],
     /// Shared samplers.
     pub samplers: &'a Samplers,
+    /// The camera's view-projection, for culling what the camera cannot see.
+    pub view_proj: Mat4,
 }
 
 /// `FrameData` of shaders/common/frame.glsl (std140).
@@ -220,6 +222,7 @@ pub struct Renderer {
     /// the shadow and occlusion passes: (size, shadow mask, ambient visibility).
     visibility_override: Option<VisibilityOverride>,
     shadow_stats: ShadowStats,
+    geometry_stats: GeometryStats,
     slot_captures: Vec<FrameCapture>,
     slot_targets: Vec<Vec<CaptureTarget>>,
     gpu: Gpu,
@@ -364,6 +367,7 @@ impl Renderer {
             poisson,
             visibility_override: None,
             shadow_stats: ShadowStats::default(),
+            geometry_stats: GeometryStats::default(),
             slot_captures: vec![FrameCapture::default(); slots_len],
             slot_targets: vec![Vec::new(); slots_len],
             gpu: gpu.clone(),
@@ -536,8 +540,10 @@ impl Renderer {
             arena: &slot.arena,
             material_sets: &self.material_sets,
             samplers: &self.samplers,
+            view_proj,
         };
         let gbuf = gbuffer(&mut g, &frame, &self.scene, &self.pipelines);
+        self.geometry_stats = gbuf.stats;
         if reduce_depth {
             let result = g.import_buffer(
                 "shadow.depth_range",
@@ -932,6 +938,11 @@ impl Renderer {
     /// What the shadow planner decided for the last frame.
     pub fn shadow_stats(&self) -> &ShadowStats {
         &self.shadow_stats
+    }
+
+    /// What the last frame's G-buffer drew.
+    pub fn geometry_stats(&self) -> GeometryStats {
+        self.geometry_stats
     }
 
     /// Makes sure slot `slot_index` has a host buffer of the right size for

@@ -662,6 +662,7 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
             "pipeline_compile_ms": renderer.pipelines().compile_ms(),
             "transient_bytes": renderer.executor().memory_stats().transient_bytes,
             "transient_bytes_saved": renderer.executor().memory_stats().bytes_saved,
+            "gbuffer": renderer.geometry_stats(),
             "shadows": renderer.shadow_stats(),
             "shadow_resolve": resolve,
         });

@@ -184,8 +184,12 @@ pub enum BiasMode {
     /// Receiver-plane bias: the depth slope of the receiver's plane across one
     /// texel, from its normal (exact for planar receivers).
     ReceiverPlane,
-    /// The default: normal offset scaled by the receiver's slope plus a depth
-    /// bias from the texel's world size, so it holds at every light angle.
+    /// The default, from the texel's world size so it holds at every light
+    /// angle: hard compares use the receiver's plane at the texel centre
+    /// with a small normal offset that vanishes at grazing light (it would
+    /// move shadows sideways there); filtered variants a depth bias of half
+    /// the texel's depth slope plus a normal offset of at most one texel
+    /// (half beyond 60°). See shaders/shadow_resolve.glsl.
     #[default]
     Auto,
 }
