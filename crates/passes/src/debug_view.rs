@@ -9,9 +9,9 @@
 //! from a method without them, shadow views with shadows off) is a
 //! [`PassesError::MissingInput`] naming the setting to change.
 
+use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use crate::tonemap::OUTPUT_FORMAT;
 use crate::PassesError;
 use penumbra_device::ash::vk;

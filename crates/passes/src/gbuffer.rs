@@ -1,9 +1,9 @@
 //! G-buffer pass: depth (D32), world normal and base colour of the visible
 //! surfaces, from the scene's meshes (shaders/gbuffer.glsl).
 
+use crate::frame_inputs::FrameInputs;
 use crate::gpu_scene::{Draw, GpuScene, ATTRIBUTE_STRIDE, POSITION_STRIDE};
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use crate::shadow::views::aabb_in_view;
 use crate::PassesError;
 use penumbra_device::ash::vk;

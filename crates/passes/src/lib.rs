@@ -10,6 +10,8 @@
 //! - One module per effect, each a free function that adds its passes to the
 //!   frame graph: [`gbuffer`], [`shadow`], [`ao`] (screen-space ambient and
 //!   directional occlusion, and the environment light), [`lighting`], [`tonemap`].
+//! - [`frame_inputs`]: what every pass of a frame reads, beneath the passes
+//!   (they depend on it, never on the facade).
 //! - [`renderer`]: the facade that builds each frame's graph from
 //!   (scene, camera, [`settings::RenderSettings`]).
 //! - [`soak`]: long runs of changing settings that check memory stays flat
@@ -84,6 +86,7 @@
 pub mod ao;
 pub mod capture;
 pub mod debug_view;
+pub mod frame_inputs;
 pub mod gbuffer;
 pub mod gpu_scene;
 pub mod lighting;

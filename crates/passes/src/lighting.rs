@@ -7,9 +7,9 @@
 //! and ambient visibility are optional inputs; without them the shader
 //! variant without the input is used (the neutral value 1).
 
+use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::pipeline::GraphicsDesc;

@@ -4,6 +4,7 @@
 use crate::ao::environment::f32_to_f16;
 use crate::ao::{self, Environment};
 use crate::capture::{capture_bytes, copy_to_host, decode, Capture, CaptureTarget, FrameCapture};
+pub use crate::frame_inputs::{FrameInputs, Samplers};
 use crate::gbuffer::{self, gbuffer, GeometryStats};
 use crate::gpu_scene::GpuScene;
 use crate::lighting::{self, lighting, LightingInputs};
@@ -22,45 +23,6 @@ use penumbra_frame::execute::{Executor, ExecutorOptions, Submission, SubmitSync}
 use penumbra_frame::{Access, BufferDesc, Graph, Handle, ImportedBuffer, ResourceState};
 use std::cell::RefCell;
 use std::sync::Arc;
-
-/// Samplers shared by the passes.
-pub struct Samplers {
-    /// Nearest, clamped (texel-exact reads of screen buffers).
-    pub nearest: Sampler,
-    /// Linear, clamped.
-    pub linear: Sampler,
-    /// Linear, repeating (material textures).
-    pub linear_repeat: Sampler,
-    /// Depth comparison with linear filtering: hardware 2×2 PCF.
-    pub compare: Sampler,
-}
-
-/// What every pass of a frame may read: sizes, per-frame buffers and the
-/// per-frame descriptor arena.
-pub struct FrameInputs<'a> {
-    /// Output size in pixels.
-    pub size: (u32, u32),
-    /// Frame uniforms (`FrameData` in shaders/common/frame.glsl).
-    pub uniforms: Handle<penumbra_frame::Buffer>,
-    /// The light list (`GpuLight[]`).
-    pub lights: Handle<penumbra_frame::Buffer>,
-    /// Number of lights in the list.
-    pub light_count: u32,
-    /// Scene positions.
-    pub positions: Handle<penumbra_frame::Buffer>,
-    /// Scene normals and uvs.
-    pub attributes: Handle<penumbra_frame::Buffer>,
-    /// Scene indices.
-    pub indices: Handle<penumbra_frame::Buffer>,
-    /// Descriptor sets for this frame.
-    pub arena: &'a RefCell<DescriptorArena>,
-    /// Per material: its texture's descriptor set, if textured.
-    pub material_sets: &'a [Option<vk::DescriptorSet>],
-    /// Shared samplers.
-    pub samplers: &'a Samplers,
-    /// The camera's view-projection, for culling what the camera cannot see.
-    pub view_proj: Mat4,
-}
 
 /// `FrameData` of shaders/common/frame.glsl (std140).
 #[repr(C)]

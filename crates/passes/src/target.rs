@@ -11,8 +11,8 @@
 //! than `vkCmdBlitImage` because a blit converts an sRGB source into a UNORM
 //! target as linear values (too dark) and needs blit support of the format.
 
+use crate::frame_inputs::FrameInputs;
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use crate::scene::Camera;
 use crate::{CaptureTarget, PassesError, RenderSettings, Renderer};
 use penumbra_device::ash::vk;

@@ -1,8 +1,8 @@
 //! Tonemapping (shaders/tonemap.glsl): exposure and a filmic curve from HDR
 //! radiance to an sRGB RGBA8 image.
 
+use crate::frame_inputs::FrameInputs;
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::pipeline::GraphicsDesc;

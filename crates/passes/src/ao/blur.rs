@@ -4,9 +4,9 @@
 //! blur, and the depth-aware upsample.
 
 use super::{ao_image, compute_pass, AoPush, AoSettings, AoValue, Dispatch, IRRADIANCE_FORMAT};
+use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::{GBuffer, NORMAL_FORMAT};
 use crate::pipelines::{PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use penumbra_frame::{Graph, Handle, Image};
 
 /// The surface the AO passes read at their working resolution, in the

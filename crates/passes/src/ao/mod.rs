@@ -83,10 +83,10 @@ pub mod ssdo;
 
 pub use environment::Environment;
 
+use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
 use crate::lighting::{AmbientParams, LightingInputs, AMBIENT_VISIBILITY_FORMAT};
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::{DescriptorWriter, Gpu, PipelineLayout};

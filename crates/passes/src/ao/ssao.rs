@@ -3,8 +3,8 @@
 
 use super::blur::WorkBuffers;
 use super::{ao_image, compute_pass, AoMethod, AoPush, AoSettings, AoValue};
+use crate::frame_inputs::FrameInputs;
 use crate::pipelines::{PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use penumbra_frame::{Graph, Handle, Image};
 
 /// The SSAO methods with a variant of shaders/ssao.glsl.

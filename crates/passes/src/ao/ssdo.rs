@@ -7,9 +7,9 @@ use super::{
     ao_image, compute_pass, AmbientSource, AoPush, AoSettings, AoValue, Environment,
     IRRADIANCE_FORMAT,
 };
+use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
 use crate::pipelines::{PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use penumbra_frame::{Graph, Handle, Image};
 
 /// `pc.aux` bit: add the indirect bounce.

@@ -4,9 +4,9 @@
 //! depth, so their resolution goes where something is on screen. The value
 //! reaches the CPU when the frame's slot is reused (frames in flight late).
 
+use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::{DescriptorWriter, Gpu, PipelineLayout};

@@ -3,10 +3,10 @@
 //! The first tile clears; later tiles load the atlas and clear only their
 //! own render area, so tiles never disturb each other.
 
+use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::attachment;
 use crate::gpu_scene::{GpuScene, POSITION_STRIDE};
 use crate::pipelines::{PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use crate::PassesError;
 use glam::Mat4;
 use penumbra_device::ash::vk;

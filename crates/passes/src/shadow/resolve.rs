@@ -6,9 +6,9 @@
 //! same mask with no lookup at all.
 
 use super::settings::{BiasMode, ShadowFilter, MAX_TAPS};
+use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
-use crate::renderer::FrameInputs;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::{DescriptorWriter, Gpu, PipelineLayout};
