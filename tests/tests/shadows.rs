@@ -7,7 +7,7 @@
 use glam::Vec3;
 use penumbra_passes::scene::{Camera, Light, LightKind, Scene};
 use penumbra_passes::shadow::{BiasMode, BiasSettings, CascadeFit, ShadowFilter, ShadowSettings};
-use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
+use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
 use penumbra_tests::scenes::{cuboid, ground, scene, sun_at, to_pixel};
 use penumbra_tests::sweeps::{self, Sweep};
 use penumbra_tests::{assert_no_validation_messages, golden, validated_gpu};
@@ -19,6 +19,17 @@ fn settings(size: u32, filter: ShadowFilter) -> RenderSettings {
         shadows: ShadowSettings::with_filter(filter),
         ..RenderSettings::default()
     }
+}
+
+/// A frame of `renderer` with the depth and the shadow mask captured.
+fn depth_and_mask(renderer: &mut Renderer, camera: &Camera, s: &RenderSettings) -> FrameCapture {
+    renderer
+        .capture_frame(
+            camera,
+            s,
+            &[CaptureTarget::Depth, CaptureTarget::ShadowMask],
+        )
+        .unwrap()
 }
 
 /// One golden per light type: the sun's cascades (bench), a point light's
@@ -457,13 +468,7 @@ fn bias_errors_with(gpu: &penumbra_device::Gpu, bias: BiasSettings, elevation: f
     let mut renderer = Renderer::new(gpu, &scene).unwrap();
     let mut s = settings(size, ShadowFilter::Hard);
     s.shadows.bias = bias;
-    let frame = renderer
-        .capture_frame(
-            &camera,
-            &s,
-            &[CaptureTarget::Depth, CaptureTarget::ShadowMask],
-        )
-        .unwrap();
+    let frame = depth_and_mask(&mut renderer, &camera, &s);
     let mask = &frame.shadow_visibility.as_ref().unwrap()[0];
     // Exact visibility of every ground pixel (the box's own faces are left out).
     let exact: Vec<Option<bool>> = (0..size * size)
@@ -539,22 +544,15 @@ fn automatic_bias_holds_at_every_elevation() {
 /// Mean position along the shadow's direction of the shadowed ground,
 /// rendered minus exact, in meters, and the world size of a texel of the
 /// cascade that holds the box.
-fn shadow_shift(elevation: f32, normal_offset: f32) -> (f32, f32) {
+fn shadow_shift(elevation: f32) -> (f32, f32) {
     let gpu = validated_gpu();
     let camera = Camera::looking_at("top", Vec3::new(0.0, 9.0, 0.01), Vec3::ZERO, 0.9);
     let size = 256u32;
     let (scene, direction) = box_on_ground(elevation, &camera);
     let (box_min, box_max) = BOX;
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
-    let mut settings = settings(size, ShadowFilter::Hard);
-    settings.shadows.bias.normal_offset = normal_offset;
-    let frame = renderer
-        .capture_frame(
-            &camera,
-            &settings,
-            &[CaptureTarget::Depth, CaptureTarget::ShadowMask],
-        )
-        .unwrap();
+    let settings = settings(size, ShadowFilter::Hard);
+    let frame = depth_and_mask(&mut renderer, &camera, &settings);
     assert_no_validation_messages(&gpu);
     let mask = &frame.shadow_visibility.as_ref().unwrap()[0];
     let along = Vec3::new(direction.x, 0.0, direction.z).normalize();
@@ -617,7 +615,7 @@ fn shadow_shift(elevation: f32, normal_offset: f32) -> (f32, f32) {
 fn automatic_bias_does_not_move_the_shadow() {
     let mut failures = Vec::new();
     for elevation in [20.0f32, 35.0, 50.0, 70.0] {
-        let (shift, texel) = shadow_shift(elevation, BiasSettings::default().normal_offset);
+        let (shift, texel) = shadow_shift(elevation);
         eprintln!(
             "elevation {elevation}°: shadow shifted {shift:+.4} m ({:+.2} texels of {texel:.4} m) along its direction",
             shift / texel
@@ -873,13 +871,7 @@ fn receiver_plane_bias_fails_along_a_concave_crease() {
     let mut acne = |mode: BiasMode, band: f32| {
         let mut s = settings(size, ShadowFilter::Hard);
         s.shadows.bias.mode = mode;
-        let frame = renderer
-            .capture_frame(
-                &camera,
-                &s,
-                &[CaptureTarget::Depth, CaptureTarget::ShadowMask],
-            )
-            .unwrap();
+        let frame = depth_and_mask(&mut renderer, &camera, &s);
         let mask = &frame.shadow_visibility.as_ref().unwrap()[0];
         let (mut near, mut far, mut near_counted, mut far_counted) = (0, 0, 0, 0);
         for (i, visibility) in mask.iter().enumerate() {
@@ -998,13 +990,7 @@ fn near_far_ratio_sweep() {
     for ratio in [1e2f32, 1e3, 1e4, 1e5, 1e6] {
         let mut s = settings(size, ShadowFilter::Hard);
         s.shadows.near_far_ratio = Some(ratio);
-        let frame = renderer
-            .capture_frame(
-                &camera,
-                &s,
-                &[CaptureTarget::Depth, CaptureTarget::ShadowMask],
-            )
-            .unwrap();
+        let frame = depth_and_mask(&mut renderer, &camera, &s);
         let mask = &frame.shadow_visibility.as_ref().unwrap()[0];
         let (mut wrong, mut counted) = (0, 0);
         for (i, visibility) in mask.iter().enumerate() {
