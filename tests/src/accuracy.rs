@@ -176,7 +176,17 @@ pub fn default_ao() -> AoSettings {
     AoSettings::with_method(AoMethod::Hemisphere)
 }
 
-fn capture(
+/// What the shadow views capture: the surface and the shadow mask.
+pub const SHADOW_TARGETS: [CaptureTarget; 3] = [
+    CaptureTarget::Depth,
+    CaptureTarget::Normal,
+    CaptureTarget::ShadowMask,
+];
+
+/// Captures `targets` of `scene`'s camera `camera` with `settings`, after
+/// forgetting earlier frames' shadow tile sizes (so a view does not depend on
+/// what was rendered before it), with no validation message allowed.
+pub fn capture(
     gpu: &Gpu,
     renderer: &mut Renderer,
     scene: &Scene,
@@ -216,11 +226,7 @@ fn shadow_view(
     reference: &Reference,
     camera: usize,
 ) -> Vec<LightReport> {
-    let targets = [
-        CaptureTarget::Depth,
-        CaptureTarget::Normal,
-        CaptureTarget::ShadowMask,
-    ];
+    let targets = SHADOW_TARGETS;
     let no_ao = AoSettings::default();
     let hard_settings = view_settings(SHADOW_SIZE, ShadowFilter::Hard, no_ao.clone());
     let hard = capture(gpu, renderer, scene, camera, &hard_settings, &targets);

@@ -4,13 +4,14 @@
 //! there.
 
 use glam::Vec3;
+use penumbra_passes::ao::AoSettings;
 use penumbra_passes::scene::Scene;
-use penumbra_passes::shadow::{ShadowFilter, ShadowSettings};
-use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
+use penumbra_passes::shadow::ShadowFilter;
+use penumbra_passes::Renderer;
 use penumbra_reference::{Reference, Request, SoftShadowParams};
-use penumbra_tests::accuracy::face_edge_distance;
+use penumbra_tests::accuracy::{capture, face_edge_distance, view_settings, SHADOW_TARGETS};
 use penumbra_tests::scenes::first_point_light;
-use penumbra_tests::{assert_no_validation_messages, validated_gpu};
+use penumbra_tests::validated_gpu;
 
 const SIZE: u32 = 256;
 
@@ -90,24 +91,8 @@ fn check_view(
     position: Vec3,
     filter: ShadowFilter,
 ) {
-    let settings = RenderSettings {
-        width: SIZE,
-        height: SIZE,
-        shadows: ShadowSettings::with_filter(filter),
-        ..RenderSettings::default()
-    };
-    let frame = renderer
-        .capture_frame(
-            &scene.cameras[0],
-            &settings,
-            &[
-                CaptureTarget::Depth,
-                CaptureTarget::Normal,
-                CaptureTarget::ShadowMask,
-            ],
-        )
-        .unwrap();
-    assert_no_validation_messages(gpu);
+    let settings = view_settings((SIZE, SIZE), filter, AoSettings::default());
+    let frame = capture(gpu, renderer, scene, 0, &settings, &SHADOW_TARGETS);
     let edge = face_edge_distance(&frame, renderer, light, position);
     let maps = reference
         .evaluate(
