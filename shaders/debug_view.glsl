@@ -12,6 +12,9 @@
 //   2 visibility   the shadow mask of one light (white: lit)
 //   3 ao           the ambient visibility (white: unoccluded)
 //   4 bent normals the AO pass's world-space bent normal (x, y, z as r, g, b)
+//   5 light lists  the number of lights in each pixel's tiled light list
+//                  (light_lists.glsl) as grey: count / frame lights, white:
+//                  every light; sky pixels, listing none, are black
 // Values are written so that the stored sRGB bytes equal the value shown
 // (0.5 grey stores 128).
 #version 460
@@ -39,6 +42,10 @@ layout(set = 0, binding = 5) uniform sampler2D source;
 #if DEBUG_VIEW == 2
 layout(set = 0, binding = 6) uniform sampler2DArray shadow_mask;
 #endif
+#if DEBUG_VIEW == 5
+#define LIGHT_LISTS_BINDING 7
+#endif
+#include "common/light_lists.glsl"
 
 layout(push_constant) uniform Push {
     uint light_count;  // lights in the shadow light list
@@ -135,6 +142,13 @@ void main() {
     c = vec3(v);
 #elif DEBUG_VIEW == 3
     c = vec3(texture(source, v_uv).r);
+#elif DEBUG_VIEW == 5
+    LightCursor cursor = light_cursor(pixel, frame.viewport.x, frame.counts.x);
+    uint i, count = 0u;
+    while (next_light(cursor, i)) {
+        count += 1u;
+    }
+    c = vec3(float(count) / float(max(frame.counts.x, 1u)));
 #else
     c = texture(source, v_uv).gba;
 #endif

@@ -11,7 +11,11 @@
 // - HAS_SSDO (with HAS_AO): SSDO's directional irradiance replaces the
 //   ambient term (it already holds the sky through visible directions and
 //   the bounce);
-// - AMBIENT_NONE: no ambient term at all (the direct light SSDO bounces).
+// - AMBIENT_NONE: no ambient term at all (the direct light SSDO bounces);
+// - LIGHT_LISTS: only the lights in the pixel's tiled light list
+//   (light_lists.glsl) are evaluated; the others add exactly nothing;
+// - HAS_DIRECT_LIGHT: the shadow resolve already summed the shadowed direct
+//   light (shadow_resolve.glsl, OUTPUT_DIRECT): it is read, not computed.
 #version 460
 #include "common/fullscreen.glsl"
 #include "common/frame.glsl"
@@ -27,6 +31,10 @@ layout(set = 0, binding = 4) uniform sampler2D gbuffer_base_color;
 // One visibility value per shadowing light, packed 4 per texel in layers.
 layout(set = 0, binding = 5) uniform sampler2DArray shadow_mask;
 #endif
+#ifdef HAS_DIRECT_LIGHT
+// The direct irradiance of all lights with their shadows (rgb).
+layout(set = 0, binding = 10) uniform sampler2D direct_light;
+#endif
 #ifdef HAS_AO
 layout(set = 0, binding = 6) uniform sampler2D ambient_visibility;
 #endif
@@ -37,6 +45,10 @@ layout(set = 0, binding = 7) readonly buffer Sky { vec4 sky_sh[9]; };
 #ifdef HAS_SSDO
 layout(set = 0, binding = 8) uniform sampler2D ssdo_irradiance;
 #endif
+#ifdef LIGHT_LISTS
+#define LIGHT_LISTS_BINDING 9
+#endif
+#include "common/light_lists.glsl"
 
 // flags: see crates/passes/src/lighting.rs (`AmbientParams`).
 layout(push_constant) uniform Push {
@@ -92,8 +104,13 @@ void main() {
     vec3 n = normalize(texelFetch(gbuffer_normal, pixel, 0).xyz);
     vec3 albedo = texelFetch(gbuffer_base_color, pixel, 0).rgb;
 
+#ifdef HAS_DIRECT_LIGHT
+    vec3 direct = texelFetch(direct_light, pixel, 0).rgb;
+#else
     vec3 direct = vec3(0.0);
-    for (uint i = 0u; i < frame.counts.x; ++i) {
+    LightCursor cursor = light_cursor(pixel, frame.viewport.x, frame.counts.x);
+    uint i;
+    while (next_light(cursor, i)) {
         vec3 l;
         float attenuation = light_attenuation(lights[i], p, l);
         float n_dot_l = max(dot(n, l), 0.0);
@@ -102,6 +119,7 @@ void main() {
                 * light_visibility(i, pixel);
         }
     }
+#endif
     float visibility = 1.0;
     vec3 ambient_normal = n;
 #ifdef HAS_AO

@@ -2,7 +2,7 @@
 // position from the depth buffer, projects it into its light's atlas tile
 // and filters the depth comparison. Writes one visibility per light into a
 // mask of RGBA8 layers (light i: layer i / 4, channel i % 4) that the
-// lighting pass reads.
+// lighting pass reads, or (OUTPUT_DIRECT) the shadowed direct light itself.
 //
 // Variants (defines, see shadow/settings.rs):
 //   FILTER_MODE  0 hard, 1 hw2x2, 2 grid, 3 poisson, 4 jittered, 5 pcss
@@ -17,6 +17,13 @@
 //   FLOOR        1: the benchmark's floor, the same reads and writes, no lookup
 //   BIAS_MODE    0 constant, 1 slope-scaled (hardware), 2 normal offset,
 //                3 receiver plane, 4 automatic
+//   LIGHT_LISTS  1: only the lights in the pixel's tiled light list are
+//                looked up (light_lists.glsl); the others cannot reach it
+//                and read 1
+//   OUTPUT_DIRECT 1: no mask; each pixel sums its lights' irradiance times
+//                their visibility (lighting.glsl's direct term without the
+//                albedo) into one RGBA16F image, looking up only the lights
+//                that reach it (attenuation and n.l above zero)
 // Everything runs in a compute shader: there are no screen-space
 // derivatives, so no seams at cascade boundaries; the receiver plane comes
 // from the G-buffer normal instead.
@@ -34,6 +41,7 @@
 #endif
 #include "common/frame.glsl"
 #include "common/shadows.glsl"
+#include "common/lights.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 
@@ -44,9 +52,24 @@ layout(set = 0, binding = 3) uniform sampler2D gbuffer_depth;
 layout(set = 0, binding = 4) uniform sampler2D gbuffer_normal;
 layout(set = 0, binding = 5) uniform sampler2DShadow atlas_compare;
 layout(set = 0, binding = 6) uniform sampler2D atlas_depth;
+#ifndef OUTPUT_DIRECT
+#define OUTPUT_DIRECT 0
+#endif
+#if OUTPUT_DIRECT
+layout(set = 0, binding = 7, rgba16f) uniform writeonly image2D direct_light;
+layout(set = 0, binding = 11) readonly buffer FrameLights { GpuLight lights[]; };
+#else
 layout(set = 0, binding = 7, rgba8) uniform writeonly image2DArray shadow_mask;
+#endif
 layout(set = 0, binding = 8) readonly buffer Poisson { vec2 poisson[]; };
 layout(set = 0, binding = 9) buffer Counters { uint full_kernel; uint evaluations; } counters;
+#ifndef LIGHT_LISTS
+#define LIGHT_LISTS 0
+#endif
+#if LIGHT_LISTS
+#define LIGHT_LISTS_BINDING 10
+#endif
+#include "common/light_lists.glsl"
 
 layout(push_constant) uniform Push {
     uint light_count;
@@ -522,6 +545,28 @@ void main() {
 #endif
     bool inside = pixel.x < int(frame.viewport.x) && pixel.y < int(frame.viewport.y) && layer < pc.layer_count;
     float depth = inside ? texelFetch(gbuffer_depth, pixel, 0).r : 1.0;
+#if OUTPUT_DIRECT
+    vec3 direct = vec3(0.0);
+    if (depth < 1.0) {
+        vec3 p = world_from_depth(frame.inv_view_proj, (vec2(pixel) + 0.5) * frame.viewport.zw, depth);
+        vec3 n = normalize(texelFetch(gbuffer_normal, pixel, 0).xyz);
+        float view_depth = -(frame.view * vec4(p, 1.0)).z;
+        LightCursor cursor = light_cursor(pixel, frame.viewport.x, pc.light_count);
+        uint i;
+        while (next_light(cursor, i)) {
+            vec3 l;
+            float attenuation = light_attenuation(lights[i], p, l);
+            float n_dot_l = max(dot(n, l), 0.0);
+            if (n_dot_l > 0.0 && attenuation > 0.0) {
+                direct += lights[i].color_intensity.rgb * lights[i].color_intensity.a * attenuation * n_dot_l
+                    * light_shadow(i, p, n, view_depth, vec2(pixel));
+            }
+        }
+    }
+    if (inside) {
+        imageStore(direct_light, pixel, vec4(direct, 1.0));
+    }
+#else
     vec4 result = vec4(1.0);
 #if FLOOR
     // The benchmark's floor: the same reads and writes, no lookup.
@@ -534,9 +579,16 @@ void main() {
         vec3 p = world_from_depth(frame.inv_view_proj, uv, depth);
         vec3 n = normalize(texelFetch(gbuffer_normal, pixel, 0).xyz);
         float view_depth = -(frame.view * vec4(p, 1.0)).z;
+#if LIGHT_LISTS
+        // The layer's four lights are four consecutive bits of one word.
+        uint listed = light_words[light_list_base(pixel, frame.viewport.x, pc.light_count) + layer / 8u]
+            >> (layer % 8u * 4u);
+#else
+        uint listed = 0xfu;
+#endif
         for (uint c = 0u; c < 4u; ++c) {
             uint index = layer * 4u + c;
-            if (index < pc.light_count) {
+            if (index < pc.light_count && (listed & (1u << c)) != 0u) {
                 result[c] = light_shadow(index, p, n, view_depth, vec2(pixel));
             }
         }
@@ -545,6 +597,7 @@ void main() {
     if (inside) {
         imageStore(shadow_mask, ivec3(pixel, int(layer)), result);
     }
+#endif
 #if ADAPTIVE && SUBGROUP_COUNTING
     // One global atomic per subgroup: the fraction of lookups that took the full kernel.
     uint subgroup_full = subgroupAdd(invocation_full);

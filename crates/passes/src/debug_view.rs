@@ -44,20 +44,25 @@ pub enum DebugView {
     /// The AO pass's world-space bent normal as colour (x, y, z × 0.5 + 0.5).
     /// Needs a method that gives one (hemisphere, horizon, SSDO).
     BentNormals,
+    /// The number of lights in each pixel's tiled light list
+    /// ([`crate::light_lists`]) as grey: the count over the frame's lights
+    /// (white: every light; black: none, the sky). Needs light lists on.
+    LightLists,
 }
 
 impl DebugView {
     /// Every view, light 0 for [`DebugView::Visibility`], in the viewer's cycle order.
-    pub const ALL: [DebugView; 5] = [
+    pub const ALL: [DebugView; 6] = [
         DebugView::Cascades,
         DebugView::Atlas,
         DebugView::Visibility { light: 0 },
         DebugView::Ao,
         DebugView::BentNormals,
+        DebugView::LightLists,
     ];
 
     /// Lower-case name as the CLI spells it (`cascades`, `atlas`,
-    /// `visibility`, `ao`, `bent-normals`).
+    /// `visibility`, `ao`, `bent-normals`, `light-lists`).
     pub fn name(self) -> &'static str {
         match self {
             DebugView::Cascades => "cascades",
@@ -65,6 +70,7 @@ impl DebugView {
             DebugView::Visibility { .. } => "visibility",
             DebugView::Ao => "ao",
             DebugView::BentNormals => "bent-normals",
+            DebugView::LightLists => "light-lists",
         }
     }
 
@@ -76,6 +82,7 @@ impl DebugView {
             "visibility" => DebugView::Visibility { light },
             "ao" => DebugView::Ao,
             "bent-normals" | "bent_normals" => DebugView::BentNormals,
+            "light-lists" | "light_lists" => DebugView::LightLists,
             _ => return None,
         })
     }
@@ -88,6 +95,7 @@ impl DebugView {
             DebugView::Visibility { .. } => 2,
             DebugView::Ao => 3,
             DebugView::BentNormals => 4,
+            DebugView::LightLists => 5,
         }
     }
 
@@ -138,6 +146,8 @@ pub struct DebugInputs {
     pub light_count: u32,
     /// Whether the scene has a directional light (cascades).
     pub has_directional: bool,
+    /// The tiled light lists, when the frame built them.
+    pub light_lists: Option<Handle<Buffer>>,
 }
 
 /// The variant of a view.
@@ -147,7 +157,8 @@ pub fn variant(view: DebugView) -> ShaderVariant {
 }
 
 /// The layout: frame uniforms, shadow views and lights, depth, normals, one
-/// sampled input and the shadow mask array; 16 bytes of push constants.
+/// sampled input, the shadow mask array and the light lists; 16 bytes of
+/// push constants.
 /// A variant declares only the bindings it reads.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     let f = vk::ShaderStageFlags::FRAGMENT;
@@ -160,6 +171,7 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
         binding(4, sampler, f),
         binding(5, sampler, f),
         binding(6, sampler, f),
+        binding(7, vk::DescriptorType::STORAGE_BUFFER, f),
     ];
     Ok(Arc::new(PipelineLayout::new(
         gpu,
@@ -251,6 +263,15 @@ pub fn debug_view<'a>(
         }
         _ => None,
     };
+    let light_lists = match view {
+        DebugView::LightLists => Some(inputs.light_lists.ok_or_else(|| {
+            missing(
+                view,
+                "light lists (they are off, or the frame has no lights: drop --no-light-lists)",
+            )
+        })?),
+        _ => None,
+    };
 
     let (w, h) = frame.size;
     let output = g.create_image(
@@ -278,6 +299,9 @@ pub fn debug_view<'a>(
     }
     if let Some(a) = ambient {
         pass.read(a, sampled);
+    }
+    if let Some(lists) = light_lists {
+        pass.read(lists, Access::FragmentStorageRead);
     }
     let arena = frame.arena;
     let nearest = frame.samplers.nearest.raw();
@@ -336,6 +360,10 @@ pub fn debug_view<'a>(
         }
         if let Some(a) = ambient {
             writer = writer.sampled(5, ctx.image_view(a, None)?, nearest, ctx.layout(a)?);
+        }
+        if let Some(lists) = light_lists {
+            let storage = vk::DescriptorType::STORAGE_BUFFER;
+            writer = writer.buffer(7, storage, ctx.buffer(lists)?, 0, vk::WHOLE_SIZE);
         }
         writer.write(d, set);
         crate::gbuffer::draw_fullscreen(

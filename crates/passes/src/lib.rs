@@ -8,8 +8,9 @@
 //! - [`pipelines`]: shader variants (file + defines) and the pipelines built
 //!   from them up front.
 //! - One module per effect, each a free function that adds its passes to the
-//!   frame graph: [`gbuffer`], [`shadow`], [`ao`] (screen-space ambient and
-//!   directional occlusion, and the environment light), [`lighting`], [`tonemap`].
+//!   frame graph: [`gbuffer`], [`light_lists`] (which lights reach each
+//!   screen tile), [`shadow`], [`ao`] (screen-space ambient and directional
+//!   occlusion, and the environment light), [`lighting`], [`tonemap`].
 //! - [`frame_inputs`]: what every pass of a frame reads, beneath the passes
 //!   (they depend on it, never on the facade).
 //! - [`renderer`]: the facade that builds each frame's graph from
@@ -89,6 +90,7 @@ pub mod debug_view;
 pub mod frame_inputs;
 pub mod gbuffer;
 pub mod gpu_scene;
+pub mod light_lists;
 pub mod lighting;
 pub mod pipelines;
 pub mod recipe;

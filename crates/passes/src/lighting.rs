@@ -70,6 +70,10 @@ impl AmbientParams {
 pub struct LightingInputs {
     /// Per-light visibility, 4 lights per RGBA layer (light i: layer i/4, channel i%4).
     pub shadow_mask: Option<Handle<Image>>,
+    /// The shadowed direct irradiance of every light, summed by the shadow
+    /// resolve ([`crate::shadow::resolve::resolve_direct`]); when given, the
+    /// pass reads it instead of evaluating the lights (and the mask).
+    pub direct_light: Option<Handle<Image>>,
     /// Ambient visibility (1 − occlusion) in the red channel, bent normal in
     /// the others ([`AMBIENT_VISIBILITY_FORMAT`]) or none (R16F).
     pub ambient_visibility: Option<Handle<Image>>,
@@ -83,6 +87,9 @@ pub struct LightingInputs {
     pub no_ambient: bool,
     /// How the ambient term is computed.
     pub ambient: AmbientParams,
+    /// Tiled light lists ([`crate::light_lists`]): only listed lights are
+    /// evaluated (the others add nothing).
+    pub light_lists: Option<Handle<Buffer>>,
 }
 
 /// Where the lighting pass's ambient term comes from: one shader variant each.
@@ -126,11 +133,53 @@ impl AmbientInput {
     }
 }
 
-/// The shader variant for a combination of inputs.
-pub fn variant(shadows: bool, ambient: AmbientInput) -> ShaderVariant {
+/// Where the lighting pass's direct term comes from: one shader variant each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DirectInput {
+    /// Every light evaluated here, unshadowed.
+    Unshadowed,
+    /// Every light evaluated here, times its shadow-mask channel.
+    Mask,
+    /// The resolve's summed direct light, read.
+    Resolved,
+}
+
+impl DirectInput {
+    /// Every direct input, for building all variants up front.
+    pub const ALL: [DirectInput; 3] = [
+        DirectInput::Unshadowed,
+        DirectInput::Mask,
+        DirectInput::Resolved,
+    ];
+
+    /// The input a set of lighting inputs selects.
+    pub fn of(inputs: &LightingInputs) -> Self {
+        if inputs.direct_light.is_some() {
+            DirectInput::Resolved
+        } else if inputs.shadow_mask.is_some() {
+            DirectInput::Mask
+        } else {
+            DirectInput::Unshadowed
+        }
+    }
+
+    /// Whether the pass evaluates the lights itself (and so may use lists).
+    fn evaluates_lights(self) -> bool {
+        self != DirectInput::Resolved
+    }
+}
+
+/// The shader variant for a combination of inputs; `light_lists` matters
+/// only where the pass evaluates the lights.
+pub fn variant(direct: DirectInput, ambient: AmbientInput, light_lists: bool) -> ShaderVariant {
     let mut defines = Vec::new();
-    if shadows {
-        defines.push(("HAS_SHADOW_MASK", "1"));
+    match direct {
+        DirectInput::Unshadowed => {}
+        DirectInput::Mask => defines.push(("HAS_SHADOW_MASK", "1")),
+        DirectInput::Resolved => defines.push(("HAS_DIRECT_LIGHT", "1")),
+    }
+    if light_lists && direct.evaluates_lights() {
+        defines.push(("LIGHT_LISTS", "1"));
     }
     match ambient {
         AmbientInput::Plain => {}
@@ -163,6 +212,8 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
         binding(6, sampler, fragment),
         binding(7, vk::DescriptorType::STORAGE_BUFFER, fragment),
         binding(8, sampler, fragment),
+        binding(9, vk::DescriptorType::STORAGE_BUFFER, fragment),
+        binding(10, sampler, fragment),
     ];
     Ok(Arc::new(PipelineLayout::new(
         gpu,
@@ -177,11 +228,16 @@ pub fn build_pipelines(
     set: &mut PipelineSet,
     layout: &Arc<PipelineLayout>,
 ) -> Result<(), PassesError> {
-    for shadows in [false, true] {
+    for direct in DirectInput::ALL {
         for ambient in AmbientInput::ALL {
-            set.add_graphics(variant(shadows, ambient), layout, |vs, fs| {
-                GraphicsDesc::fullscreen(vs, fs, HDR_FORMAT)
-            })?;
+            for lists in [false, true] {
+                if lists && !direct.evaluates_lights() {
+                    continue;
+                }
+                set.add_graphics(variant(direct, ambient, lists), layout, |vs, fs| {
+                    GraphicsDesc::fullscreen(vs, fs, HDR_FORMAT)
+                })?;
+            }
         }
     }
     set.add_graphics(floor_variant(), layout, |vs, fs| {
@@ -202,7 +258,11 @@ pub fn lighting<'a>(
     } else {
         "lighting"
     };
-    let variant = variant(inputs.shadow_mask.is_some(), AmbientInput::of(&inputs));
+    let variant = variant(
+        DirectInput::of(&inputs),
+        AmbientInput::of(&inputs),
+        inputs.light_lists.is_some(),
+    );
     lighting_pass(g, name, variant, frame, gbuffer, inputs, pipelines)
 }
 
@@ -253,14 +313,30 @@ fn lighting_pass<'a>(
     let environment_sh = inputs
         .environment_sh
         .filter(|_| ambient.reads_environment() && !floor);
-    for image in [inputs.shadow_mask, ambient_visibility, ssdo_irradiance]
-        .into_iter()
-        .flatten()
+    let direct = DirectInput::of(&inputs);
+    let shadow_mask = inputs
+        .shadow_mask
+        .filter(|_| direct == DirectInput::Mask && !floor);
+    let direct_light = inputs.direct_light.filter(|_| !floor);
+    for image in [
+        shadow_mask,
+        direct_light,
+        ambient_visibility,
+        ssdo_irradiance,
+    ]
+    .into_iter()
+    .flatten()
     {
         pass.read(image, Access::FragmentShaderSampled);
     }
     if let Some(sh) = environment_sh {
         pass.read(sh, Access::FragmentStorageRead);
+    }
+    let light_lists = inputs
+        .light_lists
+        .filter(|_| direct.evaluates_lights() && !floor);
+    if let Some(lists) = light_lists {
+        pass.read(lists, Access::FragmentStorageRead);
     }
     let needs_environment = ambient.reads_environment() && !floor;
     let push = inputs.ambient.push_constants();
@@ -305,15 +381,28 @@ fn lighting_pass<'a>(
                 ctx.layout(image)?,
             );
         }
-        if let Some(mask) = inputs.shadow_mask {
+        if let Some(mask) = shadow_mask {
             // The shader reads the mask as an array even with one layer.
             writer = writer.sampled(5, ctx.image_array_view(mask)?, sampler, ctx.layout(mask)?);
+        }
+        if let Some(light) = direct_light {
+            let view = ctx.image_view(light, None)?;
+            writer = writer.sampled(10, view, sampler, ctx.layout(light)?);
         }
         if let Some(ao) = ambient_visibility {
             writer = writer.sampled(6, ctx.image_view(ao, None)?, sampler, ctx.layout(ao)?);
         }
         if let Some(e) = ssdo_irradiance {
             writer = writer.sampled(8, ctx.image_view(e, None)?, sampler, ctx.layout(e)?);
+        }
+        if let Some(lists) = light_lists {
+            writer = writer.buffer(
+                9,
+                vk::DescriptorType::STORAGE_BUFFER,
+                ctx.buffer(lists)?,
+                0,
+                vk::WHOLE_SIZE,
+            );
         }
         match environment_sh {
             Some(sh) => {

@@ -1077,7 +1077,8 @@ mod tests {
                 "atlas",
                 "visibility0",
                 "ao",
-                "bent-normals"
+                "bent-normals",
+                "light-lists"
             ]
         );
         for name in &names {

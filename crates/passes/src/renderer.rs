@@ -185,6 +185,8 @@ pub struct Renderer {
     visibility_override: Option<VisibilityOverride>,
     shadow_stats: ShadowStats,
     geometry_stats: GeometryStats,
+    /// The shadow resolve variant the latest frame bound, if it resolved.
+    resolve_variant: Option<crate::pipelines::ShaderVariant>,
     slot_captures: Vec<FrameCapture>,
     slot_targets: Vec<Vec<CaptureTarget>>,
     gpu: Gpu,
@@ -212,6 +214,7 @@ impl Renderer {
         tonemap::build_pipelines(&mut pipelines, &tonemap::layout(gpu)?)?;
         shadow::render::build_pipelines(&mut pipelines, &shadow::render::layout(gpu)?)?;
         shadow::depth_range::build_pipelines(&mut pipelines, gpu)?;
+        crate::light_lists::build_pipelines(&mut pipelines, gpu)?;
         ao::build_pipelines(&mut pipelines, gpu)?;
         let resolve_layout = shadow::resolve::layout(gpu)?;
         let poisson: Vec<f32> = shadow::resolve::poisson_disk()
@@ -330,6 +333,7 @@ impl Renderer {
             visibility_override: None,
             shadow_stats: ShadowStats::default(),
             geometry_stats: GeometryStats::default(),
+            resolve_variant: None,
             slot_captures: vec![FrameCapture::default(); slots_len],
             slot_targets: vec![Vec::new(); slots_len],
             gpu: gpu.clone(),
@@ -349,6 +353,17 @@ impl Renderer {
     /// The executor, mutably (e.g. to clear the profile after a warm-up).
     pub fn executor_mut(&mut self) -> &mut Executor {
         &mut self.executor
+    }
+
+    /// The shadow resolve variant the latest frame bound (filter, bias,
+    /// light lists, output), or `None` when it resolved no shadows.
+    pub fn resolve_variant(&self) -> Option<&crate::pipelines::ShaderVariant> {
+        self.resolve_variant.as_ref()
+    }
+
+    /// Lights the frames evaluate (the scene's, or the default sun).
+    pub fn light_count(&self) -> u32 {
+        self.lights.len() as u32
     }
 
     /// The pipelines built up front.
@@ -518,7 +533,13 @@ impl Renderer {
             );
             shadow::depth_range::reduce(&mut g, &frame, &gbuf, result, &self.pipelines);
         }
-        let mut inputs = LightingInputs::default();
+        self.resolve_variant = None;
+        let mut inputs = LightingInputs {
+            light_lists: settings
+                .uses_light_lists(frame.light_count)
+                .then(|| crate::light_lists::light_lists(&mut g, &frame, &gbuf, &self.pipelines)),
+            ..LightingInputs::default()
+        };
         let mut shadow_debug = None;
         if let (Some(shadows), Some(views), Some(lights)) =
             (shadow_frame, &slot.shadow_views, &slot.shadow_lights)
@@ -567,15 +588,44 @@ impl Renderer {
                 filter_radius: settings.shadows.filter_radius,
                 bias: settings.shadows.bias.mode,
                 subgroups: shadow::resolve::Subgroups::of(&self.gpu),
+                light_lists: inputs.light_lists,
             };
-            inputs.shadow_mask = Some(shadow::resolve::resolve(
-                &mut g,
-                &frame,
-                &gbuf,
-                resolve_inputs,
-                &self.pipelines,
-                settings.measure_floors,
+            // The mask is kept for whoever reads it (captures, debug views,
+            // the benchmark); otherwise the resolve sums the direct light
+            // itself and no per-light image is stored.
+            let mask_wanted = captures.contains(&CaptureTarget::ShadowMask)
+                || settings.debug_view.is_some()
+                || settings.measure_floors;
+            let output = if mask_wanted {
+                shadow::resolve::ResolveOutput::Mask
+            } else {
+                shadow::resolve::ResolveOutput::Direct
+            };
+            self.resolve_variant = Some(shadow::resolve::variant(
+                resolve_inputs.filter,
+                resolve_inputs.bias,
+                resolve_inputs.subgroups,
+                resolve_inputs.light_lists.is_some(),
+                output,
             ));
+            if mask_wanted {
+                inputs.shadow_mask = Some(shadow::resolve::resolve(
+                    &mut g,
+                    &frame,
+                    &gbuf,
+                    resolve_inputs,
+                    &self.pipelines,
+                    settings.measure_floors,
+                ));
+            } else {
+                inputs.direct_light = Some(shadow::resolve::resolve_direct(
+                    &mut g,
+                    &frame,
+                    &gbuf,
+                    resolve_inputs,
+                    &self.pipelines,
+                ));
+            }
             shadow_debug = Some(crate::debug_view::ShadowDebugInputs {
                 atlas,
                 views,
@@ -641,6 +691,7 @@ impl Renderer {
                     .scene_lights
                     .iter()
                     .any(|l| matches!(l.kind, LightKind::Directional { .. })),
+                light_lists: inputs.light_lists,
             };
             output = crate::debug_view::debug_view(
                 &mut g,
@@ -777,6 +828,7 @@ impl Renderer {
                 &self.resolve_layout,
                 shadows.filter,
                 shadows.bias.mode,
+                settings.uses_light_lists(self.lights.len() as u32),
             )?;
         }
         Ok(())

@@ -24,6 +24,12 @@ pub struct RenderSettings {
     /// Ambient occlusion and the ambient light (method, samples, radius, sky).
     #[serde(default)]
     pub ao: AoSettings,
+    /// Tiled light lists ([`crate::light_lists`]): the shadow resolve and
+    /// the lighting visit only the lights that can reach each screen tile.
+    /// The lit image is the same either way; off is the benchmark's
+    /// baseline (every pixel evaluates every light).
+    #[serde(default = "light_lists_default")]
+    pub light_lists: bool,
     /// Benchmark mode: also run each method's floor pass (the minimal pass
     /// reading the same inputs with no math) so its cost can be compared.
     #[serde(default)]
@@ -44,13 +50,24 @@ impl Default for RenderSettings {
             background: [0.55, 0.65, 0.85],
             shadows: ShadowSettings::default(),
             ao: AoSettings::default(),
+            light_lists: true,
             measure_floors: false,
             debug_view: None,
         }
     }
 }
 
+fn light_lists_default() -> bool {
+    true
+}
+
 impl RenderSettings {
+    /// Whether a frame with `light_count` lights uses tiled light lists:
+    /// when they are on and the lights fit in a list.
+    pub fn uses_light_lists(&self, light_count: u32) -> bool {
+        self.light_lists && crate::light_lists::applies(light_count)
+    }
+
     /// Checks the settings, naming the first bad one.
     pub fn validate(&self, max_dimension: u32) -> Result<(), crate::PassesError> {
         let bad = |name: &str, reason: String| {

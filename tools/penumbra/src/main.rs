@@ -269,6 +269,11 @@ struct RenderArgs {
     /// Shadow atlas budget side in texels (a power of two).
     #[arg(long, default_value_t = 8192)]
     atlas_size: u32,
+    /// Evaluate every light at every pixel instead of only the lights in
+    /// each screen tile's light list (the same image, slower: the baseline
+    /// the lists are measured against).
+    #[arg(long)]
+    no_light_lists: bool,
     #[command(flatten)]
     ao: AoArgs,
     /// Exposure (radiance multiplier before the tone curve).
@@ -301,7 +306,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 35] = [
+const RECIPE_CONFLICTS: [&str; 36] = [
     "scene",
     "camera",
     "size",
@@ -317,6 +322,7 @@ const RECIPE_CONFLICTS: [&str; 35] = [
     "fit",
     "depth_range_fit",
     "atlas_size",
+    "no_light_lists",
     "ao",
     "ao_samples",
     "ao_slices",
@@ -550,6 +556,7 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
         shadows: shadow_settings(args),
         ao: ao_settings(&args.ao),
         debug_view: args.view.map(|v| v.debug_view(args.view_light)),
+        light_lists: !args.no_light_lists,
         ..RenderSettings::default()
     };
     // The settings' own pipelines (the shadow resolve variant, a debug
@@ -641,19 +648,13 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
     }
     if args.stats {
         let profile = renderer.executor().profile();
-        // The resolve variant the frames bound (the renderer derives it from
-        // the same settings and device), so a reader can tell which filter
-        // ran, not only that a resolve pass did.
-        let resolve = settings.shadows.filter.enabled().then(|| {
-            let variant = penumbra_passes::shadow::resolve::variant(
-                settings.shadows.filter,
-                settings.shadows.bias.mode,
-                penumbra_passes::shadow::resolve::Subgroups::of(&gpu),
-            );
+        // The resolve variant the frames bound, so a reader can tell which
+        // filter ran, not only that a resolve pass did.
+        let resolve = renderer.resolve_variant().map(|variant| {
             serde_json::json!({
                 "filter": settings.shadows.filter.label(),
                 "variant": variant.label(),
-                "built": renderer.pipelines().get(&variant).is_ok(),
+                "built": renderer.pipelines().get(variant).is_ok(),
             })
         });
         let json = serde_json::json!({

@@ -70,6 +70,8 @@ pub enum ViewArg {
     Ao,
     /// The AO pass's bent normals (hemisphere, horizon or SSDO).
     BentNormals,
+    /// Lights in each pixel's tiled light list (grey: count / all lights).
+    LightLists,
 }
 
 impl ViewArg {
@@ -81,6 +83,7 @@ impl ViewArg {
             ViewArg::Visibility => DebugView::Visibility { light },
             ViewArg::Ao => DebugView::Ao,
             ViewArg::BentNormals => DebugView::BentNormals,
+            ViewArg::LightLists => DebugView::LightLists,
         }
     }
 }
@@ -266,6 +269,7 @@ fn view_available(view: DebugView, s: &RenderSettings) -> bool {
         }
         DebugView::Ao => s.ao.method != AoMethod::Off,
         DebugView::BentNormals => s.ao.ambient_params().bent_normal,
+        DebugView::LightLists => s.light_lists,
     }
 }
 

@@ -545,6 +545,8 @@ pub fn occlusion<'a>(
                     gbuffer,
                     LightingInputs {
                         shadow_mask: inputs.shadow_mask,
+                        direct_light: inputs.direct_light,
+                        light_lists: inputs.light_lists,
                         no_ambient: true,
                         ..LightingInputs::default()
                     },

@@ -18,6 +18,19 @@ use std::sync::Arc;
 /// Format of the shadow mask.
 pub const MASK_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
 
+/// Format of the summed direct light ([`resolve_direct`]): the HDR format.
+pub const DIRECT_FORMAT: vk::Format = crate::lighting::HDR_FORMAT;
+
+/// What a resolve writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ResolveOutput {
+    /// One visibility per light: the mask of RGBA8 layers.
+    Mask,
+    /// The direct irradiance of all lights times their visibility, summed
+    /// per pixel (one RGBA16F image, whatever the number of lights).
+    Direct,
+}
+
 /// The subgroup operations the resolve can use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Subgroups {
@@ -78,8 +91,15 @@ pub fn cube_face_guard_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
 }
 
 /// The resolve variant for a filter and a bias mode with the subgroup
-/// operations the device has.
-pub fn variant(filter: ShadowFilter, bias: BiasMode, subgroups: Subgroups) -> ShaderVariant {
+/// operations the device has, reading tiled light lists
+/// ([`crate::light_lists`]) when `light_lists` is set, writing `output`.
+pub fn variant(
+    filter: ShadowFilter,
+    bias: BiasMode,
+    subgroups: Subgroups,
+    light_lists: bool,
+    output: ResolveOutput,
+) -> ShaderVariant {
     let mut defines: Vec<(String, String)> = filter
         .defines()
         .into_iter()
@@ -98,6 +118,10 @@ pub fn variant(filter: ShadowFilter, bias: BiasMode, subgroups: Subgroups) -> Sh
         "SUBGROUP_VOTE".into(),
         u32::from(subgroups.vote).to_string(),
     ));
+    defines.push(("LIGHT_LISTS".into(), u32::from(light_lists).to_string()));
+    if output == ResolveOutput::Direct {
+        defines.push(("OUTPUT_DIRECT".into(), "1".into()));
+    }
     ShaderVariant {
         file: "shadow_resolve.glsl",
         defines,
@@ -125,6 +149,8 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
         binding(7, vk::DescriptorType::STORAGE_IMAGE, c),
         binding(8, storage, c),
         binding(9, storage, c),
+        binding(10, storage, c),
+        binding(11, storage, c),
     ];
     Ok(Arc::new(PipelineLayout::new(
         gpu,
@@ -134,16 +160,22 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     )?))
 }
 
-/// Builds the variant for (filter, bias) unless it exists, and the floor.
+/// Builds the variants for (filter, bias, light lists) unless they exist,
+/// both outputs, and the floor.
 pub fn ensure_pipeline(
     set: &mut PipelineSet,
     gpu: &Gpu,
     layout: &Arc<PipelineLayout>,
     filter: ShadowFilter,
     bias: BiasMode,
+    light_lists: bool,
 ) -> Result<(), PassesError> {
     set.add_compute(floor_variant(), layout)?;
-    set.add_compute(variant(filter, bias, Subgroups::of(gpu)), layout)
+    for output in [ResolveOutput::Mask, ResolveOutput::Direct] {
+        let v = variant(filter, bias, Subgroups::of(gpu), light_lists, output);
+        set.add_compute(v, layout)?;
+    }
+    Ok(())
 }
 
 /// A Poisson disk of [`MAX_TAPS`] points in the unit disk, deterministic.
@@ -209,6 +241,9 @@ pub struct ResolveInputs {
     pub bias: BiasMode,
     /// The subgroup operations the variant uses.
     pub subgroups: Subgroups,
+    /// Tiled light lists ([`crate::light_lists`]): only listed lights are
+    /// looked up.
+    pub light_lists: Option<Handle<Buffer>>,
 }
 
 /// Adds the resolve pass (and with `floor` its floor, `shadow.resolve.floor`,
@@ -222,10 +257,33 @@ pub fn resolve<'a>(
     floor: bool,
 ) -> Handle<Image> {
     if floor {
-        let floor_mask = resolve_pass(g, frame, gbuffer, inputs, pipelines, true);
+        let floor_mask = resolve_pass(g, frame, gbuffer, inputs, pipelines, Pass::Floor);
         g.mark_output(floor_mask);
     }
-    resolve_pass(g, frame, gbuffer, inputs, pipelines, false)
+    resolve_pass(g, frame, gbuffer, inputs, pipelines, Pass::Mask)
+}
+
+/// Adds the resolve that writes no mask: each pixel's lights (those in its
+/// light list that reach it) are looked up and their shadowed irradiance
+/// summed into one image ([`DIRECT_FORMAT`]) that the lighting pass reads
+/// instead of evaluating the lights. A frame with many lights then stores
+/// one image instead of a layer per four lights.
+pub fn resolve_direct<'a>(
+    g: &mut Graph<'a>,
+    frame: &FrameInputs<'a>,
+    gbuffer: &GBuffer,
+    inputs: ResolveInputs,
+    pipelines: &'a PipelineSet,
+) -> Handle<Image> {
+    resolve_pass(g, frame, gbuffer, inputs, pipelines, Pass::Direct)
+}
+
+/// Which of the resolve's passes to add.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Pass {
+    Mask,
+    Direct,
+    Floor,
 }
 
 fn resolve_pass<'a>(
@@ -234,22 +292,43 @@ fn resolve_pass<'a>(
     gbuffer: &GBuffer,
     inputs: ResolveInputs,
     pipelines: &'a PipelineSet,
-    floor: bool,
+    which: Pass,
 ) -> Handle<Image> {
     let (w, h) = frame.size;
-    let layers = inputs.light_count.div_ceil(4).max(1);
-    let (name, variant) = if floor {
-        ("shadow.resolve.floor", floor_variant())
-    } else {
-        let v = variant(inputs.filter, inputs.bias, inputs.subgroups);
-        ("shadow.resolve", v)
+    let floor = which == Pass::Floor;
+    let lists = inputs.light_lists.is_some();
+    let filtered = |output| variant(inputs.filter, inputs.bias, inputs.subgroups, lists, output);
+    let (name, variant, output, layers) = match which {
+        Pass::Floor => (
+            "shadow.resolve.floor",
+            floor_variant(),
+            ResolveOutput::Mask,
+            mask_layers(inputs.light_count),
+        ),
+        Pass::Mask => (
+            "shadow.resolve",
+            filtered(ResolveOutput::Mask),
+            ResolveOutput::Mask,
+            mask_layers(inputs.light_count),
+        ),
+        Pass::Direct => (
+            "shadow.resolve",
+            filtered(ResolveOutput::Direct),
+            ResolveOutput::Direct,
+            1,
+        ),
     };
-    let mask = g.create_image(
-        format!("{name}.mask"),
-        ImageDesc::d2(MASK_FORMAT, w, h).with_layers(layers),
-    );
+    let desc = match output {
+        ResolveOutput::Mask => ImageDesc::d2(MASK_FORMAT, w, h).with_layers(layers),
+        ResolveOutput::Direct => ImageDesc::d2(DIRECT_FORMAT, w, h),
+    };
+    let suffix = match output {
+        ResolveOutput::Mask => "mask",
+        ResolveOutput::Direct => "direct",
+    };
+    let target = g.create_image(format!("{name}.{suffix}"), desc);
     let mut pass = g.add_pass(name);
-    let mask = pass.write(mask, Access::ComputeStorageWrite);
+    let target = pass.write(target, Access::ComputeStorageWrite);
     pass.read(gbuffer.depth, Access::ComputeSampled);
     pass.read(gbuffer.normal, Access::ComputeSampled);
     pass.read(inputs.atlas, Access::ComputeSampled);
@@ -257,8 +336,16 @@ fn resolve_pass<'a>(
     pass.read(inputs.views, Access::ComputeStorageRead);
     pass.read(inputs.lights, Access::ComputeStorageRead);
     pass.read(inputs.poisson, Access::ComputeStorageRead);
-    // The floor does not count.
+    // The floor does not count, nor read lists.
     let counters = (!floor).then(|| pass.write(inputs.counters, Access::ComputeStorageReadWrite));
+    let light_lists = inputs.light_lists.filter(|_| !floor);
+    if let Some(lists) = light_lists {
+        pass.read(lists, Access::ComputeStorageRead);
+    }
+    let frame_lights = (output == ResolveOutput::Direct).then_some(frame.lights);
+    if let Some(lights) = frame_lights {
+        pass.read(lights, Access::ComputeStorageRead);
+    }
     let arena = frame.arena;
     let nearest = frame.samplers.nearest.raw();
     let compare = frame.samplers.compare.raw();
@@ -274,9 +361,15 @@ fn resolve_pass<'a>(
         let atlas_layout = ctx.layout(inputs.atlas)?;
         let storage = vk::DescriptorType::STORAGE_BUFFER;
         let mut writer = DescriptorWriter::new();
-        if let Some(counters) = counters {
-            writer = writer.buffer(9, storage, ctx.buffer(counters)?, 0, vk::WHOLE_SIZE);
+        for (binding, buffer) in [(9, counters), (10, light_lists), (11, frame_lights)] {
+            if let Some(buffer) = buffer {
+                writer = writer.buffer(binding, storage, ctx.buffer(buffer)?, 0, vk::WHOLE_SIZE);
+            }
         }
+        let target_view = match output {
+            ResolveOutput::Mask => ctx.image_array_view(target)?,
+            ResolveOutput::Direct => ctx.image_view(target, None)?,
+        };
         writer
             .buffer(
                 0,
@@ -296,7 +389,7 @@ fn resolve_pass<'a>(
             )
             .sampled(5, atlas_view, compare, atlas_layout)
             .sampled(6, atlas_view, nearest, atlas_layout)
-            .storage_image(7, ctx.image_array_view(mask)?)
+            .storage_image(7, target_view)
             .buffer(8, storage, ctx.buffer(inputs.poisson)?, 0, vk::WHOLE_SIZE)
             .write(d, set);
         pipeline.bind(d, ctx.cmd);
@@ -310,12 +403,17 @@ fn resolve_pass<'a>(
         pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
         // pass, and the executor recorded the pass's barriers first; the compute pipeline and its
-        // set (the declared G-buffer, atlas, mask and buffers) are bound above; the group counts
-        // cover the mask's `w`×`h`×`layers`.
+        // set (the declared G-buffer, atlas, output and buffers) are bound above; the group counts
+        // cover the output's `w`×`h`×`layers`.
         unsafe { d.cmd_dispatch(ctx.cmd, w.div_ceil(8), h.div_ceil(8), layers) };
         Ok(())
     });
-    mask
+    target
+}
+
+/// Layers of the mask for `light_count` lights: four lights per layer.
+fn mask_layers(light_count: u32) -> u32 {
+    light_count.div_ceil(4).max(1)
 }
 
 #[cfg(test)]
@@ -342,7 +440,11 @@ mod tests {
         ];
         let mut variants = vec![floor_variant()];
         for filter in ShadowFilter::all_variants() {
-            variants.extend(support.map(|s| variant(filter, BiasMode::Auto, s)));
+            let mask = ResolveOutput::Mask;
+            variants.extend(support.map(|s| variant(filter, BiasMode::Auto, s, false, mask)));
+            for output in [ResolveOutput::Mask, ResolveOutput::Direct] {
+                variants.push(variant(filter, BiasMode::Auto, support[2], true, output));
+            }
         }
         for v in variants {
             let defines: Vec<(&str, &str)> = v
@@ -362,6 +464,8 @@ mod tests {
             },
             BiasMode::Auto,
             Subgroups::default(),
+            false,
+            ResolveOutput::Mask,
         );
         assert!(no_votes
             .defines
