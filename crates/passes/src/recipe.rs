@@ -297,7 +297,7 @@ impl RecipeView {
                 .map(|light| RecipeView::Debug(DebugView::Visibility { light }));
         }
         match name {
-            "cascades" | "atlas" | "ao" | "bent-normals" => {
+            "cascades" | "atlas" | "ao" | "bent-normals" | "light-lists" => {
                 DebugView::from_name(name, 0).map(RecipeView::Debug)
             }
             _ => None,
