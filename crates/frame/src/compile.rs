@@ -300,6 +300,8 @@ impl<'a> Graph<'a> {
             output_roots,
             outputs,
             errors,
+            // Counters go to the timings, not the plan.
+            counters: _,
         } = self;
         if let Some(e) = errors.into_iter().next() {
             return Err(e);

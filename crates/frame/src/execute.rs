@@ -196,6 +196,7 @@ struct PendingTimings {
     passes: Vec<f64>,
     cpu_total_ms: f64,
     cpu: CpuPhases,
+    counters: Vec<(String, f64)>,
 }
 
 /// Queries memory requirements through the device, remembering answers.
@@ -393,6 +394,7 @@ impl Executor {
                 passes,
                 cpu_total_ms: pending.cpu_total_ms,
                 cpu: pending.cpu,
+                counters: pending.counters,
             });
             let excess = self
                 .history
@@ -421,9 +423,10 @@ impl Executor {
     /// semaphores of `sync` (swapchain acquire/present, a host's semaphores).
     pub fn execute_synced(
         &mut self,
-        graph: Graph<'_>,
+        mut graph: Graph<'_>,
         sync: &SubmitSync,
     ) -> Result<Submission, FrameError> {
+        let counters = std::mem::take(&mut graph.counters);
         let index = self.next_slot;
         if self.slots[index].timeline_value > self.gpu.completed_value()
             || self.slots[index].pending.is_some()
@@ -572,6 +575,7 @@ impl Executor {
             passes: timings,
             cpu_total_ms: ms(done - cpu_start),
             cpu,
+            counters,
         });
         slot.pass_names = self.plan_names.clone();
         self.plan_cache = Some(plan.into_cache(plan_key));

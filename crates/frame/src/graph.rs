@@ -98,6 +98,8 @@ pub struct Graph<'a> {
     /// Resources marked as outputs (their memory is never reused).
     pub(crate) outputs: Vec<ResourceId>,
     pub(crate) errors: Vec<GraphError>,
+    /// Values attached to the frame's timings ([`Graph::counter`]).
+    pub(crate) counters: Vec<(String, f64)>,
 }
 
 impl<'a> Graph<'a> {
@@ -109,7 +111,15 @@ impl<'a> Graph<'a> {
             output_roots: Vec::new(),
             outputs: Vec::new(),
             errors: Vec::new(),
+            counters: Vec::new(),
         }
+    }
+
+    /// Attaches a named value to this frame's timings (how many tiles it
+    /// drew, say): it appears in the profile's frames and as a counter
+    /// track in the Chrome trace. It does not change the graph's structure.
+    pub fn counter(&mut self, name: impl Into<String>, value: f64) {
+        self.counters.push((name.into(), value));
     }
 
     fn add_resource(

@@ -28,6 +28,9 @@ pub struct FrameTimings {
     pub cpu_total_ms: f64,
     /// Where that CPU time went.
     pub cpu: CpuPhases,
+    /// Values the frame's author attached to it ([`crate::Graph::counter`]),
+    /// e.g. how many shadow tiles it drew.
+    pub counters: Vec<(String, f64)>,
 }
 
 /// The executor's CPU time for one frame, by phase.
@@ -137,7 +140,8 @@ impl Profile {
     }
 
     /// A Chrome trace event file: one track for GPU pass times (from the
-    /// timestamps) and one for CPU recording times.
+    /// timestamps), one for CPU recording times, and a counter track per
+    /// frame counter, set at each frame's first pass.
     pub fn to_chrome_trace(&self) -> serde_json::Value {
         let mut events = Vec::new();
         let origin = self
@@ -148,6 +152,17 @@ impl Profile {
             .fold(f64::INFINITY, f64::min);
         let mut cpu_clock_us = 0.0;
         for f in &self.frames {
+            let frame_start = f
+                .passes
+                .iter()
+                .find_map(|p| p.gpu_start_ms)
+                .map_or(cpu_clock_us, |start| (start - origin) * 1e3);
+            for (name, value) in &f.counters {
+                events.push(serde_json::json!({
+                    "name": name, "cat": "counter", "ph": "C", "pid": 1,
+                    "ts": frame_start, "args": { name: value },
+                }));
+            }
             for p in &f.passes {
                 if let (Some(start), Some(ms)) = (p.gpu_start_ms, p.gpu_ms) {
                     events.push(serde_json::json!({
@@ -213,6 +228,7 @@ mod tests {
                 .collect(),
             cpu_total_ms: 0.5,
             cpu: CpuPhases::default(),
+            counters: vec![("tiles".into(), n as f64)],
         }
     }
 
@@ -237,6 +253,11 @@ mod tests {
         let events = trace["traceEvents"].as_array().unwrap();
         assert_eq!(events.iter().filter(|e| e["cat"] == "gpu").count(), 2);
         assert_eq!(events.iter().filter(|e| e["cat"] == "cpu").count(), 2);
+        let counter = events.iter().find(|e| e["ph"] == "C").unwrap();
+        assert_eq!(
+            (&counter["name"], &counter["args"]["tiles"]),
+            (&"tiles".into(), &0.0.into())
+        );
         assert_eq!(events[0]["ts"], 0.0);
     }
 }

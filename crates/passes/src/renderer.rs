@@ -5,10 +5,10 @@ use crate::ao::environment::f32_to_f16;
 use crate::ao::{self, Environment};
 use crate::capture::{capture_bytes, copy_to_host, decode, Capture, CaptureTarget, FrameCapture};
 pub use crate::frame_inputs::{FrameInputs, Samplers};
-use crate::gbuffer::{self, gbuffer, GeometryStats};
+use crate::gbuffer::{self, gbuffer, GBuffer, GeometryStats};
 use crate::gpu_scene::GpuScene;
 use crate::lighting::{self, lighting, LightingInputs};
-use crate::pipelines::PipelineSet;
+use crate::pipelines::{PipelineSet, ShaderVariant};
 use crate::scene::{Camera, Light, LightKind, Scene};
 use crate::settings::RenderSettings;
 use crate::shadow::{self, ShadowFrame, ShadowPlanner, ShadowStats};
@@ -116,6 +116,122 @@ fn gpu_lights(lights: &[Light]) -> Vec<GpuLight> {
         .collect()
 }
 
+/// What the shadow phase of a frame reads from the renderer.
+struct ShadowPhase<'a> {
+    scene: &'a GpuScene,
+    pipelines: &'a PipelineSet,
+    poisson: &'a Buffer,
+    slot: &'a SlotResources,
+    subgroups: shadow::resolve::Subgroups,
+    light_count: u32,
+}
+
+/// The shadow phase of a frame: the tiles that need drawing into `atlas`,
+/// then the resolve writing `output` into `inputs` (the mask or the summed
+/// direct light). Returns what the debug views read and the resolve
+/// variant bound; `None` when the slot has no shadow buffers.
+#[allow(clippy::too_many_arguments)]
+fn shadow_passes<'a>(
+    g: &mut Graph<'a>,
+    frame: &FrameInputs<'a>,
+    gbuf: &GBuffer,
+    phase: ShadowPhase<'a>,
+    shadows: ShadowFrame,
+    atlas: shadow::render::AtlasTarget,
+    settings: &RenderSettings,
+    output: shadow::resolve::ResolveOutput,
+    inputs: &mut LightingInputs,
+) -> Option<(crate::debug_view::ShadowDebugInputs, ShaderVariant)> {
+    let (views, lights) = (
+        phase.slot.shadow_views.as_ref()?,
+        phase.slot.shadow_lights.as_ref()?,
+    );
+    let import = |g: &mut Graph<'a>, name: &str, b: &Buffer, initial: Access| {
+        g.import_buffer(
+            name,
+            BufferDesc::new(b.size()),
+            ImportedBuffer {
+                raw: b.raw(),
+                initial: ResourceState::Access(initial),
+                final_state: None,
+            },
+        )
+    };
+    let views = import(g, "shadow.views", views, Access::HostWrite);
+    let lights = import(g, "shadow.lights", lights, Access::HostWrite);
+    let counters = import(
+        g,
+        "shadow.counters",
+        &phase.slot.shadow_counters,
+        Access::HostWrite,
+    );
+    let poisson = import(
+        g,
+        "shadow.poisson",
+        phase.poisson,
+        Access::ComputeStorageRead,
+    );
+    let floors = settings.measure_floors.then_some(shadows.atlas_size);
+    let atlas = shadow::render::render_atlas(
+        g,
+        frame,
+        phase.scene,
+        phase.pipelines,
+        atlas,
+        shadows.tiles,
+        floors,
+    );
+    let resolve_inputs = shadow::resolve::ResolveInputs {
+        atlas,
+        atlas_size: shadows.atlas_size,
+        views,
+        lights,
+        poisson,
+        counters,
+        light_count: phase.light_count,
+        filter: settings.shadows.filter,
+        filter_radius: settings.shadows.filter_radius,
+        bias: settings.shadows.bias.mode,
+        subgroups: phase.subgroups,
+        light_lists: inputs.light_lists,
+    };
+    let variant = shadow::resolve::variant(
+        resolve_inputs.filter,
+        resolve_inputs.bias,
+        resolve_inputs.subgroups,
+        resolve_inputs.light_lists.is_some(),
+        output,
+    );
+    match output {
+        shadow::resolve::ResolveOutput::Mask => {
+            inputs.shadow_mask = Some(shadow::resolve::resolve(
+                g,
+                frame,
+                gbuf,
+                resolve_inputs,
+                phase.pipelines,
+                settings.measure_floors,
+            ));
+        }
+        shadow::resolve::ResolveOutput::Direct => {
+            inputs.direct_light = Some(shadow::resolve::resolve_direct(
+                g,
+                frame,
+                gbuf,
+                resolve_inputs,
+                phase.pipelines,
+            ));
+        }
+    }
+    let debug = crate::debug_view::ShadowDebugInputs {
+        atlas,
+        views,
+        lights,
+        view_count: shadows.views.len() as u32,
+    };
+    Some((debug, variant))
+}
+
 /// Caller-supplied visibility (see [`Renderer::set_visibility_override`]).
 struct VisibilityOverride {
     size: (u32, u32),
@@ -136,6 +252,9 @@ struct SlotResources {
     /// frame wrote it.
     depth_range: Buffer,
     depth_range_written: bool,
+    /// Images replaced while earlier frames might still read them, dropped
+    /// when this slot comes round again.
+    retired: Vec<penumbra_device::Image>,
 }
 
 /// Writes `data` into a host-visible storage buffer of `slot`, growing it when needed.
@@ -175,6 +294,8 @@ pub struct Renderer {
     lights: Vec<GpuLight>,
     scene_lights: Vec<Light>,
     shadow_planner: Option<ShadowPlanner>,
+    /// The atlas kept across frames, whose unchanged tiles are not redrawn.
+    shadow_atlas: shadow::cache::PersistentAtlas,
     resolve_layout: Arc<PipelineLayout>,
     /// Visible (nearest, farthest) view distance from the latest finished
     /// depth reduction.
@@ -312,6 +433,7 @@ impl Renderer {
                     Memory::GpuToCpu,
                 )?,
                 depth_range_written: false,
+                retired: Vec::new(),
             });
         }
         let slots_len = slots.len();
@@ -327,6 +449,7 @@ impl Renderer {
             lights,
             scene_lights,
             shadow_planner: None,
+            shadow_atlas: shadow::cache::PersistentAtlas::default(),
             resolve_layout,
             visible_range: None,
             poisson,
@@ -399,6 +522,24 @@ impl Renderer {
         target: Option<&crate::target::ExternalTarget>,
         sync: &SubmitSync,
     ) -> Result<Submission, PassesError> {
+        let result = self.record_frame(camera, settings, captures, target, sync);
+        if result.is_err() {
+            // Whether the failed frame drew its tiles is unknown.
+            self.shadow_atlas.invalidate();
+        }
+        result
+    }
+
+    /// The body of [`Self::render_frame`]: plans, builds the frame graph
+    /// phase by phase, and submits it.
+    fn record_frame(
+        &mut self,
+        camera: &Camera,
+        settings: &RenderSettings,
+        captures: &[CaptureTarget],
+        target: Option<&crate::target::ExternalTarget>,
+        sync: &SubmitSync,
+    ) -> Result<Submission, PassesError> {
         if let Some(t) = target {
             crate::target::ensure_pipeline(&mut self.pipelines, &self.gpu, t)?;
         }
@@ -410,6 +551,8 @@ impl Renderer {
         let slot_index = self.executor.begin_frame()?;
         let slot = &mut self.slots[slot_index];
         slot.arena.get_mut().reset()?;
+        // Every frame before this slot's previous one has finished too.
+        slot.retired.clear();
         slot.shadow_counters.write(0, &[0; 8])?;
         // This slot's previous frame has finished: its depth range is the
         // freshest the CPU can read without waiting.
@@ -447,11 +590,22 @@ impl Renderer {
             .visibility_override
             .as_ref()
             .is_some_and(|o| o.size == (w, h) && o.shadow_mask.is_some());
-        let shadow_frame = if overridden {
+        let mut shadow_frame = if overridden {
             None
         } else {
             self.plan_shadows(camera, settings, slot_index)?
         };
+        // Floors time every tile, so they are drawn afresh.
+        let cache_tiles = settings.shadows.cache_tiles && !settings.measure_floors;
+        if let Some(shadows) = shadow_frame.as_mut().filter(|_| cache_tiles) {
+            self.shadow_atlas.ensure(
+                &self.gpu,
+                shadows.atlas_size,
+                &mut self.slots[slot_index].retired,
+            )?;
+            shadows.skip_cached_tiles(&mut self.shadow_atlas.tiles);
+            self.shadow_stats = shadows.stats.clone();
+        }
         // The ambient visibility a capture reads: the override's or this
         // frame's AO value.
         let ambient_format = if self
@@ -541,54 +695,23 @@ impl Renderer {
             ..LightingInputs::default()
         };
         let mut shadow_debug = None;
-        if let (Some(shadows), Some(views), Some(lights)) =
-            (shadow_frame, &slot.shadow_views, &slot.shadow_lights)
-        {
-            let import = |g: &mut Graph<'_>, name: &str, b: &Buffer| {
-                g.import_buffer(
-                    name,
-                    BufferDesc::new(b.size()),
-                    ImportedBuffer {
-                        raw: b.raw(),
-                        initial: ResourceState::Access(Access::HostWrite),
-                        final_state: None,
-                    },
-                )
+        if let Some(shadows) = &shadow_frame {
+            g.counter("shadow.tiles_rendered", shadows.stats.tiles_rendered as f64);
+            g.counter("shadow.tiles_reused", shadows.stats.tiles_reused as f64);
+        }
+        if let Some(shadows) = shadow_frame {
+            let atlas = if cache_tiles {
+                self.shadow_atlas.import(&mut g)
+            } else {
+                Some(shadow::render::AtlasTarget::Transient(shadows.atlas_size))
             };
-            let views = import(&mut g, "shadow.views", views);
-            let lights = import(&mut g, "shadow.lights", lights);
-            let counters = import(&mut g, "shadow.counters", &slot.shadow_counters);
-            let poisson = g.import_buffer(
-                "shadow.poisson",
-                BufferDesc::new(self.poisson.size()),
-                ImportedBuffer {
-                    raw: self.poisson.raw(),
-                    initial: ResourceState::Access(Access::ComputeStorageRead),
-                    final_state: None,
-                },
-            );
-            let atlas = shadow::render::render_atlas(
-                &mut g,
-                &frame,
-                &self.scene,
-                &self.pipelines,
-                shadows.atlas_size,
-                shadows.tiles,
-                settings.measure_floors,
-            );
-            let resolve_inputs = shadow::resolve::ResolveInputs {
-                atlas,
-                atlas_size: shadows.atlas_size,
-                views,
-                lights,
-                poisson,
-                counters,
-                light_count: self.lights.len() as u32,
-                filter: settings.shadows.filter,
-                filter_radius: settings.shadows.filter_radius,
-                bias: settings.shadows.bias.mode,
+            let phase = ShadowPhase {
+                scene: &self.scene,
+                pipelines: &self.pipelines,
+                poisson: &self.poisson,
+                slot,
                 subgroups: shadow::resolve::Subgroups::of(&self.gpu),
-                light_lists: inputs.light_lists,
+                light_count: self.lights.len() as u32,
             };
             // The mask is kept for whoever reads it (captures, debug views,
             // the benchmark); otherwise the resolve sums the direct light
@@ -596,42 +719,27 @@ impl Renderer {
             let mask_wanted = captures.contains(&CaptureTarget::ShadowMask)
                 || settings.debug_view.is_some()
                 || settings.measure_floors;
-            let output = if mask_wanted {
-                shadow::resolve::ResolveOutput::Mask
-            } else {
-                shadow::resolve::ResolveOutput::Direct
-            };
-            self.resolve_variant = Some(shadow::resolve::variant(
-                resolve_inputs.filter,
-                resolve_inputs.bias,
-                resolve_inputs.subgroups,
-                resolve_inputs.light_lists.is_some(),
-                output,
-            ));
-            if mask_wanted {
-                inputs.shadow_mask = Some(shadow::resolve::resolve(
+            if let Some(atlas) = atlas {
+                let output = if mask_wanted {
+                    shadow::resolve::ResolveOutput::Mask
+                } else {
+                    shadow::resolve::ResolveOutput::Direct
+                };
+                if let Some((debug, variant)) = shadow_passes(
                     &mut g,
                     &frame,
                     &gbuf,
-                    resolve_inputs,
-                    &self.pipelines,
-                    settings.measure_floors,
-                ));
-            } else {
-                inputs.direct_light = Some(shadow::resolve::resolve_direct(
-                    &mut g,
-                    &frame,
-                    &gbuf,
-                    resolve_inputs,
-                    &self.pipelines,
-                ));
+                    phase,
+                    shadows,
+                    atlas,
+                    settings,
+                    output,
+                    &mut inputs,
+                ) {
+                    shadow_debug = Some(debug);
+                    self.resolve_variant = Some(variant);
+                }
             }
-            shadow_debug = Some(crate::debug_view::ShadowDebugInputs {
-                atlas,
-                views,
-                lights,
-                view_count: shadows.views.len() as u32,
-            });
         }
         ao::ambient(
             &mut g,
@@ -794,7 +902,7 @@ impl Renderer {
             shadows,
         );
         self.shadow_stats = frame.stats.clone();
-        if frame.tiles.is_empty() {
+        if frame.views.is_empty() {
             return Ok(None);
         }
         let slot = &mut self.slots[slot_index];
@@ -947,6 +1055,7 @@ impl Renderer {
     /// another.
     pub fn reset_shadow_history(&mut self) {
         self.shadow_planner = None;
+        self.shadow_atlas.invalidate();
     }
 
     /// What the shadow planner decided for the last frame.

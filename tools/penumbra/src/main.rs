@@ -274,6 +274,11 @@ struct RenderArgs {
     /// the lists are measured against).
     #[arg(long)]
     no_light_lists: bool,
+    /// Draw every shadow tile every frame instead of keeping the atlas and
+    /// redrawing only the tiles whose content changed (the same image:
+    /// the baseline the cache is measured against).
+    #[arg(long)]
+    no_shadow_cache: bool,
     #[command(flatten)]
     ao: AoArgs,
     /// Exposure (radiance multiplier before the tone curve).
@@ -306,7 +311,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 36] = [
+const RECIPE_CONFLICTS: [&str; 37] = [
     "scene",
     "camera",
     "size",
@@ -323,6 +328,7 @@ const RECIPE_CONFLICTS: [&str; 36] = [
     "depth_range_fit",
     "atlas_size",
     "no_light_lists",
+    "no_shadow_cache",
     "ao",
     "ao_samples",
     "ao_slices",
@@ -509,6 +515,7 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
         FitArg::Tight => CascadeFit::Tight,
     };
     s.atlas_size = args.atlas_size;
+    s.cache_tiles = !args.no_shadow_cache;
     s
 }
 

@@ -6,11 +6,14 @@
 //! receiver are skipped, lights whose influence misses the view get none) —
 //! asks the [`atlas`] planner for a tile per view sized by its importance on
 //! screen, fits the views ([`views`]) to their tiles and culls casters per
-//! tile. The frame graph then gets one depth pass per tile ([`render`]) and a
-//! screen-space resolve ([`resolve`]) whose mask the lighting pass reads.
+//! tile. The frame graph then gets one depth pass per tile ([`render`]) —
+//! only for tiles whose content changed, when the atlas is kept across
+//! frames ([`cache`]) — and a screen-space resolve ([`resolve`]) whose mask
+//! or summed direct light the lighting pass reads.
 //! Nothing runs when shadows are off or no light needs a map.
 
 pub mod atlas;
+pub mod cache;
 pub mod depth_range;
 pub mod render;
 pub mod resolve;
@@ -81,6 +84,9 @@ pub struct TileStats {
     pub draws: usize,
     /// Triangles drawn into the tile.
     pub triangles: u64,
+    /// Whether the tile was rendered this frame (`false`: the persistent
+    /// atlas already held it, see [`cache`]).
+    pub rendered: bool,
     /// The view's world → clip matrix (column-major), so benchmarks can count
     /// the triangles that really intersect the tile's frustum.
     pub view_proj: [f32; 16],
@@ -102,6 +108,10 @@ pub struct ShadowStats {
     pub dropped: usize,
     /// View distances the cascades were split over (near, far), if any.
     pub cascade_range: Option<[f32; 2]>,
+    /// Tiles rendered this frame.
+    pub tiles_rendered: usize,
+    /// Tiles the persistent atlas already held, not rendered ([`cache`]).
+    pub tiles_reused: usize,
     /// Every tile.
     pub tiles: Vec<TileStats>,
 }
@@ -119,6 +129,21 @@ pub struct ShadowFrame {
     pub lights: Vec<GpuShadowLight>,
     /// Stats.
     pub stats: ShadowStats,
+}
+
+impl ShadowFrame {
+    /// Keeps only the tiles that `cache` says must be rendered into the
+    /// persistent atlas this frame; the stats say which were reused.
+    pub fn skip_cached_tiles(&mut self, cache: &mut cache::TileCache) {
+        let render = cache.plan(self.atlas_size, &self.tiles);
+        for (stats, &rendered) in self.stats.tiles.iter_mut().zip(&render) {
+            stats.rendered = rendered;
+        }
+        let mut keep = render.iter();
+        self.tiles.retain(|_| keep.next().copied().unwrap_or(true));
+        self.stats.tiles_rendered = self.tiles.len();
+        self.stats.tiles_reused = render.len() - self.tiles.len();
+    }
 }
 
 /// Plans shadow views and atlas tiles frame after frame (keeping the
@@ -563,6 +588,7 @@ impl ShadowPlanner {
                 draws: draws.len(),
                 triangles,
                 view_proj: view.view_proj.to_cols_array(),
+                rendered: true,
             });
             frame.tiles.push(TileRender {
                 name,
@@ -577,6 +603,7 @@ impl ShadowPlanner {
         frame.stats.occupancy = plan.occupancy;
         frame.stats.scaled_down = plan.scaled_down;
         frame.stats.dropped = plan.dropped.len();
+        frame.stats.tiles_rendered = frame.tiles.len();
         frame
     }
 }

@@ -1,7 +1,8 @@
 //! Shadow depth passes: one graph pass per shadow view, each drawing the
 //! casters that survive culling into its atlas tile (shaders/shadow_depth.glsl).
-//! The first tile clears; later tiles load the atlas and clear only their
-//! own render area, so tiles never disturb each other.
+//! Each tile clears and draws only its own render area, so tiles never
+//! disturb each other, and in a persistent atlas ([`super::cache`]) the
+//! tiles not rendered this frame keep their contents.
 
 use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::attachment;
@@ -92,21 +93,48 @@ fn depth_desc<'a>(vs: &'a [u32], fs: Option<&'a [u32]>) -> GraphicsDesc<'a> {
     }
 }
 
+/// Where the tiles are drawn.
+#[derive(Debug, Clone, Copy)]
+pub enum AtlasTarget {
+    /// A transient atlas of this side, created for the frame: the first
+    /// tile discards its earlier contents.
+    Transient(u32),
+    /// A persistent atlas ([`super::cache`]): every tile keeps the texels
+    /// outside its own rectangle, so tiles not rendered this frame stay.
+    /// A `fresh` one (new, or its contents lost) is cleared whole first, so
+    /// the texels between tiles hold a defined depth.
+    Persistent {
+        /// The imported atlas.
+        atlas: Handle<Image>,
+        /// Whether its contents are undefined.
+        fresh: bool,
+    },
+}
+
 /// Adds one pass per tile and returns the atlas. With `floors`, each tile
 /// pass is followed by its floor: the same draws into the same tile of a
-/// second atlas with an empty fragment stage (benchmark only).
+/// second, transient atlas with an empty fragment stage (benchmark only).
 pub fn render_atlas<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
     scene: &'a GpuScene,
     pipelines: &'a PipelineSet,
-    atlas_size: u32,
+    target: AtlasTarget,
     tiles: Vec<TileRender>,
-    floors: bool,
+    floors: Option<u32>,
 ) -> Handle<Image> {
-    let desc = ImageDesc::d2(ATLAS_FORMAT, atlas_size, atlas_size);
-    let mut atlas = g.create_image("shadow.atlas", desc);
-    let mut floor_atlas = floors.then(|| g.create_image("shadow.floor-atlas", desc));
+    let transient = |g: &mut Graph<'a>, name: &str, size: u32| {
+        g.create_image(name, ImageDesc::d2(ATLAS_FORMAT, size, size))
+    };
+    let (mut atlas, discard) = match target {
+        AtlasTarget::Transient(size) => (transient(g, "shadow.atlas", size), true),
+        AtlasTarget::Persistent {
+            atlas,
+            fresh: false,
+        } => (atlas, false),
+        AtlasTarget::Persistent { atlas, fresh: true } => (clear_pass(g, atlas), false),
+    };
+    let mut floor_atlas = floors.map(|size| transient(g, "shadow.floor-atlas", size));
     for (i, tile) in tiles.into_iter().enumerate() {
         if let Some(floor) = floor_atlas.as_mut() {
             let name = format!("{}.floor", tile.name);
@@ -126,7 +154,7 @@ pub fn render_atlas<'a>(
             g,
             tile.name.clone(),
             atlas,
-            i == 0,
+            discard && i == 0,
             variant(),
             frame,
             scene,
@@ -140,14 +168,54 @@ pub fn render_atlas<'a>(
     atlas
 }
 
-/// One tile's depth pass. The first tile of an atlas clears it; later tiles
-/// keep the earlier tiles' texels and clear only their own render area.
+/// Clears the whole atlas to the far depth.
+fn clear_pass(g: &mut Graph<'_>, atlas: Handle<Image>) -> Handle<Image> {
+    let mut pass = g.add_pass("shadow.atlas.clear");
+    let target = pass.write(atlas, Access::DepthAttachmentWrite);
+    pass.record(move |ctx| {
+        let extent = ctx.extent(target)?;
+        let depth = attachment(
+            ctx.image_view(target, None)?,
+            ctx.layout(target)?,
+            vk::ClearValue {
+                depth_stencil: vk::ClearDepthStencilValue {
+                    depth: 1.0,
+                    stencil: 0,
+                },
+            },
+        );
+        let area = vk::Rect2D {
+            offset: vk::Offset2D { x: 0, y: 0 },
+            extent,
+        };
+        // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
+        // pass, and the executor's barriers put the atlas, this pass's declared write, in
+        // `ctx.layout(target)`; the render area is the whole image; `depth` outlives the call; no
+        // other rendering is active in the command buffer, and the rendering ends right away.
+        unsafe {
+            ctx.device.cmd_begin_rendering(
+                ctx.cmd,
+                &vk::RenderingInfo::default()
+                    .render_area(area)
+                    .layer_count(1)
+                    .depth_attachment(&depth),
+            );
+            ctx.device.cmd_end_rendering(ctx.cmd);
+        }
+        Ok(())
+    });
+    target
+}
+
+/// One tile's depth pass: it clears and draws only its own render area.
+/// With `discard` (the first tile of a transient atlas) the rest of the
+/// atlas need not be kept; otherwise the other tiles' texels stay.
 #[allow(clippy::too_many_arguments)]
 fn tile_pass<'a>(
     g: &mut Graph<'a>,
     name: String,
     atlas: Handle<Image>,
-    first: bool,
+    discard: bool,
     variant: ShaderVariant,
     frame: &FrameInputs<'a>,
     scene: &'a GpuScene,
@@ -155,7 +223,7 @@ fn tile_pass<'a>(
     tile: TileRender,
 ) -> Handle<Image> {
     let mut pass = g.add_pass(name);
-    let access = if first {
+    let access = if discard {
         Access::DepthAttachmentWrite
     } else {
         Access::DepthAttachmentReadWrite

@@ -305,6 +305,15 @@ pub struct ShadowSettings {
     pub cascades: CascadeSettings,
     /// Depth bias.
     pub bias: BiasSettings,
+    /// Keep the atlas across frames and re-render a tile only when its
+    /// content changes ([`super::cache`]). Off re-renders every tile every
+    /// frame (the benchmark's way of timing them; floors imply it).
+    #[serde(default = "cache_tiles_default")]
+    pub cache_tiles: bool,
+}
+
+fn cache_tiles_default() -> bool {
+    true
 }
 
 impl Default for ShadowSettings {
@@ -319,6 +328,7 @@ impl Default for ShadowSettings {
             near_far_ratio: None,
             cascades: CascadeSettings::default(),
             bias: BiasSettings::default(),
+            cache_tiles: true,
         }
     }
 }

@@ -1,0 +1,160 @@
+//! Cached shadow tiles (issue 18): the atlas persists across frames and a
+//! tile is drawn only when its content changes. Every frame must look
+//! exactly like one rendered without the cache, while static frames draw
+//! nothing and a camera move redraws only the cascades that follow it.
+
+use glam::Vec3;
+use penumbra_passes::scene::{Camera, Scene};
+use penumbra_passes::shadow::{BiasMode, ShadowFilter, ShadowStats};
+use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
+use penumbra_tests::{assert_no_validation_messages, validated_gpu};
+
+fn settings(width: u32, height: u32, cache_tiles: bool) -> RenderSettings {
+    let mut s = RenderSettings {
+        width,
+        height,
+        ..RenderSettings::default()
+    };
+    s.shadows.filter = ShadowFilter::Pcss {
+        blocker_taps: 16,
+        filter_taps: 16,
+        adaptive: false,
+    };
+    s.shadows.cache_tiles = cache_tiles;
+    s
+}
+
+/// Renders one frame and returns its display and shadow stats.
+fn frame(
+    renderer: &mut Renderer,
+    camera: &Camera,
+    settings: &RenderSettings,
+) -> (FrameCapture, ShadowStats) {
+    let capture = renderer
+        .capture_frame(camera, settings, &[CaptureTarget::Display])
+        .unwrap();
+    (capture, renderer.shadow_stats().clone())
+}
+
+/// The display of `camera` from a renderer without a cache.
+fn uncached(scene: &Scene, camera: &Camera, settings: &RenderSettings) -> FrameCapture {
+    let gpu = validated_gpu();
+    let mut renderer = Renderer::new(&gpu, scene).unwrap();
+    let mut s = settings.clone();
+    s.shadows.cache_tiles = false;
+    let capture = frame(&mut renderer, camera, &s).0;
+    assert_no_validation_messages(&gpu);
+    capture
+}
+
+fn assert_same_display(a: &FrameCapture, b: &FrameCapture, what: &str) {
+    let (a, b) = (a.display.as_ref().unwrap(), b.display.as_ref().unwrap());
+    let largest = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+    assert!(
+        largest <= 1,
+        "{what}: the cached frame differs from an uncached one by {largest}"
+    );
+}
+
+fn rendered_names(stats: &ShadowStats) -> Vec<&str> {
+    stats
+        .tiles
+        .iter()
+        .filter(|t| t.rendered)
+        .map(|t| t.name.as_str())
+        .collect()
+}
+
+/// `street` has 20 spot lamps and a sun with 4 cascades: frame 1 draws all
+/// 24 tiles, a second frame from the same camera draws none, and a camera
+/// step down the street redraws the cascades only.
+#[test]
+fn static_frames_draw_nothing_and_camera_moves_only_cascades() {
+    let gpu = validated_gpu();
+    let scene = Scene::builtin("street").unwrap();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let s = settings(256, 144, true);
+    let camera = scene.cameras[0].clone();
+    let (_, first) = frame(&mut renderer, &camera, &s);
+    let views = first.tiles.len();
+    assert_eq!((first.tiles_rendered, first.tiles_reused), (views, 0));
+    assert!(views >= 20, "street has {views} shadow views");
+
+    let (still, second) = frame(&mut renderer, &camera, &s);
+    assert_eq!(
+        (second.tiles_rendered, second.tiles_reused),
+        (0, views),
+        "{:?}",
+        rendered_names(&second)
+    );
+    assert_same_display(&still, &uncached(&scene, &camera, &s), "static camera");
+
+    let mut moved = camera.clone();
+    moved.position += Vec3::new(0.0, 0.0, 0.5);
+    let (stepped, third) = frame(&mut renderer, &moved, &s);
+    let redrawn = rendered_names(&third);
+    assert!(
+        !redrawn.is_empty() && redrawn.iter().all(|n| n.contains("cascade")),
+        "a camera step redrew {redrawn:?}"
+    );
+    assert_eq!(third.tiles_reused, views - redrawn.len());
+    assert_same_display(&stepped, &uncached(&scene, &moved, &s), "moved camera");
+    assert_no_validation_messages(&gpu);
+}
+
+/// Whatever changes a tile's depth redraws it: the hardware slope bias
+/// (part of every tile's pass) and, on a point light, the filter (PCSS
+/// widens the cube faces by its kernel reach). The images still match
+/// uncached ones.
+#[test]
+fn settings_that_change_tile_content_redraw_it() {
+    let gpu = validated_gpu();
+    let scene = Scene::builtin("room").unwrap();
+    let camera = scene.cameras[0].clone();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let mut s = settings(192, 128, true);
+    s.shadows.filter = ShadowFilter::Hw2x2;
+    let pcss = settings(192, 128, true).shadows.filter;
+    frame(&mut renderer, &camera, &s);
+    let (_, again) = frame(&mut renderer, &camera, &s);
+    assert_eq!(again.tiles_rendered, 0);
+
+    s.shadows.filter = pcss;
+    let (wider, widened) = frame(&mut renderer, &camera, &s);
+    assert!(widened.tiles.iter().all(|t| t.rendered), "{widened:?}");
+    assert_same_display(&wider, &uncached(&scene, &camera, &s), "pcss faces");
+
+    s.shadows.bias.mode = BiasMode::SlopeScaled;
+    let (sloped, biased) = frame(&mut renderer, &camera, &s);
+    assert!(biased.tiles.iter().all(|t| t.rendered), "{biased:?}");
+    assert_same_display(&sloped, &uncached(&scene, &camera, &s), "slope bias");
+    assert_no_validation_messages(&gpu);
+}
+
+/// A new frame size changes the tiles' sizes and the atlas side: the
+/// atlas is replaced (the old one kept until the frames reading it are
+/// done) and every frame still matches an uncached one.
+#[test]
+fn resizing_replaces_the_atlas_safely() {
+    let gpu = validated_gpu();
+    let scene = Scene::builtin("street").unwrap();
+    let camera = scene.cameras[1].clone();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let mut sizes = Vec::new();
+    for (w, h) in [(128, 72), (512, 288), (128, 72), (128, 72)] {
+        let s = settings(w, h, true);
+        let (capture, stats) = frame(&mut renderer, &camera, &s);
+        sizes.push(stats.atlas_size);
+        assert_same_display(
+            &capture,
+            &uncached(&scene, &camera, &s),
+            &format!("{w}x{h}"),
+        );
+    }
+    assert_ne!(
+        sizes[0], sizes[1],
+        "the atlas should change size: {sizes:?}"
+    );
+    renderer.finish().unwrap();
+    assert_no_validation_messages(&gpu);
+}
