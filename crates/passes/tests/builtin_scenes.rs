@@ -170,3 +170,22 @@ fn names_and_paths() {
     let from_path = Scene::from_name_or_path(&path).unwrap();
     assert_eq!(from_path.lights.len(), builtin("room").lights.len());
 }
+
+#[test]
+fn plaza_has_256_local_lights_and_no_sun() {
+    let scene = builtin("plaza");
+    assert_eq!(scene.lights.len(), 256);
+    assert_eq!(count(&scene, is_spot), 192);
+    assert_eq!(count(&scene, is_point), 64);
+    assert_eq!(count(&scene, is_sun), 0);
+    // Every light has a finite range: each pixel sees only a few of them.
+    for light in &scene.lights {
+        match light.kind {
+            LightKind::Spot { range, .. } | LightKind::Point { range, .. } => {
+                assert!(range.is_some_and(|r| r <= 6.0), "{light:?}");
+            }
+            LightKind::Directional { .. } => unreachable!(),
+        }
+    }
+    assert_eq!(scene.cameras.len(), 2);
+}

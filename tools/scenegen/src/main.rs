@@ -3,7 +3,7 @@
 //! files in the repository can be checked against a fresh generation.
 //!
 //! Usage: `cargo run -p penumbra-scenegen [-- [--out DIR] [NAME...]]`, where
-//! NAME is one of `bench room street crevices demo sky` (default: all).
+//! NAME is one of `bench room street crevices demo plaza sky` (default: all).
 
 // Every unsafe block says why it is sound (issue 15); keep it that way.
 #![warn(clippy::undocumented_unsafe_blocks)]
@@ -19,7 +19,9 @@ use anyhow::{bail, Context};
 use clap::Parser;
 
 /// Everything this tool writes, by name.
-const OUTPUTS: &[&str] = &["bench", "room", "street", "crevices", "demo", "sky"];
+const OUTPUTS: &[&str] = &[
+    "bench", "room", "street", "crevices", "demo", "plaza", "sky",
+];
 
 #[derive(Parser)]
 #[command(about = "Writes Penumbra's generated scenes and sky map")]
@@ -27,7 +29,7 @@ struct Args {
     /// Output directory (default: the workspace's assets/).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// What to write: bench, room, street, crevices, demo, sky (default: all).
+    /// What to write: bench, room, street, crevices, demo, plaza, sky (default: all).
     names: Vec<String>,
 }
 
@@ -38,6 +40,7 @@ fn generate(name: &str) -> anyhow::Result<(String, Vec<u8>)> {
         "street" => scenes::street(),
         "crevices" => scenes::crevices(),
         "demo" => scenes::demo(),
+        "plaza" => scenes::plaza(),
         "sky" => {
             let toward_sun = -scenes::sun_travel(scenes::MAIN_SUN.0, scenes::MAIN_SUN.1);
             return Ok(("sky.hdr".to_owned(), sky::sky_hdr(toward_sun.to_array())?));

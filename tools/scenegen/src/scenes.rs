@@ -632,3 +632,78 @@ pub fn demo() -> Vec<u8> {
     b.camera("main", v(6.0, 4.5, 7.0), v(0.0, 0.6, 0.0), 0.75, 60.0);
     b.finish("demo")
 }
+
+/// Lights in each direction of `plaza`'s grid (16 × 16 = 256 lights).
+const PLAZA_GRID: usize = 16;
+/// Spacing of `plaza`'s lights, meters.
+const PLAZA_SPACING: f32 = 4.5;
+
+/// Many lights, each reaching a small part of the view: 256 shadowed local
+/// lights (three spots to every point light) over a square of low posts,
+/// for the light-count scaling chart (issue 18).
+pub fn plaza() -> Vec<u8> {
+    let mut b = Builder::default();
+    let paving = b.material("paving", [0.5, 0.48, 0.45]);
+    let stone = b.material("stone", [0.62, 0.6, 0.55]);
+    let bronze = b.material("bronze", [0.45, 0.3, 0.15]);
+    let warm = [1.0, 0.85, 0.65];
+    let cool = [0.7, 0.8, 1.0];
+    let half = (PLAZA_GRID as f32 - 1.0) * 0.5 * PLAZA_SPACING;
+    ground(&mut b, paving, 2.0 * half + 12.0, 2.0 * half + 12.0);
+    for row in 0..PLAZA_GRID {
+        for col in 0..PLAZA_GRID {
+            let (x, z) = (
+                col as f32 * PLAZA_SPACING - half,
+                row as f32 * PLAZA_SPACING - half,
+            );
+            let name = format!("cell {row} {col}");
+            // A post beside each light, off its axis so its shadow falls on
+            // the paving, and a low block across the cell.
+            pillar(
+                &mut b,
+                &format!("{name} post"),
+                bronze,
+                v(x + 0.8, 0.0, z + 0.5),
+                0.12,
+                1.6,
+            );
+            block(
+                &mut b,
+                &format!("{name} block"),
+                stone,
+                v(x - 0.9, 0.0, z - 0.7),
+                v(1.2, 0.45, 0.5),
+                (row * PLAZA_GRID + col) as f32 * 0.37,
+            );
+            if (row + col) % 4 == 0 {
+                b.point(&name, v(x, 2.2, z), cool, 6.0, 4.5, 0.05);
+            } else {
+                b.spot(
+                    &name,
+                    v(x, 3.2, z),
+                    Vec3::NEG_Y,
+                    warm,
+                    18.0,
+                    6.0,
+                    (0.45, 0.75),
+                    0.06,
+                );
+            }
+        }
+    }
+    b.camera(
+        "overview",
+        v(0.0, 14.0, -half - 14.0),
+        v(0.0, 0.0, -4.0),
+        0.8,
+        200.0,
+    );
+    b.camera(
+        "walk",
+        v(0.0, 1.7, -half - 2.0),
+        v(0.0, 1.0, 0.0),
+        0.9,
+        200.0,
+    );
+    b.finish("plaza")
+}

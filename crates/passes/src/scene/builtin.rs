@@ -9,7 +9,7 @@ macro_rules! asset {
 }
 
 /// Names accepted by [`Scene::builtin`](super::Scene::builtin).
-pub const BUILTIN_SCENES: &[&str] = &["bench", "room", "street", "crevices", "demo"];
+pub const BUILTIN_SCENES: &[&str] = &["bench", "room", "street", "crevices", "demo", "plaza"];
 
 /// The GLB bytes of a built-in scene, or `None` for an unknown name.
 pub fn builtin_scene_bytes(name: &str) -> Option<&'static [u8]> {
@@ -19,6 +19,7 @@ pub fn builtin_scene_bytes(name: &str) -> Option<&'static [u8]> {
         "street" => asset!("street.glb"),
         "crevices" => asset!("crevices.glb"),
         "demo" => asset!("demo.glb"),
+        "plaza" => asset!("plaza.glb"),
         _ => return None,
     };
     Some(bytes)

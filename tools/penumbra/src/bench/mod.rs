@@ -24,6 +24,7 @@ pub mod charts;
 pub mod images;
 pub mod measure;
 pub mod report;
+pub mod scaling;
 pub mod sweeps;
 pub mod variants;
 
@@ -84,6 +85,19 @@ pub struct BenchArgs {
     /// reference's as 16-bit grey PNG, with a view.json of camera, lights and files, into DIR.
     #[arg(long, value_name = "DIR")]
     pub images: Option<PathBuf>,
+    /// Run a scaling study instead of the variants: `lights` times `plaza`
+    /// with 1, 4, 16, 64 and 256 lights, with and without light lists and
+    /// cached tiles, camera still and moving (--size, --frames), into
+    /// --out as scaling-lights.{csv,md,png}.
+    #[arg(long, value_enum)]
+    pub scaling: Option<Scaling>,
+}
+
+/// The scaling studies of `--scaling`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scaling {
+    /// Cost against the number of lights ([`scaling::lights`]).
+    Lights,
 }
 
 fn check(args: &BenchArgs) -> Result<()> {
@@ -152,6 +166,19 @@ pub fn run(
     progress: &crate::progress::Progress,
 ) -> Result<()> {
     check(args)?;
+    if let Some(Scaling::Lights) = args.scaling {
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("creating {}", args.out.display()))?;
+        let gpu = Gpu::new(options).context("creating the Vulkan device")?;
+        scaling::lights(&gpu, &args.out, args.size, args.frames)?;
+        if progress.mode() != crate::progress::Mode::Quiet {
+            eprintln!(
+                "penumbra: wrote {}",
+                args.out.join("scaling-lights.md").display()
+            );
+        }
+        return Ok(());
+    }
     let variant_options = variants::Options {
         size: args.size,
         light_radius_scale: args.light_radius_scale,
