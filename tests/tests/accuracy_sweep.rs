@@ -9,6 +9,8 @@
 //!   below 0.9, and no 8-pixel border band worse than the interior by more
 //!   than 0.01.
 //!
+//! `plaza` (256 lamps) is swept too, its lights judged like any other.
+//!
 //! A few views do not meet a limit yet. Each is listed in [`KNOWN_GAPS`]
 //! with the level it measures today (plus a margin for another machine's
 //! rounding) as its ceiling, so the gap can only shrink; the test says when
@@ -45,7 +47,8 @@ enum Metric {
 struct Gap {
     scene: &'static str,
     camera: usize,
-    /// The light's name, or "AO".
+    /// The light's name, "AO", or "*": every light of the view (a scene
+    /// whose lights all share one cause).
     subject: &'static str,
     metric: Metric,
     /// Today's level plus a margin for another machine's rounding.
@@ -86,6 +89,16 @@ const KNOWN_GAPS: &[Gap] = &[
     gap("crevices", 1, "AO", Metric::AoBand, 0.042),
     gap("room", 0, "AO", Metric::AoBand, 0.21),
     gap("room", 1, "AO", Metric::AoBand, 0.2),
+    // `plaza`'s 256 lamps each light a few hundred to 2,400 pixels of a
+    // 320x180 view, so their tiles are small (sized by that footprint) and
+    // the thin shadows of the posts are a few pixels wide: edge pixels are
+    // a large share of each light's receivers (worst lamp per camera).
+    gap("plaza", 0, "*", Metric::Hard, 0.017),
+    gap("plaza", 0, "*", Metric::Pcss, 0.022),
+    gap("plaza", 1, "*", Metric::Hard, 0.021),
+    gap("plaza", 1, "*", Metric::Pcss, 0.015),
+    gap("plaza", 0, "AO", Metric::AoSigned, 0.21),
+    gap("plaza", 1, "AO", Metric::AoSigned, 0.165),
 ];
 
 const fn gap(
@@ -104,13 +117,17 @@ const fn gap(
     }
 }
 
-fn ceiling(scene: &str, camera: usize, subject: &str, metric: Metric) -> Option<f64> {
-    KNOWN_GAPS
-        .iter()
-        .find(|g| {
-            g.scene == scene && g.camera == camera && g.subject == subject && g.metric == metric
+/// The known gap of a view's subject: its own entry, else its scene's
+/// entry for every light (`*`, whose `bool` is true: not closed by one light).
+fn ceiling(scene: &str, camera: usize, subject: &str, metric: Metric) -> Option<(f64, bool)> {
+    let of = |name: &str| {
+        KNOWN_GAPS.iter().find(|g| {
+            g.scene == scene && g.camera == camera && g.subject == name && g.metric == metric
         })
-        .map(|g| g.ceiling)
+    };
+    of(subject)
+        .map(|g| (g.ceiling, false))
+        .or_else(|| (subject != "AO").then(|| of("*").map(|g| (g.ceiling, true)))?)
 }
 
 /// Judges one value: `Err` when it exceeds its limit (or its known gap's
@@ -128,10 +145,10 @@ fn judge(
         view.scene, view.camera
     );
     match ceiling(&view.scene, view.camera, subject, metric) {
-        Some(c) if value > c => failures.push(format!(
+        Some((c, _)) if value > c => failures.push(format!(
             "{name}: {value:.4} is above its known gap's ceiling {c:.4} (limit {limit})"
         )),
-        Some(_) if value <= limit => eprintln!(
+        Some((_, false)) if value <= limit => eprintln!(
             "note: {name}: {value:.4} now meets the limit {limit}: remove its KNOWN_GAPS entry"
         ),
         Some(_) => {}
@@ -213,4 +230,10 @@ fn room() {
 #[test]
 fn street() {
     check_scene("street");
+}
+
+/// 256 local lights, each judged where it reaches enough of a view.
+#[test]
+fn plaza() {
+    check_scene("plaza");
 }
