@@ -158,3 +158,32 @@ fn resizing_replaces_the_atlas_safely() {
     renderer.finish().unwrap();
     assert_no_validation_messages(&gpu);
 }
+
+/// `plaza` (256 lamps, no sun): once every tile is drawn, a camera
+/// strafing across the square draws none, and since its frames keep the
+/// same passes the executor reuses their plan.
+#[test]
+fn camera_motion_over_plaza_draws_no_tile() {
+    let gpu = validated_gpu();
+    let scene = Scene::builtin("plaza").unwrap();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let s = settings(192, 108, true);
+    let mut camera = scene.cameras[0].clone();
+    let (_, first) = frame(&mut renderer, &camera, &s);
+    assert!(first.tiles_rendered > 256, "{} tiles", first.tiles_rendered);
+    camera.position.x += 0.05;
+    frame(&mut renderer, &camera, &s);
+    let compiled = renderer.executor().plan_stats().compiled;
+    for step in 0..4 {
+        camera.position.x += 0.05;
+        let (_, stats) = frame(&mut renderer, &camera, &s);
+        assert_eq!(
+            stats.tiles_rendered,
+            0,
+            "step {step}: {:?}",
+            rendered_names(&stats)
+        );
+    }
+    assert_eq!(renderer.executor().plan_stats().compiled, compiled);
+    assert_no_validation_messages(&gpu);
+}
