@@ -187,3 +187,65 @@ fn camera_motion_over_plaza_draws_no_tile() {
     assert_eq!(renderer.executor().plan_stats().compiled, compiled);
     assert_no_validation_messages(&gpu);
 }
+
+/// Moving one block of `plaza` (the embedding API's
+/// `Renderer::set_mesh_transform`) redraws only shadow tiles whose frusta
+/// hold it before or after the move, and the frame matches a renderer
+/// that drew every tile with the block already moved.
+#[test]
+fn moving_one_object_redraws_only_the_tiles_it_touches() {
+    use glam::Mat4;
+    use penumbra_passes::scene::Aabb;
+    use penumbra_passes::shadow::views::aabb_in_view;
+    let gpu = validated_gpu();
+    let scene = Scene::builtin("plaza").unwrap();
+    let camera = scene.cameras[0].clone();
+    let s = settings(192, 108, true);
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    frame(&mut renderer, &camera, &s);
+    let (unmoved, still) = frame(&mut renderer, &camera, &s);
+    assert_eq!(still.tiles_rendered, 0);
+
+    let mesh = scene
+        .meshes
+        .iter()
+        .position(|m| m.name.starts_with("cell 7 7 block"))
+        .unwrap();
+    let before = scene.meshes[mesh].bounds;
+    let shift = Vec3::new(0.4, 0.0, 0.3);
+    let after = Aabb {
+        min: before.min + shift,
+        max: before.max + shift,
+    };
+    let transform = Mat4::from_translation(shift);
+    renderer.set_mesh_transform(mesh, transform).unwrap();
+    let (moved, stats) = frame(&mut renderer, &camera, &s);
+    let redrawn: Vec<_> = stats.tiles.iter().filter(|t| t.rendered).collect();
+    assert!(
+        !redrawn.is_empty() && redrawn.len() <= 16,
+        "{} of {} tiles redrawn",
+        redrawn.len(),
+        stats.tiles.len()
+    );
+    for tile in &redrawn {
+        let view_proj = Mat4::from_cols_array(&tile.view_proj);
+        assert!(
+            aabb_in_view(&view_proj, before.min, before.max)
+                || aabb_in_view(&view_proj, after.min, after.max),
+            "{} was redrawn but never held the block",
+            tile.name
+        );
+    }
+    let fresh_gpu = validated_gpu();
+    let mut fresh = Renderer::new(&fresh_gpu, &scene).unwrap();
+    fresh.set_mesh_transform(mesh, transform).unwrap();
+    let mut uncached_settings = s.clone();
+    uncached_settings.shadows.cache_tiles = false;
+    let (expected, _) = frame(&mut fresh, &camera, &uncached_settings);
+    assert_same_display(&moved, &expected, "moved block");
+    assert_ne!(moved.display, unmoved.display, "the move does not show");
+    let (_, settled) = frame(&mut renderer, &camera, &s);
+    assert_eq!(settled.tiles_rendered, 0);
+    assert_no_validation_messages(&fresh_gpu);
+    assert_no_validation_messages(&gpu);
+}

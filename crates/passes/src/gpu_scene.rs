@@ -1,6 +1,8 @@
 //! The scene on the GPU: one position buffer (all that depth-only passes
 //! read), one attribute buffer (normal, uv), one index buffer, and per-mesh
-//! draw records with world bounds for culling. Materials keep their base
+//! draw records with world bounds for culling. Meshes can be moved after
+//! upload ([`GpuScene::move_mesh`]): each keeps its loaded geometry, and its
+//! draws a version that cached shadow tiles compare. Materials keep their base
 //! colour factor and, when they have one, a sampled texture.
 
 use crate::scene::{Aabb, Scene};
@@ -34,6 +36,9 @@ pub struct Draw {
     pub material: usize,
     /// World-space bounds.
     pub bounds: Aabb,
+    /// Bumped each time the draw's mesh moves ([`GpuScene::move_mesh`]):
+    /// cached shadow tiles holding it must be drawn again.
+    pub version: u32,
 }
 
 /// The triangles of `indices` (over `positions`) in Morton order of their
@@ -68,6 +73,24 @@ pub fn coherent_triangles(positions: &[glam::Vec3], indices: &[u32]) -> Vec<u32>
     out
 }
 
+/// The box holding `b`'s eight corners moved by `transform`.
+fn transformed_bounds(b: &Aabb, transform: glam::Mat4) -> Aabb {
+    if b.is_empty() {
+        return *b;
+    }
+    let corners: Vec<glam::Vec3> = (0..8)
+        .map(|i| {
+            let pick = |bit: usize, lo: f32, hi: f32| if i & bit == 0 { lo } else { hi };
+            transform.transform_point3(glam::Vec3::new(
+                pick(1, b.min.x, b.max.x),
+                pick(2, b.min.y, b.max.y),
+                pick(4, b.min.z, b.max.z),
+            ))
+        })
+        .collect();
+    Aabb::from_points(corners.iter())
+}
+
 /// Interleaves the low 10 bits of x, y and z (x lowest).
 fn morton3(x: u32, y: u32, z: u32) -> u32 {
     fn spread(v: u32) -> u32 {
@@ -88,6 +111,37 @@ pub struct GpuMaterial {
     pub texture: Option<(Image, ImageView)>,
 }
 
+/// One scene mesh as loaded, so that it can be moved: where its vertices
+/// and draws are, and its geometry before any move.
+pub struct MeshRecord {
+    /// Index of its first vertex in the shared buffers.
+    pub first_vertex: u32,
+    /// Its draws: `draws[first_draw..first_draw + draw_count]`.
+    pub first_draw: usize,
+    /// Number of draws (clusters).
+    pub draw_count: usize,
+    /// Positions, normals and uvs as loaded.
+    positions: Vec<glam::Vec3>,
+    normals: Vec<glam::Vec3>,
+    uvs: Vec<glam::Vec2>,
+    /// Each draw's bounds as loaded.
+    draw_bounds: Vec<Aabb>,
+}
+
+/// New vertex data for one moved mesh: bytes for the position and the
+/// attribute buffers at these byte offsets.
+#[derive(Debug, Clone)]
+pub struct MeshUpload {
+    /// Byte offset in [`GpuScene::positions`].
+    pub position_offset: u64,
+    /// Positions, `POSITION_STRIDE` bytes each.
+    pub positions: Vec<u8>,
+    /// Byte offset in [`GpuScene::attributes`].
+    pub attribute_offset: u64,
+    /// Normals and uvs, `ATTRIBUTE_STRIDE` bytes each.
+    pub attributes: Vec<u8>,
+}
+
 /// Scene geometry and materials in GPU memory.
 pub struct GpuScene {
     /// Positions, `POSITION_STRIDE` bytes per vertex.
@@ -104,6 +158,8 @@ pub struct GpuScene {
     pub bounds: Aabb,
     /// Total triangles.
     pub triangles: usize,
+    /// One per scene mesh, in scene order.
+    pub meshes: Vec<MeshRecord>,
 }
 
 impl GpuScene {
@@ -113,6 +169,7 @@ impl GpuScene {
         let mut attributes: Vec<f32> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut draws = Vec::new();
+        let mut records = Vec::new();
         for mesh in &scene.meshes {
             // An index past the mesh's vertices would make the GPU fetch
             // past the end of the vertex buffers.
@@ -140,6 +197,7 @@ impl GpuScene {
             // Clusters of nearby triangles, each with its own bounds, so
             // shadow tiles cull the parts of large meshes outside their frusta.
             let material = mesh.material.min(scene.materials.len().saturating_sub(1));
+            let first_draw = draws.len();
             let ordered = coherent_triangles(&mesh.positions, &mesh.indices);
             for cluster in ordered.chunks(CLUSTER_TRIANGLES * 3) {
                 let bounds = Aabb::from_points(
@@ -153,9 +211,19 @@ impl GpuScene {
                     vertex_offset: base,
                     material,
                     bounds,
+                    version: 0,
                 });
                 indices.extend_from_slice(cluster);
             }
+            records.push(MeshRecord {
+                first_vertex: base as u32,
+                first_draw,
+                draw_count: draws.len() - first_draw,
+                positions: mesh.positions.clone(),
+                normals: mesh.normals.clone(),
+                uvs: mesh.uvs.clone().unwrap_or_default(),
+                draw_bounds: draws[first_draw..].iter().map(|d| d.bounds).collect(),
+            });
         }
         // Vulkan buffers cannot be empty: an empty scene gets one dummy element.
         if positions.is_empty() {
@@ -218,7 +286,64 @@ impl GpuScene {
             materials,
             bounds: scene.bounds(),
             triangles: scene.triangle_count(),
+            meshes: records,
         })
+    }
+
+    /// Places mesh `mesh` at `transform` applied to its geometry as loaded
+    /// (the identity puts it back): updates its draws' bounds and versions
+    /// and grows the scene's bounds if it leaves them, and returns the vertex data the GPU buffers
+    /// need (the renderer copies it in before the next frame draws).
+    pub fn move_mesh(
+        &mut self,
+        mesh: usize,
+        transform: glam::Mat4,
+    ) -> Result<MeshUpload, PassesError> {
+        let bad = |reason: String| PassesError::InvalidSetting {
+            name: format!("mesh {mesh}"),
+            reason,
+        };
+        if !transform.is_finite() || transform.determinant().abs() < 1e-12 {
+            return Err(bad(format!("transform {transform} is not invertible")));
+        }
+        let record = self.meshes.get(mesh).ok_or_else(|| {
+            bad(format!(
+                "does not exist (the scene has {})",
+                self.meshes.len()
+            ))
+        })?;
+        let normal_matrix = glam::Mat3::from_mat4(transform).inverse().transpose();
+        let mut positions = Vec::with_capacity(record.positions.len() * 12);
+        let mut attributes = Vec::with_capacity(record.positions.len() * 20);
+        for (i, p) in record.positions.iter().enumerate() {
+            let moved = transform.transform_point3(*p);
+            positions.extend_from_slice(bytemuck::cast_slice(&moved.to_array()));
+            let n = record.normals.get(i).copied().unwrap_or(glam::Vec3::Y);
+            let n = (normal_matrix * n).normalize_or(glam::Vec3::Y);
+            let uv = record.uvs.get(i).copied().unwrap_or_default();
+            attributes.extend_from_slice(bytemuck::cast_slice(&[n.x, n.y, n.z, uv.x, uv.y]));
+        }
+        let first = u64::from(record.first_vertex);
+        let upload = MeshUpload {
+            position_offset: first * u64::from(POSITION_STRIDE),
+            positions,
+            attribute_offset: first * u64::from(ATTRIBUTE_STRIDE),
+            attributes,
+        };
+        for (draw, loaded) in self.draws[record.first_draw..record.first_draw + record.draw_count]
+            .iter_mut()
+            .zip(&record.draw_bounds)
+        {
+            draw.bounds = transformed_bounds(loaded, transform);
+            draw.version = draw.version.wrapping_add(1);
+        }
+        // The scene's bounds only grow: shadow views fitted to them (and so
+        // every cached tile) stay put while objects move inside them.
+        self.bounds = self
+            .draws
+            .iter()
+            .fold(self.bounds, |b, d| b.union(d.bounds));
+        Ok(upload)
     }
 
     /// Binds the position and attribute streams and the index buffer in

@@ -116,6 +116,91 @@ fn gpu_lights(lights: &[Light]) -> Vec<GpuLight> {
         .collect()
 }
 
+/// Where moved meshes' data goes: copies from the staging buffer into the
+/// position and attribute buffers.
+#[derive(Debug, Clone, Default)]
+struct GeometryCopies {
+    positions: Vec<vk::BufferCopy>,
+    attributes: Vec<vk::BufferCopy>,
+}
+
+/// Writes the moved meshes' vertex data into `slot`'s staging buffer;
+/// the copies that take it into the scene buffers, `None` when nothing moved.
+fn stage_moved_meshes(
+    gpu: &Gpu,
+    slot: &mut SlotResources,
+    slot_index: usize,
+    moved: Vec<(usize, crate::gpu_scene::MeshUpload)>,
+) -> Result<Option<GeometryCopies>, PassesError> {
+    if moved.is_empty() {
+        return Ok(None);
+    }
+    let mut bytes = Vec::new();
+    let mut copies = GeometryCopies::default();
+    for (_, upload) in &moved {
+        for (data, dst_offset, list) in [
+            (
+                &upload.positions,
+                upload.position_offset,
+                &mut copies.positions,
+            ),
+            (
+                &upload.attributes,
+                upload.attribute_offset,
+                &mut copies.attributes,
+            ),
+        ] {
+            list.push(vk::BufferCopy {
+                src_offset: bytes.len() as u64,
+                dst_offset,
+                size: data.len() as u64,
+            });
+            bytes.extend_from_slice(data);
+        }
+    }
+    upload_host(
+        gpu,
+        &mut slot.geometry_staging,
+        &format!("scene.staging (slot {slot_index})"),
+        &bytes,
+        vk::BufferUsageFlags::TRANSFER_SRC,
+    )?;
+    Ok(Some(copies))
+}
+
+/// The pass that copies moved meshes' vertices into the scene buffers
+/// before this frame's passes read them; returns their new versions.
+fn copy_moved_meshes<'a>(
+    g: &mut Graph<'a>,
+    staging: Handle<penumbra_frame::Buffer>,
+    positions: Handle<penumbra_frame::Buffer>,
+    attributes: Handle<penumbra_frame::Buffer>,
+    copies: GeometryCopies,
+) -> (
+    Handle<penumbra_frame::Buffer>,
+    Handle<penumbra_frame::Buffer>,
+) {
+    let mut pass = g.add_pass("scene.update");
+    pass.read(staging, Access::TransferSrc);
+    let positions = pass.write(positions, Access::TransferDst);
+    let attributes = pass.write(attributes, Access::TransferDst);
+    pass.record(move |ctx| {
+        let src = ctx.buffer(staging)?;
+        for (dst, regions) in [
+            (ctx.buffer(positions)?, &copies.positions),
+            (ctx.buffer(attributes)?, &copies.attributes),
+        ] {
+            // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs
+            // this pass after its barriers; the staging buffer (TRANSFER_SRC) holds every source
+            // range (`stage_moved_meshes` wrote them) and each destination range is the moved
+            // mesh's vertices inside the scene buffer (TRANSFER_DST, `GpuScene::move_mesh`).
+            unsafe { ctx.device.cmd_copy_buffer(ctx.cmd, src, dst, regions) };
+        }
+        Ok(())
+    });
+    (positions, attributes)
+}
+
 /// What the shadow phase of a frame reads from the renderer.
 struct ShadowPhase<'a> {
     scene: &'a GpuScene,
@@ -245,6 +330,8 @@ struct SlotResources {
     lights: Buffer,
     readbacks: Vec<(CaptureTarget, Buffer)>,
     shadow_views: Option<Buffer>,
+    /// Moved meshes' vertex data, copied into the scene buffers this frame.
+    geometry_staging: Option<Buffer>,
     shadow_lights: Option<Buffer>,
     /// Adaptive-filter counters: lookups that took the full kernel, all lookups.
     shadow_counters: Buffer,
@@ -264,13 +351,30 @@ fn upload_storage(
     name: &str,
     data: &[u8],
 ) -> Result<(), PassesError> {
+    upload_host(
+        gpu,
+        buffer,
+        name,
+        data,
+        vk::BufferUsageFlags::STORAGE_BUFFER,
+    )
+}
+
+/// Writes `data` into a host-visible buffer of `usage`, growing it when needed.
+fn upload_host(
+    gpu: &Gpu,
+    buffer: &mut Option<Buffer>,
+    name: &str,
+    data: &[u8],
+    usage: vk::BufferUsageFlags,
+) -> Result<(), PassesError> {
     let size = data.len().max(16) as u64;
     if buffer.as_ref().is_none_or(|b| b.size() < size) {
         *buffer = Some(Buffer::new(
             gpu,
             name,
             size.next_power_of_two(),
-            vk::BufferUsageFlags::STORAGE_BUFFER,
+            usage,
             Memory::CpuToGpu,
         )?);
     }
@@ -296,6 +400,8 @@ pub struct Renderer {
     shadow_planner: Option<ShadowPlanner>,
     /// The atlas kept across frames, whose unchanged tiles are not redrawn.
     shadow_atlas: shadow::cache::PersistentAtlas,
+    /// Meshes moved since the last frame, with their new vertex data.
+    moved_meshes: Vec<(usize, crate::gpu_scene::MeshUpload)>,
     resolve_layout: Arc<PipelineLayout>,
     /// Visible (nearest, farthest) view distance from the latest finished
     /// depth reduction.
@@ -417,6 +523,7 @@ impl Renderer {
                 )?,
                 readbacks: Vec::new(),
                 shadow_views: None,
+                geometry_staging: None,
                 shadow_counters: Buffer::new(
                     gpu,
                     &format!("shadow.counters (slot {i})"),
@@ -450,6 +557,7 @@ impl Renderer {
             scene_lights,
             shadow_planner: None,
             shadow_atlas: shadow::cache::PersistentAtlas::default(),
+            moved_meshes: Vec::new(),
             resolve_layout,
             visible_range: None,
             poisson,
@@ -476,6 +584,24 @@ impl Renderer {
     /// The executor, mutably (e.g. to clear the profile after a warm-up).
     pub fn executor_mut(&mut self) -> &mut Executor {
         &mut self.executor
+    }
+
+    /// Moves scene mesh `mesh` (in the scene's order) to `transform`
+    /// applied to its geometry as loaded; the identity puts it back. The
+    /// next frame draws it there: its vertices are copied in on the GPU
+    /// before anything reads them, the G-buffer and shadow culling use its
+    /// new bounds, and the cached shadow tiles it was or is now drawn into
+    /// are redrawn, no others (unless it leaves the scene's bounds, which
+    /// then grow, refitting every shadow view once).
+    pub fn set_mesh_transform(
+        &mut self,
+        mesh: usize,
+        transform: glam::Mat4,
+    ) -> Result<(), PassesError> {
+        let upload = self.scene.move_mesh(mesh, transform)?;
+        self.moved_meshes.retain(|(m, _)| *m != mesh);
+        self.moved_meshes.push((mesh, upload));
+        Ok(())
     }
 
     /// The shadow resolve variant the latest frame bound (filter, bias,
@@ -553,6 +679,12 @@ impl Renderer {
         slot.arena.get_mut().reset()?;
         // Every frame before this slot's previous one has finished too.
         slot.retired.clear();
+        let geometry_copies = stage_moved_meshes(
+            &self.gpu,
+            slot,
+            slot_index,
+            std::mem::take(&mut self.moved_meshes),
+        )?;
         slot.shadow_counters.write(0, &[0; 8])?;
         // This slot's previous frame has finished: its depth range is the
         // freshest the CPU can read without waiting.
@@ -603,7 +735,7 @@ impl Renderer {
                 shadows.atlas_size,
                 &mut self.slots[slot_index].retired,
             )?;
-            shadows.skip_cached_tiles(&mut self.shadow_atlas.tiles);
+            shadows.skip_cached_tiles(&mut self.shadow_atlas.tiles, &self.scene);
             self.shadow_stats = shadows.stats.clone();
         }
         // The ambient visibility a capture reads: the override's or this
@@ -645,23 +777,32 @@ impl Renderer {
                 },
             )
         };
+        let positions = scene_buffer(
+            &mut g,
+            "scene.positions",
+            &self.scene.positions,
+            Access::VertexBuffer,
+        );
+        let attributes = scene_buffer(
+            &mut g,
+            "scene.attributes",
+            &self.scene.attributes,
+            Access::VertexBuffer,
+        );
+        let (positions, attributes) = match (&geometry_copies, &slot.geometry_staging) {
+            (Some(copies), Some(staging)) => {
+                let staging = host_written(&mut g, "scene.staging", staging);
+                copy_moved_meshes(&mut g, staging, positions, attributes, copies.clone())
+            }
+            _ => (positions, attributes),
+        };
         let frame = FrameInputs {
             size: (w, h),
             uniforms,
             lights,
             light_count: self.lights.len() as u32,
-            positions: scene_buffer(
-                &mut g,
-                "scene.positions",
-                &self.scene.positions,
-                Access::VertexBuffer,
-            ),
-            attributes: scene_buffer(
-                &mut g,
-                "scene.attributes",
-                &self.scene.attributes,
-                Access::VertexBuffer,
-            ),
+            positions,
+            attributes,
             indices: scene_buffer(
                 &mut g,
                 "scene.indices",

@@ -5,7 +5,10 @@
 //! A tile's content is decided by its view (the light's position,
 //! direction, range and the fit to the camera for cascades, all in the
 //! view-projection matrix), its rectangle, its hardware depth bias and the
-//! casters drawn into it; the scene's geometry is fixed for a renderer.
+//! casters drawn into it, with how often each has moved
+//! ([`crate::gpu_scene::GpuScene::move_mesh`]): moving an object redraws
+//! the tiles it is culled into after the move, and those it has left
+//! (their caster lists changed).
 //! [`TileCache::plan`] keys each tile by those and keeps the tiles whose key
 //! and rectangle match what the atlas holds. A camera-only move therefore
 //! re-renders only the cascades (they follow the camera); spot and point
@@ -13,6 +16,7 @@
 //! moves them. A new atlas size, a reset or a failed frame forgets everything.
 
 use super::render::{AtlasTarget, TileRender, ATLAS_FORMAT};
+use crate::gpu_scene::Draw;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::{Gpu, Image, ImageInfo};
@@ -35,15 +39,19 @@ pub struct TileCache {
     held: Vec<Held>,
 }
 
-/// The content key of a tile: every input of its depth pass.
-pub fn content_key(tile: &TileRender) -> u64 {
+/// The content key of a tile: every input of its depth pass, the casters'
+/// versions (how often each has moved, see [`Draw::version`]) included.
+pub fn content_key(tile: &TileRender, draws: &[Draw]) -> u64 {
     let mut hasher = DefaultHasher::new();
     for v in tile.view_proj.to_cols_array() {
         v.to_bits().hash(&mut hasher);
     }
     tile.depth_bias.0.to_bits().hash(&mut hasher);
     tile.depth_bias.1.to_bits().hash(&mut hasher);
-    tile.draws.hash(&mut hasher);
+    for &d in &tile.draws {
+        d.hash(&mut hasher);
+        draws.get(d).map(|d| d.version).hash(&mut hasher);
+    }
     hasher.finish()
 }
 
@@ -52,11 +60,11 @@ fn overlaps(a: [u32; 4], b: [u32; 4]) -> bool {
 }
 
 impl TileCache {
-    /// Decides which of this frame's `tiles` (in an atlas of `atlas_size`)
-    /// must be rendered: `true` per tile to render, `false` where the atlas
-    /// already holds exactly that content. Records the rendered tiles as
-    /// held, forgetting whatever they overwrite.
-    pub fn plan(&mut self, atlas_size: u32, tiles: &[TileRender]) -> Vec<bool> {
+    /// Decides which of this frame's `tiles` (in an atlas of `atlas_size`,
+    /// drawing the scene's `draws`) must be rendered: `true` per tile to
+    /// render, `false` where the atlas already holds exactly that content.
+    /// Records the rendered tiles as held, forgetting whatever they overwrite.
+    pub fn plan(&mut self, atlas_size: u32, tiles: &[TileRender], draws: &[Draw]) -> Vec<bool> {
         if atlas_size != self.atlas_size {
             self.held.clear();
             self.atlas_size = atlas_size;
@@ -65,7 +73,7 @@ impl TileCache {
             .iter()
             .map(|t| Held {
                 rect: t.rect,
-                key: content_key(t),
+                key: content_key(t, draws),
             })
             .collect();
         let render: Vec<bool> = wanted.iter().map(|w| !self.held.contains(w)).collect();
@@ -177,18 +185,54 @@ mod tests {
         let mut cache = TileCache::default();
         let a = tile([0, 0, 64, 64], 0.0);
         let b = tile([64, 0, 64, 64], 1.0);
-        assert_eq!(cache.plan(128, &[a.clone(), b.clone()]), [true, true]);
-        assert_eq!(cache.plan(128, &[a.clone(), b.clone()]), [false, false]);
+        assert_eq!(cache.plan(128, &[a.clone(), b.clone()], &[]), [true, true]);
+        assert_eq!(
+            cache.plan(128, &[a.clone(), b.clone()], &[]),
+            [false, false]
+        );
         // b's light moved: only b renders.
         let moved = tile([64, 0, 64, 64], 2.0);
-        assert_eq!(cache.plan(128, &[a.clone(), moved.clone()]), [false, true]);
+        assert_eq!(
+            cache.plan(128, &[a.clone(), moved.clone()], &[]),
+            [false, true]
+        );
         // Other casters, other bias: new content.
         let mut fewer = a.clone();
         fewer.draws.pop();
-        assert_eq!(cache.plan(128, &[fewer, moved.clone()]), [true, false]);
+        assert_eq!(cache.plan(128, &[fewer, moved.clone()], &[]), [true, false]);
         let mut biased = a.clone();
         biased.depth_bias = (2.0, 1.5);
-        assert_eq!(cache.plan(128, &[biased, moved.clone()]), [true, false]);
+        assert_eq!(
+            cache.plan(128, &[biased, moved.clone()], &[]),
+            [true, false]
+        );
+    }
+
+    #[test]
+    fn a_moved_caster_redraws_only_the_tiles_drawing_it() {
+        let mut cache = TileCache::default();
+        let a = tile([0, 0, 64, 64], 0.0);
+        let mut b = tile([64, 0, 64, 64], 1.0);
+        b.draws = vec![2];
+        let mut draws = vec![
+            Draw {
+                first_index: 0,
+                index_count: 3,
+                vertex_offset: 0,
+                material: 0,
+                bounds: crate::scene::Aabb::EMPTY,
+                version: 0,
+            };
+            3
+        ];
+        cache.plan(128, &[a.clone(), b.clone()], &draws);
+        draws[1].version += 1;
+        assert_eq!(
+            cache.plan(128, &[a.clone(), b.clone()], &draws),
+            [true, false]
+        );
+        draws[2].version += 1;
+        assert_eq!(cache.plan(128, &[a, b], &draws), [false, true]);
     }
 
     #[test]
@@ -196,16 +240,16 @@ mod tests {
         let mut cache = TileCache::default();
         let a = tile([0, 0, 64, 64], 0.0);
         let b = tile([64, 0, 64, 64], 1.0);
-        cache.plan(128, &[a.clone(), b.clone()]);
+        cache.plan(128, &[a.clone(), b.clone()], &[]);
         // Another view takes part of a's rectangle: a is gone from the atlas.
         let c = tile([32, 32, 64, 64], 3.0);
-        assert_eq!(cache.plan(128, &[c]), [true]);
-        assert_eq!(cache.plan(128, &[a.clone(), b.clone()]), [true, true]);
+        assert_eq!(cache.plan(128, &[c], &[]), [true]);
+        assert_eq!(cache.plan(128, &[a.clone(), b.clone()], &[]), [true, true]);
         // The same tile in a new place, or in an atlas of another size, renders.
         let a_moved = tile([0, 64, 64, 64], 0.0);
-        assert_eq!(cache.plan(128, &[a_moved, b.clone()]), [true, false]);
-        assert_eq!(cache.plan(256, std::slice::from_ref(&b)), [true]);
+        assert_eq!(cache.plan(128, &[a_moved, b.clone()], &[]), [true, false]);
+        assert_eq!(cache.plan(256, std::slice::from_ref(&b), &[]), [true]);
         cache.clear();
-        assert_eq!(cache.plan(256, &[b]), [true]);
+        assert_eq!(cache.plan(256, &[b], &[]), [true]);
     }
 }

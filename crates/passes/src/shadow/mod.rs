@@ -133,9 +133,10 @@ pub struct ShadowFrame {
 
 impl ShadowFrame {
     /// Keeps only the tiles that `cache` says must be rendered into the
-    /// persistent atlas this frame; the stats say which were reused.
-    pub fn skip_cached_tiles(&mut self, cache: &mut cache::TileCache) {
-        let render = cache.plan(self.atlas_size, &self.tiles);
+    /// persistent atlas this frame (for `scene` as it is now); the stats
+    /// say which were reused.
+    pub fn skip_cached_tiles(&mut self, cache: &mut cache::TileCache, scene: &GpuScene) {
+        let render = cache.plan(self.atlas_size, &self.tiles, &scene.draws);
         for (stats, &rendered) in self.stats.tiles.iter_mut().zip(&render) {
             stats.rendered = rendered;
         }
