@@ -49,7 +49,11 @@
 //!    semaphores to wait on and signal
 //!    (`penumbra_frame::execute::SubmitSync`), e.g. a swapchain's acquire
 //!    and present semaphores with [`ExternalTarget::swapchain`].
-//! 5. **Synchronization and timings.** The returned `Submission`'s
+//! 5. **Moving objects.** `Renderer::set_mesh_transform(mesh, transform)`
+//!    places a scene mesh anew (relative to how it was loaded) for the next
+//!    frame: its vertices are copied in on the GPU before the frame reads
+//!    them, and only the cached shadow tiles it leaves or enters are redrawn.
+//! 6. **Synchronization and timings.** The returned `Submission`'s
 //!    `timeline_value` is signalled on the context's timeline when the frame
 //!    is done: `renderer.executor().wait(submission)` blocks on it. Work the
 //!    host submits later to the same queue is ordered after the frame's
