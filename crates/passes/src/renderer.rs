@@ -63,7 +63,7 @@ fn default_light() -> Light {
     }
 }
 
-/// The scene's lights, or [`default_light`] when it has none.
+/// The scene's lights, or a default sun (`default_light`) when it has none.
 pub fn effective_lights(scene: &Scene) -> Vec<Light> {
     if scene.lights.is_empty() {
         tracing::info!("scene `{}` has no lights: using a default sun", scene.name);
