@@ -222,6 +222,28 @@ pub(crate) fn plan(mut candidates: Vec<Candidate<'_>>, alias: bool) -> AliasPlan
         placed[ci] = (bi, offset);
     }
 
+    // Per block, its residents as (lifetime, byte span, id) sorted by death,
+    // so the residents that died before a transient was born are a prefix.
+    let by_death: Vec<Vec<Span>> = residents
+        .iter()
+        .map(|rs| {
+            let mut spans: Vec<Span> = rs
+                .iter()
+                .map(|&(ri, off)| {
+                    let r = &candidates[ri];
+                    Span {
+                        id: r.id,
+                        lifetime: r.lifetime,
+                        start: off,
+                        end: off + r.requirement.size,
+                    }
+                })
+                .collect();
+            spans.sort_unstable_by_key(|s| s.lifetime.last);
+            spans
+        })
+        .collect();
+    let mut scratch = Vec::new();
     let mut placements: Vec<Placement> = candidates
         .iter()
         .enumerate()
@@ -233,7 +255,7 @@ pub(crate) fn plan(mut candidates: Vec<Candidate<'_>>, alias: bool) -> AliasPlan
                 offset,
                 requirement: c.requirement,
                 lifetime: c.lifetime,
-                takes_over: takes_over(&candidates, &residents[block], ci, offset),
+                takes_over: takes_over(c, offset, &by_death[block], &mut scratch),
             }
         })
         .collect();
@@ -250,37 +272,52 @@ pub(crate) fn plan(mut candidates: Vec<Candidate<'_>>, alias: bool) -> AliasPlan
     }
 }
 
-/// Earlier residents of the same block sharing bytes with candidate `ci`,
-/// minus those whose shared bytes a later earlier-resident fully re-covers
-/// (that one's barriers already waited for them, so the chain holds).
+/// A resident of a block: who, when, and which bytes.
+#[derive(Clone, Copy)]
+struct Span {
+    id: ResourceId,
+    lifetime: Lifetime,
+    start: u64,
+    end: u64,
+}
+
+/// Earlier residents of the same block sharing bytes with candidate `me`
+/// (placed at `offset`), minus those whose shared bytes a later
+/// earlier-resident fully re-covers (that one's barriers already waited for
+/// them, so the chain holds). `residents` is the block's, sorted by death;
+/// `shared` is scratch space, reused across calls.
 fn takes_over(
-    candidates: &[Candidate<'_>],
-    residents: &[(usize, u64)],
-    ci: usize,
+    me: &Candidate<'_>,
     offset: u64,
+    residents: &[Span],
+    shared: &mut Vec<Span>,
 ) -> Vec<ResourceId> {
-    let me = &candidates[ci];
-    let my_span = (offset, offset + me.requirement.size);
-    let intersect = |(a0, a1): (u64, u64), (b0, b1): (u64, u64)| (a0.max(b0), a1.min(b1));
-    let earlier: Vec<(usize, (u64, u64))> = residents
-        .iter()
-        .filter(|(ri, _)| *ri != ci && candidates[*ri].lifetime.last < me.lifetime.first)
-        .map(|&(ri, off)| {
-            (
-                ri,
-                intersect(my_span, (off, off + candidates[ri].requirement.size)),
-            )
-        })
-        .filter(|(_, (s, e))| s < e)
-        .collect();
-    let mut ids: Vec<ResourceId> = earlier
-        .iter()
-        .filter(|(ri, (s, e))| {
-            !earlier.iter().any(|(oi, (os, oe))| {
-                candidates[*oi].lifetime.first > candidates[*ri].lifetime.last && os <= s && oe >= e
+    let (my_start, my_end) = (offset, offset + me.requirement.size);
+    let dead = residents.partition_point(|r| r.lifetime.last < me.lifetime.first);
+    // The bytes each earlier resident shares with `me`.
+    shared.clear();
+    shared.extend(
+        residents[..dead]
+            .iter()
+            .map(|r| Span {
+                start: r.start.max(my_start),
+                end: r.end.min(my_end),
+                ..*r
             })
-        })
-        .map(|(ri, _)| candidates[*ri].id)
+            .filter(|r| r.start < r.end),
+    );
+    // Whether `o` was born after `r` died and re-covers all of `r`'s shared bytes.
+    let covers = |o: &Span, r: &Span| {
+        o.lifetime.first > r.lifetime.last && o.start <= r.start && o.end >= r.end
+    };
+    // The latest-born resident re-covers most of the others (all of them in
+    // a chain of same-sized transients): trying it first keeps this linear
+    // in the common case instead of comparing every pair.
+    let latest = shared.iter().max_by_key(|r| r.lifetime.first).copied();
+    let mut ids: Vec<ResourceId> = shared
+        .iter()
+        .filter(|r| !latest.is_some_and(|l| covers(&l, r)) && !shared.iter().any(|o| covers(o, r)))
+        .map(|r| r.id)
         .collect();
     ids.sort();
     ids

@@ -264,6 +264,13 @@ impl<'a> CompiledGraph<'a> {
         self.records.get_mut(index)?.take()
     }
 
+    /// Takes every record closure at once, in plan order, so the executor
+    /// can call them while it reads the plan without collecting them into
+    /// a new vector each frame.
+    pub(crate) fn take_records(&mut self) -> Vec<Option<RecordFn<'a>>> {
+        std::mem::take(&mut self.records)
+    }
+
     /// The plan entry of a resource.
     pub fn resource(&self, id: ResourceId) -> Option<&ResourceInfo> {
         self.resources.get(id.index())
@@ -295,7 +302,7 @@ impl<'a> Graph<'a> {
         options: CompileOptions,
     ) -> Result<CompiledGraph<'a>, GraphError> {
         let Graph {
-            resources,
+            mut resources,
             passes,
             output_roots,
             outputs,
@@ -310,12 +317,14 @@ impl<'a> Graph<'a> {
         let alive = cull(&resources, &passes, &output_roots);
         let order = order(&resources, &passes, &alive);
 
+        // The names move into the plan: nothing after this reads the
+        // declarations' names.
         let mut infos: Vec<ResourceInfo> = resources
-            .iter()
+            .iter_mut()
             .enumerate()
             .map(|(i, r)| ResourceInfo {
                 id: ResourceId(i as u32),
-                name: r.name.clone(),
+                name: std::mem::take(&mut r.name),
                 desc: r.desc,
                 import: r.import,
                 image_usage: vk::ImageUsageFlags::empty(),
@@ -365,17 +374,10 @@ impl<'a> Graph<'a> {
         }
         let aliasing = alias::plan(candidates, options.alias_memory);
 
-        let rank = name_ranks(&resources);
+        let rank = name_ranks(&infos);
         let (groups, final_barriers) =
             derive_barriers(&resources, &passes, &order, &aliasing, &rank);
 
-        let mut culled: Vec<String> = passes
-            .iter()
-            .zip(&alive)
-            .filter(|(_, a)| !**a)
-            .map(|(p, _)| p.name.clone())
-            .collect();
-        culled.sort();
         let mut slots: Vec<Option<PassDecl<'a>>> = passes.into_iter().map(Some).collect();
         let mut compiled = Vec::with_capacity(order.len());
         let mut records = Vec::with_capacity(order.len());
@@ -392,6 +394,10 @@ impl<'a> Graph<'a> {
                 barriers,
             });
         }
+        // Every survivor is in `order`, so the declarations left are the
+        // culled passes: their names move into the plan.
+        let mut culled: Vec<String> = slots.into_iter().flatten().map(|d| d.name).collect();
+        culled.sort();
 
         Ok(CompiledGraph {
             passes: compiled,
@@ -428,58 +434,101 @@ fn cull(resources: &[ResourceDecl], passes: &[PassDecl<'_>], output_roots: &[u32
     alive
 }
 
+/// Index of each resource's first subresource in flat per-subresource
+/// arrays (one slot per subresource of every resource, so tracking needs a
+/// few allocations per compile rather than a few per resource); the last
+/// entry is the total.
+fn subresource_bases(resources: &[ResourceDecl]) -> Vec<usize> {
+    let mut bases = Vec::with_capacity(resources.len() + 1);
+    let mut total = 0;
+    bases.push(0);
+    for r in resources {
+        total += r.written.len();
+        bases.push(total);
+    }
+    bases
+}
+
+/// End of a list in [`order`]'s reader lists.
+const NO_READER: u32 = u32::MAX;
+
 /// Topological order of the surviving passes (rule in the module docs).
 fn order(resources: &[ResourceDecl], passes: &[PassDecl<'_>], alive: &[bool]) -> Vec<usize> {
     // Per-subresource tracking restricted to survivors, so culled passes
     // cannot hide a WAR/WAW edge between two survivors.
-    let mut last_writer: Vec<Vec<Option<u32>>> = resources
-        .iter()
-        .map(|r| vec![None; r.written.len()])
-        .collect();
-    let mut readers: Vec<Vec<Vec<u32>>> = resources
-        .iter()
-        .map(|r| vec![Vec::new(); r.written.len()])
-        .collect();
-    let mut preds: Vec<Vec<u32>> = vec![Vec::new(); passes.len()];
+    let bases = subresource_bases(resources);
+    let total = bases[resources.len()];
+    let mut last_writer: Vec<Option<u32>> = vec![None; total];
+    // The readers since the last write, per subresource: linked lists
+    // (head per subresource, then (pass, next) links) in shared storage.
+    let mut reader_head: Vec<u32> = vec![NO_READER; total];
+    let mut reader_links: Vec<(u32, u32)> = Vec::new();
+    // Every survivor's predecessors, deduplicated, as one list
+    // (`pred_start[p]..pred_start[p + 1]`).
+    let mut pred_start: Vec<usize> = Vec::with_capacity(passes.len() + 1);
+    let mut pred_list: Vec<u32> = Vec::new();
+    let mut deps: Vec<u32> = Vec::new();
 
-    for (p, pass) in passes.iter().enumerate().filter(|(p, _)| alive[*p]) {
+    for (p, pass) in passes.iter().enumerate() {
+        pred_start.push(pred_list.len());
+        if !alive[p] {
+            continue;
+        }
         let me = p as u32;
-        let deps = &mut preds[p];
+        deps.clear();
         for a in &pass.accesses {
             let r = a.resource.index();
-            for s in subresources(a.range, resources[r].layers()) {
-                if let Some(w) = last_writer[r][s] {
+            for s in subresources(a.range, resources[r].layers()).map(|s| bases[r] + s) {
+                if let Some(w) = last_writer[s] {
                     if a.info.reads || a.info.writes {
                         deps.push(w);
                     }
                 }
                 if a.info.writes {
-                    deps.extend(readers[r][s].iter().filter(|&&q| q != me));
+                    let mut link = reader_head[s];
+                    while link != NO_READER {
+                        let (q, next) = reader_links[link as usize];
+                        deps.push(q);
+                        link = next;
+                    }
                 }
             }
         }
         for a in &pass.accesses {
             let r = a.resource.index();
-            for s in subresources(a.range, resources[r].layers()) {
+            for s in subresources(a.range, resources[r].layers()).map(|s| bases[r] + s) {
                 if a.info.writes {
-                    last_writer[r][s] = Some(me);
-                    readers[r][s].clear();
+                    last_writer[s] = Some(me);
+                    reader_head[s] = NO_READER;
                 } else {
-                    readers[r][s].push(me);
+                    reader_links.push((me, reader_head[s]));
+                    reader_head[s] = (reader_links.len() - 1) as u32;
                 }
             }
         }
         deps.retain(|&q| q != me);
         deps.sort_unstable();
         deps.dedup();
+        pred_list.extend_from_slice(&deps);
     }
+    pred_start.push(pred_list.len());
 
+    // Successors in the same shared-list form, filled in pass order.
     let mut indegree = vec![0usize; passes.len()];
-    let mut succs: Vec<Vec<usize>> = vec![Vec::new(); passes.len()];
-    for (p, deps) in preds.iter().enumerate() {
-        indegree[p] = deps.len();
-        for &q in deps {
-            succs[q as usize].push(p);
+    let mut succ_start = vec![0usize; passes.len() + 1];
+    for &q in &pred_list {
+        succ_start[q as usize + 1] += 1;
+    }
+    for p in 0..passes.len() {
+        indegree[p] = pred_start[p + 1] - pred_start[p];
+        succ_start[p + 1] += succ_start[p];
+    }
+    let mut succ_fill = succ_start.clone();
+    let mut succ_list = vec![0usize; pred_list.len()];
+    for p in 0..passes.len() {
+        for &q in &pred_list[pred_start[p]..pred_start[p + 1]] {
+            succ_list[succ_fill[q as usize]] = p;
+            succ_fill[q as usize] += 1;
         }
     }
     let mut ready: BinaryHeap<Reverse<(&str, usize)>> = passes
@@ -491,7 +540,7 @@ fn order(resources: &[ResourceDecl], passes: &[PassDecl<'_>], alive: &[bool]) ->
     let mut out = Vec::with_capacity(passes.len());
     while let Some(Reverse((_, p))) = ready.pop() {
         out.push(p);
-        for &s in &succs[p] {
+        for &s in &succ_list[succ_start[p]..succ_start[p + 1]] {
             indegree[s] -= 1;
             if indegree[s] == 0 {
                 ready.push(Reverse((passes[s].name.as_str(), s)));
@@ -503,7 +552,7 @@ fn order(resources: &[ResourceDecl], passes: &[PassDecl<'_>], alive: &[bool]) ->
 
 /// Position of each resource when sorted by (name, id): the order barriers
 /// and dumps list resources in, independent of creation order.
-fn name_ranks(resources: &[ResourceDecl]) -> Vec<usize> {
+fn name_ranks(resources: &[ResourceInfo]) -> Vec<usize> {
     let mut ids: Vec<usize> = (0..resources.len()).collect();
     ids.sort_by(|&a, &b| resources[a].name.cmp(&resources[b].name).then(a.cmp(&b)));
     let mut rank = vec![0; resources.len()];
@@ -648,19 +697,23 @@ fn derive_barriers(
             layout
         }
     };
-    let mut states: Vec<Vec<SubState>> = resources
-        .iter()
-        .map(|r| match &r.import {
-            Some(import) => {
-                let (stage, access, layout, writes) = import.initial.resolve(r.desc.format());
-                vec![
-                    SubState::new(stage, access, buffer_layout(r, layout), writes);
-                    r.written.len()
-                ]
-            }
-            None => Vec::new(),
-        })
-        .collect();
+    // One flat array of subresource states; `states_of(i)` is resource i's.
+    // Imports start in their initial state, transients at their first use.
+    let bases = subresource_bases(resources);
+    let states_of = |i: usize| bases[i]..bases[i + 1];
+    let mut states = vec![SubState::default(); bases[resources.len()]];
+    let mut started: Vec<bool> = resources.iter().map(|r| r.import.is_some()).collect();
+    for (i, r) in resources.iter().enumerate() {
+        if let Some(import) = &r.import {
+            let (stage, access, layout, writes) = import.initial.resolve(r.desc.format());
+            states[states_of(i)].fill(SubState::new(
+                stage,
+                access,
+                buffer_layout(r, layout),
+                writes,
+            ));
+        }
+    }
 
     let mut want: Vec<Option<Want>> = Vec::new();
     let mut changes: Vec<(usize, Transition)> = Vec::new();
@@ -676,17 +729,19 @@ fn derive_barriers(
         for &id in &touched {
             let r = &resources[id.index()];
             let subs = r.written.len();
-            if states[id.index()].is_empty() {
-                // First use of a transient: wait for whoever used its memory before.
+            if !started[id.index()] {
+                // First use of a transient: wait for whoever used its memory
+                // before (a resident not yet started adds nothing).
+                started[id.index()] = true;
                 let mut init = SubState::default();
                 for prev in aliasing.placement(id).map_or(&[][..], |pl| &pl.takes_over) {
-                    for st in &states[prev.index()] {
+                    for st in &states[states_of(prev.index())] {
                         let (stage, access) = st.last_use();
                         init.write_stage |= stage;
                         init.write_access |= access;
                     }
                 }
-                states[id.index()] = vec![init; subs];
+                states[states_of(id.index())].fill(init);
             }
             want.clear();
             want.resize(subs, None);
@@ -711,7 +766,7 @@ fn derive_barriers(
                 }
             }
             changes.clear();
-            let state = &mut states[id.index()];
+            let state = &mut states[states_of(id.index())];
             for (s, w) in want.iter().enumerate() {
                 if let Some(w) = *w {
                     if let Some(t) = step(&mut state[s], w) {
@@ -746,7 +801,7 @@ fn derive_barriers(
             writes,
         };
         changes.clear();
-        for (s, st) in states[i].iter_mut().enumerate() {
+        for (s, st) in states[states_of(i)].iter_mut().enumerate() {
             if let Some(t) = step(st, w) {
                 changes.push((s, t));
             }
@@ -777,6 +832,24 @@ fn emit(
         return;
     }
     let layers = r.layers() as usize;
+    let image_barrier = |range, t: &Transition| ImageBarrier {
+        resource: id,
+        range,
+        src_stage: t.src_stage,
+        src_access: t.src_access,
+        dst_stage: t.dst_stage,
+        dst_access: t.dst_access,
+        old_layout: t.old_layout,
+        new_layout: t.new_layout,
+    };
+    if let [(cell, t)] = changes {
+        // One subresource (the common case): its own rectangle, no merging.
+        let (mip, layer) = ((cell / layers) as u32, (cell % layers) as u32);
+        group
+            .images
+            .push(image_barrier(SubresourceRange::new(mip, 1, layer, 1), t));
+        return;
+    }
     let mut distinct: Vec<Transition> = Vec::new();
     for (_, t) in changes {
         if !distinct.contains(t) {
@@ -786,16 +859,7 @@ fn emit(
     for t in distinct {
         let cells = changes.iter().filter(|(_, c)| *c == t).map(|(s, _)| *s);
         for range in rectangles(cells, layers) {
-            group.images.push(ImageBarrier {
-                resource: id,
-                range,
-                src_stage: t.src_stage,
-                src_access: t.src_access,
-                dst_stage: t.dst_stage,
-                dst_access: t.dst_access,
-                old_layout: t.old_layout,
-                new_layout: t.new_layout,
-            });
+            group.images.push(image_barrier(range, &t));
         }
     }
 }

@@ -15,6 +15,7 @@ use crate::compile::{CompileOptions, CompiledGraph, ResourceInfo};
 use crate::context::{PassContext, ResourceResolver};
 use crate::error::{GraphError, PassError};
 use crate::graph::Graph;
+use crate::hash::{FastHasher, FastMap};
 use crate::plan_cache::PlanCache;
 use crate::profile::{CpuPhases, FrameTimings, PassTiming, Profile};
 use crate::resource::{
@@ -23,7 +24,6 @@ use crate::resource::{
 use ash::vk;
 use penumbra_device::{self as device, label_text, DeviceError, Gpu, ImageInfo, TimestampPool};
 use std::cell::RefCell;
-use std::collections::HashMap;
 use std::ffi::CString;
 use std::rc::Rc;
 use std::time::Instant;
@@ -175,8 +175,8 @@ enum Physical {
 struct TransientSet {
     signature: u64,
     _blocks: Vec<device::MemoryBlock>,
-    resources: HashMap<ResourceId, Physical>,
-    views: RefCell<HashMap<(ResourceId, SubresourceRange, vk::ImageViewType), device::ImageView>>,
+    resources: FastMap<ResourceId, Physical>,
+    views: RefCell<FastMap<(ResourceId, SubresourceRange, vk::ImageViewType), device::ImageView>>,
 }
 
 struct Slot {
@@ -199,10 +199,18 @@ struct PendingTimings {
     counters: Vec<(String, f64)>,
 }
 
+/// Memory requirements the device reported, by description and usage
+/// (they never change for one device).
+#[derive(Default)]
+struct SizerCache {
+    images: FastMap<(ImageDesc, vk::ImageUsageFlags), MemoryRequirement>,
+    buffers: FastMap<(BufferDesc, vk::BufferUsageFlags), MemoryRequirement>,
+}
+
 /// Queries memory requirements through the device, remembering answers.
 struct DeviceSizer<'g> {
     gpu: &'g Gpu,
-    cache: RefCell<HashMap<(ImageDesc, vk::ImageUsageFlags), MemoryRequirement>>,
+    cache: RefCell<SizerCache>,
 }
 
 fn requirement(r: vk::MemoryRequirements) -> MemoryRequirement {
@@ -233,6 +241,7 @@ impl MemorySizer for DeviceSizer<'_> {
         *self
             .cache
             .borrow_mut()
+            .images
             .entry((*desc, usage))
             .or_insert_with(|| requirement(self.gpu.image_requirements(&image_info(desc, usage))))
     }
@@ -242,7 +251,12 @@ impl MemorySizer for DeviceSizer<'_> {
         desc: &BufferDesc,
         usage: vk::BufferUsageFlags,
     ) -> MemoryRequirement {
-        requirement(self.gpu.buffer_requirements(desc.size, usage))
+        *self
+            .cache
+            .borrow_mut()
+            .buffers
+            .entry((*desc, usage))
+            .or_insert_with(|| requirement(self.gpu.buffer_requirements(desc.size, usage)))
     }
 }
 
@@ -254,7 +268,7 @@ pub struct Executor {
     next_slot: usize,
     frame: u64,
     free_sets: Vec<TransientSet>,
-    sizer_cache: RefCell<HashMap<(ImageDesc, vk::ImageUsageFlags), MemoryRequirement>>,
+    sizer_cache: RefCell<SizerCache>,
     history: Vec<FrameTimings>,
     memory: MemoryStats,
     plan_cache: Option<PlanCache>,
@@ -325,7 +339,7 @@ impl Executor {
             next_slot: 0,
             frame: 0,
             free_sets: Vec::new(),
-            sizer_cache: RefCell::new(HashMap::new()),
+            sizer_cache: RefCell::default(),
             history: Vec::new(),
             memory: MemoryStats::default(),
             plan_cache: None,
@@ -441,16 +455,35 @@ impl Executor {
         let options = CompileOptions {
             alias_memory: self.options.alias_memory,
         };
-        let cache = self.plan_cache.take().filter(|_| self.options.reuse_plans);
-        let compiled = graph.compile_reusing(&sizer, options, cache);
+        let compiled = if self.options.reuse_plans {
+            let cache = self.plan_cache.take();
+            graph
+                .compile_reusing(&sizer, options, cache)
+                .map(|(plan, reused, key)| (plan, reused, Some(key)))
+        } else {
+            // No plan will be reused: skip hashing and copying the structure.
+            graph
+                .compile_with(&sizer, options)
+                .map(|plan| (plan, false, None))
+        };
         *self.sizer_cache.borrow_mut() = sizer.cache.into_inner();
         let (mut plan, plan_reused, plan_key) = compiled?;
         if plan_reused {
             self.plans.reused += 1;
         } else {
             self.plans.compiled += 1;
-            self.plan_names = Rc::new(plan.passes.iter().map(|p| p.name.clone()).collect());
-            self.plan_labels = plan.passes.iter().map(|p| label_text(&p.name)).collect();
+            // A recompiled graph usually runs the same passes as before: keep
+            // their names and labels rather than making them again.
+            let same_passes = self.plan_names.len() == plan.passes.len()
+                && self
+                    .plan_names
+                    .iter()
+                    .zip(&plan.passes)
+                    .all(|(n, p)| *n == p.name);
+            if !same_passes {
+                self.plan_names = Rc::new(plan.passes.iter().map(|p| p.name.clone()).collect());
+                self.plan_labels = plan.passes.iter().map(|p| label_text(&p.name)).collect();
+            }
         }
         check_imports(&plan)?;
         let set = self.transients_for(&plan)?;
@@ -505,9 +538,9 @@ impl Executor {
         if let Some(t) = &slot.timestamps {
             t.reset(d, cmd);
         }
-        let mut records: Vec<_> = (0..plan.passes.len())
-            .map(|i| plan.take_record(i))
-            .collect();
+        let mut records = plan.take_records();
+        // One per pass (a no-op for any plan from `compile`), so the zip below skips no pass.
+        records.resize_with(plan.passes.len(), || None);
         let resolver = Resolver {
             gpu: &self.gpu,
             plan_resources: &plan.resources,
@@ -515,6 +548,7 @@ impl Executor {
             import_views: &slot.import_views,
         };
         let mut timings = Vec::with_capacity(plan.passes.len());
+        let mut barriers = BarrierScratch::default();
         let mut failure = None;
         for (i, (pass, record)) in plan.passes.iter().zip(records.iter_mut()).enumerate() {
             let start = Instant::now();
@@ -522,7 +556,14 @@ impl Executor {
             if let Some(t) = &slot.timestamps {
                 t.write(d, cmd, vk::PipelineStageFlags2::ALL_COMMANDS, 2 * i as u32);
             }
-            record_barriers(d, cmd, &pass.barriers, &plan.resources, &resolver);
+            record_barriers(
+                d,
+                cmd,
+                &pass.barriers,
+                &plan.resources,
+                &resolver,
+                &mut barriers,
+            );
             if let Some(record) = record.take() {
                 let mut ctx = PassContext::new(d, cmd, pass, &plan.resources, &resolver);
                 if let Err(source) = record(&mut ctx) {
@@ -546,7 +587,14 @@ impl Executor {
                 break;
             }
         }
-        record_barriers(d, cmd, &plan.final_barriers, &plan.resources, &resolver);
+        record_barriers(
+            d,
+            cmd,
+            &plan.final_barriers,
+            &plan.resources,
+            &resolver,
+            &mut barriers,
+        );
         // SAFETY: `cmd` is recording: it began above and the passes only record into it (a failing
         // pass stops the loop but leaves it recording).
         unsafe { d.end_command_buffer(cmd) }.map_err(vk_err("vkEndCommandBuffer"))?;
@@ -578,7 +626,7 @@ impl Executor {
             counters,
         });
         slot.pass_names = self.plan_names.clone();
-        self.plan_cache = Some(plan.into_cache(plan_key));
+        self.plan_cache = plan_key.map(|key| plan.into_cache(key));
         let submission = Submission {
             frame: self.frame,
             timeline_value: value,
@@ -645,7 +693,7 @@ impl Executor {
                 b.type_bits,
             )?);
         }
-        let mut resources = HashMap::new();
+        let mut resources = FastMap::default();
         for p in &plan.aliasing.placements {
             let Some(info) = plan.resource(p.resource) else {
                 continue;
@@ -674,7 +722,7 @@ impl Executor {
             signature,
             _blocks: blocks,
             resources,
-            views: RefCell::new(HashMap::new()),
+            views: RefCell::default(),
         })
     }
 }
@@ -695,7 +743,7 @@ impl Drop for Executor {
 /// derived usage and placements. Equal signatures can share one set.
 fn signature(plan: &CompiledGraph<'_>) -> u64 {
     use std::hash::{Hash, Hasher};
-    let mut h = std::collections::hash_map::DefaultHasher::new();
+    let mut h = FastHasher::default();
     for p in &plan.aliasing.placements {
         p.resource.0.hash(&mut h);
         p.block.hash(&mut h);
@@ -837,41 +885,50 @@ impl ResourceResolver for Resolver<'_> {
     }
 }
 
+/// The Vulkan barrier structs of one group, kept across a frame's groups
+/// so recording them does not allocate per pass.
+#[derive(Default)]
+struct BarrierScratch {
+    images: Vec<vk::ImageMemoryBarrier2<'static>>,
+    buffers: Vec<vk::BufferMemoryBarrier2<'static>>,
+}
+
 fn record_barriers(
     d: &ash::Device,
     cmd: vk::CommandBuffer,
     group: &crate::compile::BarrierGroup,
     resources: &[ResourceInfo],
     resolver: &Resolver<'_>,
+    scratch: &mut BarrierScratch,
 ) {
     if group.is_empty() {
         return;
     }
-    let images: Vec<_> = group
-        .images
-        .iter()
-        .map(|b| {
-            let format = resources
-                .get(b.resource.index())
-                .map(|r| r.desc.format())
-                .unwrap_or(vk::Format::UNDEFINED);
-            b.to_vk(
-                resolver.image(b.resource),
-                crate::access::aspect_mask(format),
-            )
-        })
-        .collect();
-    let buffers: Vec<_> = group
-        .buffers
-        .iter()
-        .map(|b| b.to_vk(resolver.buffer(b.resource)))
-        .collect();
+    let BarrierScratch { images, buffers } = scratch;
+    images.clear();
+    images.extend(group.images.iter().map(|b| {
+        let format = resources
+            .get(b.resource.index())
+            .map(|r| r.desc.format())
+            .unwrap_or(vk::Format::UNDEFINED);
+        b.to_vk(
+            resolver.image(b.resource),
+            crate::access::aspect_mask(format),
+        )
+    }));
+    buffers.clear();
+    buffers.extend(
+        group
+            .buffers
+            .iter()
+            .map(|b| b.to_vk(resolver.buffer(b.resource))),
+    );
     let dependency = vk::DependencyInfo::default()
-        .image_memory_barriers(&images)
-        .buffer_memory_barriers(&buffers);
+        .image_memory_barriers(images)
+        .buffer_memory_barriers(buffers);
     // SAFETY: `cmd` is the slot's command buffer, recording (only called between begin and end in
     // `execute_synced`); the barriers name images and buffers the resolver found in this frame's
     // transients or its checked imports (`check_imports`), which stay alive until the frame
-    // finishes; `dependency` borrows local vectors alive for the call.
+    // finishes; `dependency` borrows the scratch vectors, alive and unchanged for the call.
     unsafe { d.cmd_pipeline_barrier2(cmd, &dependency) };
 }

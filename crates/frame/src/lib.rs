@@ -66,6 +66,7 @@ mod context;
 mod error;
 pub mod execute;
 mod graph;
+mod hash;
 pub mod plan_cache;
 pub mod profile;
 mod resource;

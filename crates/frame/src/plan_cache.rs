@@ -21,15 +21,18 @@
 //! collision would hand a frame another graph's barriers and aliasing. So
 //! the cache also keeps an owned copy of the structure it hashed, and a
 //! hash hit is reused only if the new graph equals that copy field by
-//! field (compared in place, so a hit allocates nothing).
+//! field (compared in place, so a hit allocates nothing). The copy is kept
+//! in a few flat arrays, so making it costs a few allocations, not a few
+//! per pass and resource.
 
-use std::hash::{DefaultHasher, Hash, Hasher};
+use std::hash::{Hash, Hasher};
 
 use crate::access::Access;
 use crate::alias::MemorySizer;
 use crate::compile::{CompileOptions, CompiledGraph};
 use crate::error::GraphError;
 use crate::graph::Graph;
+use crate::hash::FastHasher;
 use crate::resource::{ResourceDesc, ResourceId, ResourceState, SubresourceRange};
 
 /// The plan of the last compile, kept for the next frame.
@@ -69,51 +72,60 @@ impl PlanKey {
     }
 }
 
-/// An owned copy of everything [`Graph::structure_hash`] covers, in the
-/// same order, kept beside the cached plan to confirm a hash hit.
+/// An owned copy of everything [`Graph::structure_hash`] covers, kept
+/// beside the cached plan to confirm a hash hit.
 #[derive(Debug, Clone, PartialEq)]
 struct Structure {
     options: CompileOptions,
-    /// Name, description and import states (initial, final) per resource.
-    resources: Vec<(String, ResourceDesc, Option<ImportStates>)>,
-    passes: Vec<PassStructure>,
+    /// Every resource's name, then every pass's, concatenated; `name_ends`
+    /// holds where each one ends.
+    names: String,
+    name_ends: Vec<usize>,
+    /// Description and import states (initial, final) per resource.
+    resources: Vec<(ResourceDesc, Option<ImportStates>)>,
+    /// Side-effect flag and number of accesses per pass.
+    passes: Vec<(bool, usize)>,
+    /// Every pass's accesses, in pass then declaration order.
+    accesses: Vec<(ResourceId, SubresourceRange, Access)>,
     output_roots: Vec<u32>,
     outputs: Vec<ResourceId>,
 }
 
 type ImportStates = (ResourceState, Option<ResourceState>);
 
-#[derive(Debug, Clone, PartialEq)]
-struct PassStructure {
-    name: String,
-    side_effect: bool,
-    accesses: Vec<(ResourceId, SubresourceRange, Access)>,
-}
-
 impl Structure {
     fn of(graph: &Graph<'_>, options: CompileOptions) -> Self {
+        let resource_names = graph.resources.iter().map(|r| r.name.as_str());
+        let pass_names = graph.passes.iter().map(|p| p.name.as_str());
+        let mut names = String::new();
+        let mut name_ends = Vec::with_capacity(graph.resources.len() + graph.passes.len());
+        for name in resource_names.chain(pass_names) {
+            names.push_str(name);
+            name_ends.push(names.len());
+        }
         Structure {
             options,
+            names,
+            name_ends,
             resources: graph
                 .resources
                 .iter()
                 .map(|r| {
-                    let import = r.import.as_ref().map(|i| (i.initial, i.final_state));
-                    (r.name.clone(), r.desc, import)
+                    (
+                        r.desc,
+                        r.import.as_ref().map(|i| (i.initial, i.final_state)),
+                    )
                 })
                 .collect(),
             passes: graph
                 .passes
                 .iter()
-                .map(|p| PassStructure {
-                    name: p.name.clone(),
-                    side_effect: p.side_effect,
-                    accesses: p
-                        .accesses
-                        .iter()
-                        .map(|a| (a.resource, a.range, a.access))
-                        .collect(),
-                })
+                .map(|p| (p.side_effect, p.accesses.len()))
+                .collect(),
+            accesses: graph
+                .passes
+                .iter()
+                .flat_map(|p| p.accesses.iter().map(|a| (a.resource, a.range, a.access)))
                 .collect(),
             output_roots: graph.output_roots.clone(),
             outputs: graph.outputs.clone(),
@@ -123,33 +135,49 @@ impl Structure {
     /// Whether `graph` compiled with `options` has exactly this structure
     /// (compared in place: reusing a plan must not allocate).
     fn matches(&self, graph: &Graph<'_>, options: CompileOptions) -> bool {
-        let resources_match = self.resources.len() == graph.resources.len()
-            && self
-                .resources
+        if self.options != options
+            || self.resources.len() != graph.resources.len()
+            || self.passes.len() != graph.passes.len()
+            || self.output_roots != graph.output_roots
+            || self.outputs != graph.outputs
+        {
+            return false;
+        }
+        let resource_names = graph.resources.iter().map(|r| r.name.as_str());
+        let pass_names = graph.passes.iter().map(|p| p.name.as_str());
+        let mut start = 0;
+        let names_match =
+            resource_names
+                .chain(pass_names)
+                .zip(&self.name_ends)
+                .all(|(name, &end)| {
+                    let same = self.names.get(start..end) == Some(name);
+                    start = end;
+                    same
+                });
+        let resources_match =
+            self.resources
                 .iter()
                 .zip(&graph.resources)
-                .all(|((name, desc, import), r)| {
-                    *name == r.name
-                        && *desc == r.desc
+                .all(|((desc, import), r)| {
+                    *desc == r.desc
                         && *import == r.import.as_ref().map(|i| (i.initial, i.final_state))
                 });
-        let passes_match = self.passes.len() == graph.passes.len()
-            && self.passes.iter().zip(&graph.passes).all(|(s, p)| {
-                s.name == p.name
-                    && s.side_effect == p.side_effect
-                    && s.accesses.len() == p.accesses.len()
-                    && s.accesses
-                        .iter()
-                        .zip(&p.accesses)
-                        .all(|(&(resource, range, access), a)| {
+        let mut accesses = self.accesses.iter();
+        let passes_match = self
+            .passes
+            .iter()
+            .zip(&graph.passes)
+            .all(|(&(side, count), p)| {
+                side == p.side_effect
+                    && count == p.accesses.len()
+                    && p.accesses.iter().all(|a| {
+                        accesses.next().is_some_and(|&(resource, range, access)| {
                             resource == a.resource && range == a.range && access == a.access
                         })
+                    })
             });
-        self.options == options
-            && resources_match
-            && passes_match
-            && self.output_roots == graph.output_roots
-            && self.outputs == graph.outputs
+        names_match && resources_match && passes_match
     }
 }
 
@@ -158,7 +186,7 @@ impl<'a> Graph<'a> {
     /// sizer (see the module docs); record closures and imported raw
     /// handles do not count.
     pub fn structure_hash(&self, options: CompileOptions) -> u64 {
-        let mut h = DefaultHasher::new();
+        let mut h = FastHasher::default();
         options.alias_memory.hash(&mut h);
         self.resources.len().hash(&mut h);
         for r in &self.resources {
