@@ -111,12 +111,9 @@ void main() {
     LightCursor cursor = light_cursor(pixel, frame.viewport.x, frame.counts.x);
     uint i;
     while (next_light(cursor, i)) {
-        vec3 l;
-        float attenuation = light_attenuation(lights[i], p, l);
-        float n_dot_l = max(dot(n, l), 0.0);
-        if (n_dot_l > 0.0 && attenuation > 0.0) {
-            direct += lights[i].color_intensity.rgb * lights[i].color_intensity.a * attenuation * n_dot_l
-                * light_visibility(i, pixel);
+        vec3 irradiance = light_irradiance(lights[i], p, n);
+        if (any(greaterThan(irradiance, vec3(0.0)))) {
+            direct += irradiance * light_visibility(i, pixel);
         }
     }
 #endif

@@ -41,4 +41,16 @@ float light_attenuation(GpuLight light, vec3 p, out vec3 l) {
     return attenuation;
 }
 
+// The light's unshadowed irradiance at p with unit normal n: colour x
+// intensity x attenuation x n.l, zero where it does not reach.
+vec3 light_irradiance(GpuLight light, vec3 p, vec3 n) {
+    vec3 l;
+    float attenuation = light_attenuation(light, p, l);
+    float n_dot_l = max(dot(n, l), 0.0);
+    if (n_dot_l > 0.0 && attenuation > 0.0) {
+        return light.color_intensity.rgb * light.color_intensity.a * attenuation * n_dot_l;
+    }
+    return vec3(0.0);
+}
+
 #endif

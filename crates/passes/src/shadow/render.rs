@@ -168,22 +168,25 @@ pub fn render_atlas<'a>(
     atlas
 }
 
+/// The atlas as a depth attachment cleared to the far depth.
+fn far_depth_attachment(
+    view: vk::ImageView,
+    layout: vk::ImageLayout,
+) -> vk::RenderingAttachmentInfo<'static> {
+    let far = vk::ClearDepthStencilValue {
+        depth: 1.0,
+        stencil: 0,
+    };
+    attachment(view, layout, vk::ClearValue { depth_stencil: far })
+}
+
 /// Clears the whole atlas to the far depth.
 fn clear_pass(g: &mut Graph<'_>, atlas: Handle<Image>) -> Handle<Image> {
     let mut pass = g.add_pass("shadow.atlas.clear");
     let target = pass.write(atlas, Access::DepthAttachmentWrite);
     pass.record(move |ctx| {
         let extent = ctx.extent(target)?;
-        let depth = attachment(
-            ctx.image_view(target, None)?,
-            ctx.layout(target)?,
-            vk::ClearValue {
-                depth_stencil: vk::ClearDepthStencilValue {
-                    depth: 1.0,
-                    stencil: 0,
-                },
-            },
-        );
+        let depth = far_depth_attachment(ctx.image_view(target, None)?, ctx.layout(target)?);
         let area = vk::Rect2D {
             offset: vk::Offset2D { x: 0, y: 0 },
             extent,
@@ -246,16 +249,7 @@ fn tile_pass<'a>(
                 height: h,
             },
         };
-        let depth = attachment(
-            ctx.image_view(target, None)?,
-            ctx.layout(target)?,
-            vk::ClearValue {
-                depth_stencil: vk::ClearDepthStencilValue {
-                    depth: 1.0,
-                    stencil: 0,
-                },
-            },
-        );
+        let depth = far_depth_attachment(ctx.image_view(target, None)?, ctx.layout(target)?);
         // SAFETY: `cmd` is the frame's command buffer, recording while the executor runs this
         // pass, and the executor's barriers put the atlas, a declared write of this pass, in
         // `ctx.layout(target)`; `area` is the tile's rectangle inside the atlas (the tile
