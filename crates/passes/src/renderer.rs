@@ -317,6 +317,88 @@ fn shadow_passes<'a>(
     Some((debug, variant))
 }
 
+/// Imports caller-supplied visibility in place of what the passes computed
+/// (the ground truth, for measuring the lighting alone).
+fn apply_visibility_override(
+    g: &mut Graph<'_>,
+    o: &VisibilityOverride,
+    inputs: &mut LightingInputs,
+) {
+    let import = |g: &mut Graph<'_>, name: &str, image: &penumbra_device::Image| {
+        let info = image.info();
+        let desc =
+            penumbra_frame::ImageDesc::d2(info.format, info.extent.width, info.extent.height)
+                .with_layers(info.array_layers);
+        g.import_image(
+            name,
+            desc,
+            penumbra_frame::ImportedImage {
+                raw: image.raw(),
+                initial: ResourceState::Access(Access::FragmentShaderSampled),
+                final_state: None,
+            },
+        )
+    };
+    if let Some(mask) = &o.shadow_mask {
+        inputs.shadow_mask = Some(import(g, "override.shadow_mask", mask));
+    }
+    if let Some(ambient) = &o.ambient {
+        inputs.ambient_visibility = Some(import(g, "override.ambient", ambient));
+    }
+}
+
+/// The images of a frame that captures can copy.
+struct CaptureSources {
+    display: Handle<penumbra_frame::Image>,
+    depth: Handle<penumbra_frame::Image>,
+    normal: Handle<penumbra_frame::Image>,
+    shadow_mask: Option<Handle<penumbra_frame::Image>>,
+    ambient_visibility: Option<Handle<penumbra_frame::Image>>,
+}
+
+/// Adds a copy into `slot`'s readback buffer per requested capture the
+/// frame has; returns the captures taken.
+fn add_captures(
+    g: &mut Graph<'_>,
+    captures: &[CaptureTarget],
+    sources: CaptureSources,
+    slot: &SlotResources,
+) -> Vec<CaptureTarget> {
+    let mut targets: Vec<(CaptureTarget, Handle<penumbra_frame::Image>)> = Vec::new();
+    for &target in captures {
+        let image = match target {
+            CaptureTarget::Display => Some(sources.display),
+            CaptureTarget::Depth => Some(sources.depth),
+            CaptureTarget::Normal => Some(sources.normal),
+            CaptureTarget::ShadowMask => sources.shadow_mask,
+            CaptureTarget::AmbientVisibility => sources.ambient_visibility,
+        };
+        if let Some(image) = image {
+            if !targets.iter().any(|(t, _)| *t == target) {
+                targets.push((target, image));
+            }
+        }
+    }
+    let mut captured = Vec::new();
+    for (target, image) in targets {
+        let Some((_, buffer)) = slot.readbacks.iter().find(|(t, _)| *t == target) else {
+            continue;
+        };
+        let host = g.import_buffer(
+            format!("capture.{target:?}"),
+            BufferDesc::new(buffer.size()),
+            ImportedBuffer {
+                raw: buffer.raw(),
+                initial: ResourceState::Undefined,
+                final_state: Some(ResourceState::Access(Access::HostRead)),
+            },
+        );
+        copy_to_host(g, target, image, host);
+        captured.push(target);
+    }
+    captured
+}
+
 /// Caller-supplied visibility (see [`Renderer::set_visibility_override`]).
 struct VisibilityOverride {
     size: (u32, u32),
@@ -674,70 +756,9 @@ impl Renderer {
         settings.ao.validate()?;
         self.prepare(settings)?;
         let (w, h) = (settings.width, settings.height);
-        let slot_index = self.executor.begin_frame()?;
-        let slot = &mut self.slots[slot_index];
-        slot.arena.get_mut().reset()?;
-        // Every frame before this slot's previous one has finished too.
-        slot.retired.clear();
-        let geometry_copies = stage_moved_meshes(
-            &self.gpu,
-            slot,
-            slot_index,
-            std::mem::take(&mut self.moved_meshes),
-        )?;
-        slot.shadow_counters.write(0, &[0; 8])?;
-        // This slot's previous frame has finished: its depth range is the
-        // freshest the CPU can read without waiting.
-        if std::mem::take(&mut slot.depth_range_written) {
-            let bytes = penumbra_device::transfer::read_mapped(&slot.depth_range)?;
-            self.visible_range = shadow::depth_range::decode(&bytes);
-        }
-        let reduce_depth =
-            settings.shadows.filter.enabled() && settings.shadows.cascades.depth_range_fit;
-        if reduce_depth {
-            slot.depth_range
-                .write(0, bytemuck::cast_slice(&shadow::depth_range::EMPTY))?;
-            slot.depth_range_written = true;
-        }
-
-        let view = camera.view_matrix();
-        let proj = camera.projection_matrix(w as f32 / h as f32);
-        let view_proj = proj * view;
-        let data = FrameData {
-            view,
-            proj,
-            view_proj,
-            inv_view_proj: view_proj.inverse(),
-            camera_position: camera.position.extend(1.0),
-            viewport: Vec4::new(w as f32, h as f32, 1.0 / w as f32, 1.0 / h as f32),
-            ambient: glam::Vec3::from_array(settings.ambient).extend(settings.exposure),
-            background: glam::Vec3::from_array(settings.background).extend(1.0),
-            counts: [self.lights.len() as u32, 0, 0, 0],
-        };
-        slot.uniforms.write(0, bytemuck::bytes_of(&data))?;
-        if !self.lights.is_empty() {
-            slot.lights.write(0, bytemuck::cast_slice(&self.lights))?;
-        }
-        let overridden = self
-            .visibility_override
-            .as_ref()
-            .is_some_and(|o| o.size == (w, h) && o.shadow_mask.is_some());
-        let mut shadow_frame = if overridden {
-            None
-        } else {
-            self.plan_shadows(camera, settings, slot_index)?
-        };
-        // Floors time every tile, so they are drawn afresh.
-        let cache_tiles = settings.shadows.cache_tiles && !settings.measure_floors;
-        if let Some(shadows) = shadow_frame.as_mut().filter(|_| cache_tiles) {
-            self.shadow_atlas.ensure(
-                &self.gpu,
-                shadows.atlas_size,
-                &mut self.slots[slot_index].retired,
-            )?;
-            shadows.skip_cached_tiles(&mut self.shadow_atlas.tiles, &self.scene);
-            self.shadow_stats = shadows.stats.clone();
-        }
+        let (slot_index, geometry_copies, reduce_depth) = self.begin_slot(settings)?;
+        let view_proj = self.upload_frame_data(slot_index, camera, settings)?;
+        let (shadow_frame, cache_tiles) = self.plan_frame_shadows(camera, settings, slot_index)?;
         // The ambient visibility a capture reads: the override's or this
         // frame's AO value.
         let ambient_format = if self
@@ -897,31 +918,7 @@ impl Renderer {
             .as_ref()
             .filter(|o| o.size == (w, h))
         {
-            // Supplied visibility replaces what the passes computed.
-            let import = |g: &mut Graph<'_>, name: &str, image: &penumbra_device::Image| {
-                let info = image.info();
-                let desc = penumbra_frame::ImageDesc::d2(
-                    info.format,
-                    info.extent.width,
-                    info.extent.height,
-                )
-                .with_layers(info.array_layers);
-                g.import_image(
-                    name,
-                    desc,
-                    penumbra_frame::ImportedImage {
-                        raw: image.raw(),
-                        initial: ResourceState::Access(Access::FragmentShaderSampled),
-                        final_state: None,
-                    },
-                )
-            };
-            if let Some(mask) = &o.shadow_mask {
-                inputs.shadow_mask = Some(import(&mut g, "override.shadow_mask", mask));
-            }
-            if let Some(ambient) = &o.ambient {
-                inputs.ambient_visibility = Some(import(&mut g, "override.ambient", ambient));
-            }
+            apply_visibility_override(&mut g, o, &mut inputs);
         }
         let hdr = lighting(&mut g, &frame, &gbuf, inputs, &self.pipelines);
         if settings.measure_floors {
@@ -955,39 +952,14 @@ impl Renderer {
             crate::target::write_target(&mut g, &frame, output, t, &self.pipelines);
         }
         g.mark_output(output);
-        let mut targets: Vec<(CaptureTarget, Handle<penumbra_frame::Image>)> = Vec::new();
-        for &target in captures {
-            let image = match target {
-                CaptureTarget::Display => Some(output),
-                CaptureTarget::Depth => Some(gbuf.depth),
-                CaptureTarget::Normal => Some(gbuf.normal),
-                CaptureTarget::ShadowMask => inputs.shadow_mask,
-                CaptureTarget::AmbientVisibility => inputs.ambient_visibility,
-            };
-            if let Some(image) = image {
-                if !targets.iter().any(|(t, _)| *t == target) {
-                    targets.push((target, image));
-                }
-            }
-        }
-        let slot = &self.slots[slot_index];
-        let mut captured = Vec::new();
-        for (target, image) in targets {
-            let Some((_, buffer)) = slot.readbacks.iter().find(|(t, _)| *t == target) else {
-                continue;
-            };
-            let host = g.import_buffer(
-                format!("capture.{target:?}"),
-                BufferDesc::new(buffer.size()),
-                ImportedBuffer {
-                    raw: buffer.raw(),
-                    initial: ResourceState::Undefined,
-                    final_state: Some(ResourceState::Access(Access::HostRead)),
-                },
-            );
-            copy_to_host(&mut g, target, image, host);
-            captured.push(target);
-        }
+        let sources = CaptureSources {
+            display: output,
+            depth: gbuf.depth,
+            normal: gbuf.normal,
+            shadow_mask: inputs.shadow_mask,
+            ambient_visibility: inputs.ambient_visibility,
+        };
+        let captured = add_captures(&mut g, captures, sources, &self.slots[slot_index]);
         self.slot_captures[slot_index] = FrameCapture {
             width: w,
             height: h,
@@ -996,6 +968,106 @@ impl Renderer {
         };
         self.slot_targets[slot_index] = captured;
         Ok(self.executor.execute_synced(g, sync)?)
+    }
+
+    /// Starts a frame in the next slot: recycles what the slot's last
+    /// frame held, stages moved meshes and resets the slot's counters.
+    /// Returns the slot, the moved meshes' copies, and whether this frame
+    /// reduces the depth range.
+    fn begin_slot(
+        &mut self,
+        settings: &RenderSettings,
+    ) -> Result<(usize, Option<GeometryCopies>, bool), PassesError> {
+        let slot_index = self.executor.begin_frame()?;
+        let slot = &mut self.slots[slot_index];
+        slot.arena.get_mut().reset()?;
+        // Every frame before this slot's previous one has finished too.
+        slot.retired.clear();
+        let geometry_copies = stage_moved_meshes(
+            &self.gpu,
+            slot,
+            slot_index,
+            std::mem::take(&mut self.moved_meshes),
+        )?;
+        slot.shadow_counters.write(0, &[0; 8])?;
+        // This slot's previous frame has finished: its depth range is the
+        // freshest the CPU can read without waiting.
+        if std::mem::take(&mut slot.depth_range_written) {
+            let bytes = penumbra_device::transfer::read_mapped(&slot.depth_range)?;
+            self.visible_range = shadow::depth_range::decode(&bytes);
+        }
+        let reduce_depth =
+            settings.shadows.filter.enabled() && settings.shadows.cascades.depth_range_fit;
+        if reduce_depth {
+            slot.depth_range
+                .write(0, bytemuck::cast_slice(&shadow::depth_range::EMPTY))?;
+            slot.depth_range_written = true;
+        }
+        Ok((slot_index, geometry_copies, reduce_depth))
+    }
+
+    /// Writes the frame's camera data and lights into the slot's buffers;
+    /// returns the camera's view-projection.
+    fn upload_frame_data(
+        &mut self,
+        slot_index: usize,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<Mat4, PassesError> {
+        let (w, h) = (settings.width, settings.height);
+        let view = camera.view_matrix();
+        let proj = camera.projection_matrix(w as f32 / h as f32);
+        let view_proj = proj * view;
+        let data = FrameData {
+            view,
+            proj,
+            view_proj,
+            inv_view_proj: view_proj.inverse(),
+            camera_position: camera.position.extend(1.0),
+            viewport: Vec4::new(w as f32, h as f32, 1.0 / w as f32, 1.0 / h as f32),
+            ambient: glam::Vec3::from_array(settings.ambient).extend(settings.exposure),
+            background: glam::Vec3::from_array(settings.background).extend(1.0),
+            counts: [self.lights.len() as u32, 0, 0, 0],
+        };
+        let slot = &mut self.slots[slot_index];
+        slot.uniforms.write(0, bytemuck::bytes_of(&data))?;
+        if !self.lights.is_empty() {
+            slot.lights.write(0, bytemuck::cast_slice(&self.lights))?;
+        }
+        Ok(view_proj)
+    }
+
+    /// This frame's shadow work (none when shadows are off or the caller
+    /// supplies the visibility), with the tiles the persistent atlas already
+    /// holds left out; and whether the atlas is the persistent one.
+    fn plan_frame_shadows(
+        &mut self,
+        camera: &Camera,
+        settings: &RenderSettings,
+        slot_index: usize,
+    ) -> Result<(Option<ShadowFrame>, bool), PassesError> {
+        let size = (settings.width, settings.height);
+        let overridden = self
+            .visibility_override
+            .as_ref()
+            .is_some_and(|o| o.size == size && o.shadow_mask.is_some());
+        let mut shadow_frame = if overridden {
+            None
+        } else {
+            self.plan_shadows(camera, settings, slot_index)?
+        };
+        // Floors time every tile, so they are drawn afresh.
+        let cache_tiles = settings.shadows.cache_tiles && !settings.measure_floors;
+        if let Some(shadows) = shadow_frame.as_mut().filter(|_| cache_tiles) {
+            self.shadow_atlas.ensure(
+                &self.gpu,
+                shadows.atlas_size,
+                &mut self.slots[slot_index].retired,
+            )?;
+            shadows.skip_cached_tiles(&mut self.shadow_atlas.tiles, &self.scene);
+            self.shadow_stats = shadows.stats.clone();
+        }
+        Ok((shadow_frame, cache_tiles))
     }
 
     /// Plans this frame's shadow maps and uploads their views and lights
