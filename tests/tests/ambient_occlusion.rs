@@ -61,6 +61,7 @@ fn quad(name: &str, center: Vec3, u: Vec3, v: Vec3) -> Mesh {
         normals: vec![n; 4],
         positions,
         uvs: None,
+        colors: None,
         indices: vec![0, 1, 2, 0, 2, 3],
         material: 0,
     }

@@ -830,6 +830,7 @@ fn valley(slope: f32, half: f32, turn: f32) -> penumbra_passes::scene::Mesh {
         bounds: penumbra_passes::scene::Aabb::from_points(positions.iter()),
         positions,
         uvs: None,
+        colors: None,
         indices: vec![0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7],
         material: 0,
     }

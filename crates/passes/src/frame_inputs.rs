@@ -34,7 +34,7 @@ pub struct FrameInputs<'a> {
     pub light_count: u32,
     /// Scene positions.
     pub positions: Handle<penumbra_frame::Buffer>,
-    /// Scene normals and uvs.
+    /// Scene normals, uvs and vertex colours.
     pub attributes: Handle<penumbra_frame::Buffer>,
     /// Scene indices.
     pub indices: Handle<penumbra_frame::Buffer>,

@@ -91,6 +91,12 @@ pub fn pipeline_desc<'a>(vertex: &'a [u32], fragment: &'a [u32]) -> GraphicsDesc
                 format: vk::Format::R32G32_SFLOAT,
                 offset: 12,
             },
+            vk::VertexInputAttributeDescription {
+                location: 3,
+                binding: 1,
+                format: vk::Format::R8G8B8A8_UNORM,
+                offset: 20,
+            },
         ],
         color_formats: vec![NORMAL_FORMAT, BASE_COLOR_FORMAT],
         depth_format: Some(DEPTH_FORMAT),

@@ -1,5 +1,5 @@
 //! The scene on the GPU: one position buffer (all that depth-only passes
-//! read), one attribute buffer (normal, uv), one index buffer, and per-mesh
+//! read), one attribute buffer (normal, uv, vertex colour), one index buffer, and per-mesh
 //! draw records with world bounds for culling. Meshes can be moved after
 //! upload ([`GpuScene::move_mesh`]): each keeps its loaded geometry, and its
 //! draws a version that cached shadow tiles compare. Materials keep their base
@@ -14,8 +14,23 @@ use penumbra_device::{Buffer, Gpu, Image, ImageInfo, ImageView};
 
 /// Bytes per vertex in the position stream.
 pub const POSITION_STRIDE: u32 = 12;
-/// Bytes per vertex in the attribute stream (normal xyz, uv).
-pub const ATTRIBUTE_STRIDE: u32 = 20;
+/// Bytes per vertex in the attribute stream (normal xyz, uv as floats,
+/// then the vertex colour as RGBA8 unorm).
+pub const ATTRIBUTE_STRIDE: u32 = 24;
+
+/// One vertex's attributes as stored: normal, uv, packed RGBA8 colour.
+fn attribute_words(n: glam::Vec3, uv: glam::Vec2, color: Vec4) -> [u32; 6] {
+    let c = (color.clamp(Vec4::ZERO, Vec4::ONE) * 255.0).round();
+    let packed = u32::from_le_bytes([c.x as u8, c.y as u8, c.z as u8, c.w as u8]);
+    [
+        n.x.to_bits(),
+        n.y.to_bits(),
+        n.z.to_bits(),
+        uv.x.to_bits(),
+        uv.y.to_bits(),
+        packed,
+    ]
+}
 
 /// Triangles per draw cluster, meshlet-sized: clusters are spatially
 /// coherent (see [`coherent_triangles`]), so their bounds stay tight for
@@ -120,10 +135,11 @@ pub struct MeshRecord {
     pub first_draw: usize,
     /// Number of draws (clusters).
     pub draw_count: usize,
-    /// Positions, normals and uvs as loaded.
+    /// Positions, normals, uvs and colours as loaded.
     positions: Vec<glam::Vec3>,
     normals: Vec<glam::Vec3>,
     uvs: Vec<glam::Vec2>,
+    colors: Vec<Vec4>,
     /// Each draw's bounds as loaded.
     draw_bounds: Vec<Aabb>,
 }
@@ -138,7 +154,7 @@ pub struct MeshUpload {
     pub positions: Vec<u8>,
     /// Byte offset in [`GpuScene::attributes`].
     pub attribute_offset: u64,
-    /// Normals and uvs, `ATTRIBUTE_STRIDE` bytes each.
+    /// Normals, uvs and colours, `ATTRIBUTE_STRIDE` bytes each.
     pub attributes: Vec<u8>,
 }
 
@@ -146,7 +162,7 @@ pub struct MeshUpload {
 pub struct GpuScene {
     /// Positions, `POSITION_STRIDE` bytes per vertex.
     pub positions: Buffer,
-    /// Normals and uvs, `ATTRIBUTE_STRIDE` bytes per vertex.
+    /// Normals, uvs and colours, `ATTRIBUTE_STRIDE` bytes per vertex.
     pub attributes: Buffer,
     /// u32 indices.
     pub indices: Buffer,
@@ -166,7 +182,7 @@ impl GpuScene {
     /// Uploads `scene` through staging buffers.
     pub fn upload(gpu: &Gpu, scene: &Scene) -> Result<Self, PassesError> {
         let mut positions: Vec<f32> = Vec::new();
-        let mut attributes: Vec<f32> = Vec::new();
+        let mut attributes: Vec<u32> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut draws = Vec::new();
         let mut records = Vec::new();
@@ -192,7 +208,12 @@ impl GpuScene {
                     .as_ref()
                     .and_then(|u| u.get(i).copied())
                     .unwrap_or_default();
-                attributes.extend_from_slice(&[n.x, n.y, n.z, uv.x, uv.y]);
+                let color = mesh
+                    .colors
+                    .as_ref()
+                    .and_then(|c| c.get(i).copied())
+                    .unwrap_or(Vec4::ONE);
+                attributes.extend_from_slice(&attribute_words(n, uv, color));
             }
             // Clusters of nearby triangles, each with its own bounds, so
             // shadow tiles cull the parts of large meshes outside their frusta.
@@ -222,13 +243,14 @@ impl GpuScene {
                 positions: mesh.positions.clone(),
                 normals: mesh.normals.clone(),
                 uvs: mesh.uvs.clone().unwrap_or_default(),
+                colors: mesh.colors.clone().unwrap_or_default(),
                 draw_bounds: draws[first_draw..].iter().map(|d| d.bounds).collect(),
             });
         }
         // Vulkan buffers cannot be empty: an empty scene gets one dummy element.
         if positions.is_empty() {
             positions.extend_from_slice(&[0.0; 3]);
-            attributes.extend_from_slice(&[0.0; 5]);
+            attributes.extend_from_slice(&[0; 6]);
             indices.push(0);
         }
         let vertex = vk::BufferUsageFlags::VERTEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER;
@@ -314,14 +336,15 @@ impl GpuScene {
         })?;
         let normal_matrix = glam::Mat3::from_mat4(transform).inverse().transpose();
         let mut positions = Vec::with_capacity(record.positions.len() * 12);
-        let mut attributes = Vec::with_capacity(record.positions.len() * 20);
+        let mut attributes = Vec::with_capacity(record.positions.len() * ATTRIBUTE_STRIDE as usize);
         for (i, p) in record.positions.iter().enumerate() {
             let moved = transform.transform_point3(*p);
             positions.extend_from_slice(bytemuck::cast_slice(&moved.to_array()));
             let n = record.normals.get(i).copied().unwrap_or(glam::Vec3::Y);
             let n = (normal_matrix * n).normalize_or(glam::Vec3::Y);
             let uv = record.uvs.get(i).copied().unwrap_or_default();
-            attributes.extend_from_slice(bytemuck::cast_slice(&[n.x, n.y, n.z, uv.x, uv.y]));
+            let color = record.colors.get(i).copied().unwrap_or(Vec4::ONE);
+            attributes.extend_from_slice(bytemuck::cast_slice(&attribute_words(n, uv, color)));
         }
         let first = u64::from(record.first_vertex);
         let upload = MeshUpload {

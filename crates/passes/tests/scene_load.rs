@@ -1218,3 +1218,46 @@ fn fuzz_regressions_give_scenes_or_clear_errors() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// `triangle_doc` with a COLOR_0 accessor of `kind`: normalized unsigned
+/// bytes in VEC4, or floats in VEC3.
+fn coloured_triangle(vec4_bytes: bool) -> Value {
+    let mut doc = triangle_doc();
+    let mut bin = f32_bytes(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+    bin.extend([0u8, 0, 1, 0, 2, 0, 0, 0]);
+    let (colour, accessor) = if vec4_bytes {
+        (
+            vec![255u8, 0, 0, 255, 0, 255, 0, 128, 0, 0, 255, 0],
+            json!({ "bufferView": 2, "componentType": 5121, "normalized": true,
+                    "count": 3, "type": "VEC4" }),
+        )
+    } else {
+        (
+            f32_bytes(&[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
+            json!({ "bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC3" }),
+        )
+    };
+    doc["bufferViews"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({ "buffer": 0, "byteOffset": 44, "byteLength": colour.len() }));
+    bin.extend(&colour);
+    doc["accessors"].as_array_mut().unwrap().push(accessor);
+    doc["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] = json!(2);
+    doc["buffers"][0] = json!({ "byteLength": bin.len(), "uri": data_uri(&bin) });
+    doc
+}
+
+#[test]
+fn vertex_colours_are_read_in_both_forms() {
+    // Flat normals give each triangle its own vertices, in index order.
+    let bytes = load(&coloured_triangle(true)).unwrap();
+    let colors = bytes.meshes[0].colors.as_ref().unwrap();
+    assert_eq!(colors[0], Vec4::new(1.0, 0.0, 0.0, 1.0));
+    assert!((colors[1] - Vec4::new(0.0, 1.0, 0.0, 128.0 / 255.0)).length() < 1e-6);
+    assert_eq!(colors[2], Vec4::new(0.0, 0.0, 1.0, 0.0));
+    let floats = load(&coloured_triangle(false)).unwrap();
+    let colors = floats.meshes[0].colors.as_ref().unwrap();
+    assert_eq!(colors[2], Vec4::new(0.0, 0.0, 1.0, 1.0));
+    assert!(load(&triangle_doc()).unwrap().meshes[0].colors.is_none());
+}

@@ -26,6 +26,7 @@ fn triangle_scene(indices: Vec<u32>) -> Scene {
             normals: vec![Vec3::Z; 3],
             positions,
             uvs: None,
+            colors: None,
             indices,
             material: 0,
         }],

@@ -84,6 +84,8 @@ struct Local {
     positions: Vec<Vec3>,
     normals: Option<Vec<Vec3>>,
     uvs: Option<Vec<Vec2>>,
+    /// COLOR_0 as linear RGBA (alpha 1 for VEC3 colours).
+    colors: Option<Vec<Vec4>>,
     /// Triangle list.
     indices: Vec<u32>,
     material: usize,
@@ -803,6 +805,23 @@ impl<'a> Loader<'a> {
                 }
             },
         };
+        let colors = match primitive.get(&Semantic::Colors(0)) {
+            Some(a) => {
+                let at = site(file, &at, "COLOR_0");
+                Some(if a.dimensions() == gltf::accessor::Dimensions::Vec3 {
+                    read_vectors::<3>(&a, &mut self.buffers, &at)?
+                        .into_iter()
+                        .map(|c| Vec3::from(c).extend(1.0))
+                        .collect::<Vec<_>>()
+                } else {
+                    read_vectors::<4>(&a, &mut self.buffers, &at)?
+                        .into_iter()
+                        .map(Vec4::from)
+                        .collect()
+                })
+            }
+            None => None,
+        };
         let indices = match primitive.indices() {
             Some(a) => {
                 let indices = read_indices(&a, &mut self.buffers, &site(file, &at, "indices"))?;
@@ -867,6 +886,7 @@ impl<'a> Loader<'a> {
             positions,
             normals,
             uvs,
+            colors,
             indices: triangles,
             material,
         }))
@@ -945,7 +965,7 @@ impl<'a> Loader<'a> {
         }
         let corner = |i: u32| transformed.get(i as usize).copied().unwrap_or(Vec3::ZERO);
 
-        let (positions, normals, uvs, indices) = match &local.normals {
+        let (positions, normals, uvs, colors, indices) = match &local.normals {
             Some(normals) => {
                 // Inverse transpose keeps normals perpendicular under non-uniform scale.
                 let normal_matrix = linear.inverse().transpose();
@@ -953,7 +973,14 @@ impl<'a> Loader<'a> {
                     .iter()
                     .map(|n| (normal_matrix * *n).normalize_or_zero())
                     .collect();
-                (transformed.clone(), normals, local.uvs.clone(), indices)
+                let colors = local.colors.clone();
+                (
+                    transformed.clone(),
+                    normals,
+                    local.uvs.clone(),
+                    colors,
+                    indices,
+                )
             }
             None => {
                 // Flat normals need each triangle to own its vertices.
@@ -971,7 +998,14 @@ impl<'a> Loader<'a> {
                         .map(|&i| uvs.get(i as usize).copied().unwrap_or(Vec2::ZERO))
                         .collect()
                 });
-                (positions, normals, uvs, (0..indices.len() as u32).collect())
+                let colors = local.colors.as_ref().map(|colors| {
+                    indices
+                        .iter()
+                        .map(|&i| colors.get(i as usize).copied().unwrap_or(Vec4::ONE))
+                        .collect()
+                });
+                let flat = (0..indices.len() as u32).collect();
+                (positions, normals, uvs, colors, flat)
             }
         };
 
@@ -1007,6 +1041,7 @@ impl<'a> Loader<'a> {
             positions,
             normals,
             uvs,
+            colors,
             indices,
             material: local.material,
         });

@@ -110,6 +110,10 @@ pub struct Mesh {
     /// Texture coordinates for the material's base colour texture, present
     /// only when that material has a texture (glTF convention: origin top-left).
     pub uvs: Option<Vec<Vec2>>,
+    /// Linear RGBA vertex colours (glTF `COLOR_0`; alpha 1 where the file
+    /// gives RGB), multiplied with the material's base colour; `None` when
+    /// the file has none.
+    pub colors: Option<Vec<Vec4>>,
     /// Triangle list; counter-clockwise is the front face in world space
     /// (winding was flipped where a node mirrors its mesh).
     pub indices: Vec<u32>,

@@ -23,6 +23,7 @@ fn mesh(name: &str, positions: Vec<Vec3>, indices: Vec<u32>) -> Mesh {
         bounds: Aabb::from_points(&positions),
         positions,
         uvs: None,
+        colors: None,
         indices,
         material: 0,
     }
