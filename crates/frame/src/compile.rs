@@ -46,7 +46,7 @@ use ash::vk;
 use crate::access::WRITE_ACCESS_MASK;
 use crate::alias::{self, AliasPlan, Candidate, Lifetime, MemorySizer};
 use crate::error::GraphError;
-use crate::graph::{subresources, Graph, PassAccess, PassDecl, RecordFn, ResourceDecl};
+use crate::graph::{subresources, Graph, PassAccess, RecordFn, ResourceDecl};
 use crate::resource::{Import, ResourceDesc, ResourceId, ResourceKind, SubresourceRange};
 
 /// Knobs for [`Graph::compile_with`].
@@ -297,29 +297,23 @@ impl<'a> Graph<'a> {
     /// Compiles: cull, order, derive usage and lifetimes, place transients,
     /// derive barriers (see the module docs for each rule).
     pub fn compile_with(
-        self,
+        mut self,
         sizer: &dyn MemorySizer,
         options: CompileOptions,
     ) -> Result<CompiledGraph<'a>, GraphError> {
-        let Graph {
-            mut resources,
-            passes,
-            output_roots,
-            outputs,
-            errors,
-            // Counters go to the timings, not the plan.
-            counters: _,
-        } = self;
-        if let Some(e) = errors.into_iter().next() {
+        // The graph is read in place (its flat arrays are shared by all the
+        // steps below); its counters go to the timings, not the plan.
+        if let Some(e) = std::mem::take(&mut self.errors).into_iter().next() {
             return Err(e);
         }
 
-        let alive = cull(&resources, &passes, &output_roots);
-        let order = order(&resources, &passes, &alive);
+        let alive = cull(&self);
+        let order = order(&self, &alive);
 
         // The names move into the plan: nothing after this reads the
         // declarations' names.
-        let mut infos: Vec<ResourceInfo> = resources
+        let mut infos: Vec<ResourceInfo> = self
+            .resources
             .iter_mut()
             .enumerate()
             .map(|(i, r)| ResourceInfo {
@@ -334,7 +328,7 @@ impl<'a> Graph<'a> {
             })
             .collect();
         for (pos, &p) in order.iter().enumerate() {
-            for a in &passes[p].accesses {
+            for a in &self.accesses[self.passes[p].accesses.range()] {
                 let info = &mut infos[a.resource.index()];
                 info.image_usage |= a.info.image_usage;
                 info.buffer_usage |= a.info.buffer_usage;
@@ -345,7 +339,7 @@ impl<'a> Graph<'a> {
                 life.last = pos;
             }
         }
-        for id in outputs {
+        for &id in &self.outputs {
             let info = &mut infos[id.index()];
             info.output = true;
             if let Some(life) = &mut info.lifetime {
@@ -375,28 +369,32 @@ impl<'a> Graph<'a> {
         let aliasing = alias::plan(candidates, options.alias_memory);
 
         let rank = name_ranks(&infos);
-        let (groups, final_barriers) =
-            derive_barriers(&resources, &passes, &order, &aliasing, &rank);
+        let (groups, final_barriers) = derive_barriers(&self, &order, &aliasing, &rank);
 
-        let mut slots: Vec<Option<PassDecl<'a>>> = passes.into_iter().map(Some).collect();
+        // Names and closures move out of the declarations in place; `order`
+        // holds each survivor once.
         let mut compiled = Vec::with_capacity(order.len());
         let mut records = Vec::with_capacity(order.len());
         for (&p, barriers) in order.iter().zip(groups) {
-            let Some(decl) = slots[p].take() else {
-                continue;
-            };
-            records.push(decl.record);
+            let decl = &mut self.passes[p];
+            records.push(decl.record.take());
             compiled.push(CompiledPass {
-                name: decl.name,
+                name: std::mem::take(&mut decl.name),
                 declaration_index: p,
                 side_effect: decl.side_effect,
-                accesses: decl.accesses,
+                accesses: self.accesses[decl.accesses.range()].to_vec(),
                 barriers,
             });
         }
-        // Every survivor is in `order`, so the declarations left are the
-        // culled passes: their names move into the plan.
-        let mut culled: Vec<String> = slots.into_iter().flatten().map(|d| d.name).collect();
+        // Every survivor is in `order`, so the passes not alive are the
+        // culled ones: their names move into the plan.
+        let mut culled: Vec<String> = self
+            .passes
+            .iter_mut()
+            .zip(&alive)
+            .filter(|(_, alive)| !**alive)
+            .map(|(d, _)| std::mem::take(&mut d.name))
+            .collect();
         culled.sort();
 
         Ok(CompiledGraph {
@@ -411,53 +409,42 @@ impl<'a> Graph<'a> {
 }
 
 /// Marks the passes reachable from the roots through data dependencies.
-fn cull(resources: &[ResourceDecl], passes: &[PassDecl<'_>], output_roots: &[u32]) -> Vec<bool> {
-    let mut stack: Vec<u32> = output_roots.to_vec();
+fn cull(g: &Graph<'_>) -> Vec<bool> {
+    let mut stack: Vec<u32> = g.output_roots.clone();
     stack.extend(
-        passes
+        g.passes
             .iter()
             .enumerate()
             .filter(|(_, p)| p.side_effect)
             .map(|(i, _)| i as u32),
     );
-    for r in resources.iter().filter(|r| r.import.is_some()) {
-        stack.extend(r.last_writer.iter().flatten());
+    for r in g.resources.iter().filter(|r| r.import.is_some()) {
+        stack.extend(g.subs[r.subs.range()].iter().filter_map(|s| s.last_writer));
     }
-    let mut alive = vec![false; passes.len()];
+    let mut alive = vec![false; g.passes.len()];
     while let Some(p) = stack.pop() {
         let p = p as usize;
         if !alive[p] {
             alive[p] = true;
-            stack.extend(&passes[p].producers);
+            stack.extend(&g.producers[g.passes[p].producers.range()]);
         }
     }
     alive
-}
-
-/// Index of each resource's first subresource in flat per-subresource
-/// arrays (one slot per subresource of every resource, so tracking needs a
-/// few allocations per compile rather than a few per resource); the last
-/// entry is the total.
-fn subresource_bases(resources: &[ResourceDecl]) -> Vec<usize> {
-    let mut bases = Vec::with_capacity(resources.len() + 1);
-    let mut total = 0;
-    bases.push(0);
-    for r in resources {
-        total += r.written.len();
-        bases.push(total);
-    }
-    bases
 }
 
 /// End of a list in [`order`]'s reader lists.
 const NO_READER: u32 = u32::MAX;
 
 /// Topological order of the surviving passes (rule in the module docs).
-fn order(resources: &[ResourceDecl], passes: &[PassDecl<'_>], alive: &[bool]) -> Vec<usize> {
+///
+/// Per-subresource arrays here are indexed like the graph's `subs` (a
+/// resource's start is its `subs.start`), so tracking needs a few
+/// allocations per compile rather than a few per resource.
+fn order(g: &Graph<'_>, alive: &[bool]) -> Vec<usize> {
+    let (resources, passes) = (&g.resources, &g.passes);
     // Per-subresource tracking restricted to survivors, so culled passes
     // cannot hide a WAR/WAW edge between two survivors.
-    let bases = subresource_bases(resources);
-    let total = bases[resources.len()];
+    let total = g.subs.len();
     let mut last_writer: Vec<Option<u32>> = vec![None; total];
     // The readers since the last write, per subresource: linked lists
     // (head per subresource, then (pass, next) links) in shared storage.
@@ -475,10 +462,12 @@ fn order(resources: &[ResourceDecl], passes: &[PassDecl<'_>], alive: &[bool]) ->
             continue;
         }
         let me = p as u32;
+        let pass_accesses = &g.accesses[pass.accesses.range()];
         deps.clear();
-        for a in &pass.accesses {
-            let r = a.resource.index();
-            for s in subresources(a.range, resources[r].layers()).map(|s| bases[r] + s) {
+        for a in pass_accesses {
+            let r = &resources[a.resource.index()];
+            let base = r.subs.start as usize;
+            for s in subresources(a.range, r.layers()).map(|s| base + s) {
                 if let Some(w) = last_writer[s] {
                     if a.info.reads || a.info.writes {
                         deps.push(w);
@@ -494,9 +483,10 @@ fn order(resources: &[ResourceDecl], passes: &[PassDecl<'_>], alive: &[bool]) ->
                 }
             }
         }
-        for a in &pass.accesses {
-            let r = a.resource.index();
-            for s in subresources(a.range, resources[r].layers()).map(|s| bases[r] + s) {
+        for a in pass_accesses {
+            let r = &resources[a.resource.index()];
+            let base = r.subs.start as usize;
+            for s in subresources(a.range, r.layers()).map(|s| base + s) {
                 if a.info.writes {
                     last_writer[s] = Some(me);
                     reader_head[s] = NO_READER;
@@ -684,8 +674,7 @@ fn step(s: &mut SubState, w: Want) -> Option<Transition> {
 
 /// Barrier groups before each pass (in `order`) and the final group.
 fn derive_barriers(
-    resources: &[ResourceDecl],
-    passes: &[PassDecl<'_>],
+    g: &Graph<'_>,
     order: &[usize],
     aliasing: &AliasPlan,
     rank: &[usize],
@@ -697,11 +686,12 @@ fn derive_barriers(
             layout
         }
     };
-    // One flat array of subresource states; `states_of(i)` is resource i's.
-    // Imports start in their initial state, transients at their first use.
-    let bases = subresource_bases(resources);
-    let states_of = |i: usize| bases[i]..bases[i + 1];
-    let mut states = vec![SubState::default(); bases[resources.len()]];
+    let resources = &g.resources;
+    // One flat array of subresource states, indexed like the graph's
+    // `subs`; `states_of(i)` is resource i's. Imports start in their
+    // initial state, transients at their first use.
+    let states_of = |i: usize| resources[i].subs.range();
+    let mut states = vec![SubState::default(); g.subs.len()];
     let mut started: Vec<bool> = resources.iter().map(|r| r.import.is_some()).collect();
     for (i, r) in resources.iter().enumerate() {
         if let Some(import) = &r.import {
@@ -721,14 +711,15 @@ fn derive_barriers(
     let mut groups = Vec::with_capacity(order.len());
 
     for &p in order {
-        let pass = &passes[p];
+        let pass = &g.passes[p];
+        let pass_accesses = &g.accesses[pass.accesses.range()];
         let mut group = BarrierGroup::default();
         touched.clear();
-        touched.extend(pass.touched.iter().map(|t| t.0));
+        touched.extend(g.touched[pass.touched.range()].iter().map(|t| t.resource));
         touched.sort_by_key(|id| rank[id.index()]);
         for &id in &touched {
             let r = &resources[id.index()];
-            let subs = r.written.len();
+            let subs = r.subs.len();
             if !started[id.index()] {
                 // First use of a transient: wait for whoever used its memory
                 // before (a resident not yet started adds nothing).
@@ -745,7 +736,7 @@ fn derive_barriers(
             }
             want.clear();
             want.resize(subs, None);
-            for a in pass.accesses.iter().filter(|a| a.resource == id) {
+            for a in pass_accesses.iter().filter(|a| a.resource == id) {
                 let layout = buffer_layout(r, a.info.layout);
                 for s in subresources(a.range, r.layers()) {
                     want[s] = Some(match want[s] {

@@ -5,6 +5,14 @@
 //! write, conflicting access, bad description) is remembered and returned by
 //! [`Graph::compile`]. Declaration also records, per subresource, which pass
 //! last wrote it; that is all culling needs later.
+//!
+//! Per-pass lists (accesses, touched resources, producers) and
+//! per-subresource tracking live in flat arrays on the [`Graph`], each pass
+//! or resource holding a [`Span`] of them: declaring a pass then costs a few
+//! pushes, not a few allocations. Only the last pass is ever being declared
+//! (a [`PassBuilder`] borrows the graph), so its lists are always the tails.
+
+use std::ops::Range;
 
 use ash::vk;
 
@@ -35,6 +43,41 @@ pub struct PassAccess {
     pub info: AccessInfo,
 }
 
+/// A range of one of a graph's flat arrays (`u32`s keep the declarations
+/// small; no graph comes near 2^32 entries).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct Span {
+    pub start: u32,
+    pub end: u32,
+}
+
+impl Span {
+    /// An empty span at `start` (the current end of its array).
+    fn at(start: usize) -> Self {
+        Span {
+            start: start as u32,
+            end: start as u32,
+        }
+    }
+
+    pub fn range(self) -> Range<usize> {
+        self.start as usize..self.end as usize
+    }
+
+    pub fn len(self) -> usize {
+        (self.end - self.start) as usize
+    }
+}
+
+/// Declaration-time tracking of one subresource.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SubDecl {
+    /// Has anything written it (imports: yes).
+    pub written: bool,
+    /// The last pass that wrote it.
+    pub last_writer: Option<u32>,
+}
+
 /// A resource as declared, plus declaration-time tracking.
 pub(crate) struct ResourceDecl {
     pub name: String,
@@ -42,33 +85,11 @@ pub(crate) struct ResourceDecl {
     pub import: Option<Import>,
     /// Current version: the number of passes that wrote it so far.
     pub version: u32,
-    /// Per subresource (mip-major): has anything written it (imports: yes).
-    pub written: Vec<bool>,
-    /// Per subresource: the last pass that wrote it.
-    pub last_writer: Vec<Option<u32>>,
+    /// Its subresources (mip-major) in [`Graph::subs`].
+    pub subs: Span,
 }
 
 impl ResourceDecl {
-    fn new(name: String, desc: ResourceDesc, import: Option<Import>) -> Self {
-        let (mips, layers) = desc.dims();
-        let count = (mips as usize).saturating_mul(layers as usize);
-        // An invalid description may have absurd dimensions: keep the
-        // tracking small, compile reports the InvalidDesc first anyway.
-        let count = if count as u64 > MAX_SUBRESOURCES {
-            1
-        } else {
-            count
-        };
-        ResourceDecl {
-            name,
-            desc,
-            written: vec![import.is_some(); count],
-            last_writer: vec![None; count],
-            import,
-            version: 0,
-        }
-    }
-
     pub fn layers(&self) -> u32 {
         self.desc.dims().1
     }
@@ -77,13 +98,23 @@ impl ResourceDecl {
 /// A pass as declared.
 pub(crate) struct PassDecl<'a> {
     pub name: String,
-    pub accesses: Vec<PassAccess>,
-    /// (resource, its version when this pass first touched it, pass wrote it)
-    pub touched: Vec<(ResourceId, u32, bool)>,
-    /// Passes whose output this pass reads (data dependencies, for culling).
-    pub producers: Vec<u32>,
+    /// Its accesses in [`Graph::accesses`], in declaration order.
+    pub accesses: Span,
+    /// Its entries in [`Graph::touched`].
+    pub touched: Span,
+    /// Its entries in [`Graph::producers`].
+    pub producers: Span,
     pub side_effect: bool,
     pub record: Option<RecordFn<'a>>,
+}
+
+/// A resource a pass uses: the resource, its version when the pass first
+/// touched it, and whether the pass wrote it.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Touch {
+    pub resource: ResourceId,
+    pub entry_version: u32,
+    pub wrote: bool,
 }
 
 /// The resources and passes of one frame.
@@ -93,6 +124,15 @@ pub(crate) struct PassDecl<'a> {
 pub struct Graph<'a> {
     pub(crate) resources: Vec<ResourceDecl>,
     pub(crate) passes: Vec<PassDecl<'a>>,
+    /// Every pass's accesses, in pass then declaration order.
+    pub(crate) accesses: Vec<PassAccess>,
+    /// Every pass's touched resources, each once per pass.
+    pub(crate) touched: Vec<Touch>,
+    /// Every pass's producers: the passes whose output it reads (data
+    /// dependencies, for culling), each once per pass.
+    pub(crate) producers: Vec<u32>,
+    /// Every resource's subresources.
+    pub(crate) subs: Vec<SubDecl>,
     /// Passes kept alive by [`Graph::mark_output`].
     pub(crate) output_roots: Vec<u32>,
     /// Resources marked as outputs (their memory is never reused).
@@ -108,6 +148,10 @@ impl<'a> Graph<'a> {
         Graph {
             resources: Vec::new(),
             passes: Vec::new(),
+            accesses: Vec::new(),
+            touched: Vec::new(),
+            producers: Vec::new(),
+            subs: Vec::new(),
             output_roots: Vec::new(),
             outputs: Vec::new(),
             errors: Vec::new(),
@@ -140,8 +184,32 @@ impl<'a> Graph<'a> {
                 reason,
             });
         }
+        let (mips, layers) = desc.dims();
+        let count = (mips as usize).saturating_mul(layers as usize);
+        // An invalid description may have absurd dimensions: keep the
+        // tracking small, compile reports the InvalidDesc first anyway.
+        let count = if count as u64 > MAX_SUBRESOURCES {
+            1
+        } else {
+            count
+        };
+        let mut subs = Span::at(self.subs.len());
+        self.subs.resize(
+            self.subs.len() + count,
+            SubDecl {
+                written: import.is_some(),
+                last_writer: None,
+            },
+        );
+        subs.end = self.subs.len() as u32;
         let id = ResourceId(self.resources.len() as u32);
-        self.resources.push(ResourceDecl::new(name, desc, import));
+        self.resources.push(ResourceDecl {
+            name,
+            desc,
+            import,
+            version: 0,
+            subs,
+        });
         id
     }
 
@@ -205,9 +273,9 @@ impl<'a> Graph<'a> {
     pub fn add_pass(&mut self, name: impl Into<String>) -> PassBuilder<'_, 'a> {
         self.passes.push(PassDecl {
             name: name.into(),
-            accesses: Vec::new(),
-            touched: Vec::new(),
-            producers: Vec::new(),
+            accesses: Span::at(self.accesses.len()),
+            touched: Span::at(self.touched.len()),
+            producers: Span::at(self.producers.len()),
             side_effect: false,
             record: None,
         });
@@ -246,13 +314,15 @@ impl<'a> Graph<'a> {
                 current: res.version,
             });
         }
-        if !res.written.iter().any(|w| *w) {
+        let subs = &self.subs[res.subs.range()];
+        if !subs.iter().any(|s| s.written) {
             return Err(GraphError::ReadBeforeWrite {
                 pass: MARK_OUTPUT.into(),
                 resource: res.name.clone(),
             });
         }
-        self.output_roots.extend(res.last_writer.iter().flatten());
+        self.output_roots
+            .extend(subs.iter().filter_map(|s| s.last_writer));
         self.outputs.push(id);
         Ok(())
     }
@@ -423,9 +493,17 @@ impl<'g, 'a> PassBuilder<'g, 'a> {
     ) -> Result<u32, GraphError> {
         let index = self.index;
         let Graph {
-            resources, passes, ..
+            resources,
+            passes,
+            accesses,
+            touched,
+            producers,
+            subs,
+            ..
         } = &mut *self.graph;
         let pass = &mut passes[index];
+        // The pass being declared is the last one: its lists are the tails.
+        debug_assert_eq!(pass.accesses.end as usize, accesses.len());
         let res = resources
             .get_mut(id.index())
             .filter(|r| r.desc.kind() == kind)
@@ -442,9 +520,12 @@ impl<'g, 'a> PassBuilder<'g, 'a> {
 
         // Within one pass every handle names the version the pass started
         // from (or, after the pass wrote it, the version it produces).
-        let touched = pass.touched.iter().position(|t| t.0 == id);
-        let (entry, wrote) = touched.map_or((res.version, false), |i| {
-            (pass.touched[i].1, pass.touched[i].2)
+        let touch = touched[pass.touched.range()]
+            .iter()
+            .position(|t| t.resource == id)
+            .map(|i| pass.touched.start as usize + i);
+        let (entry, wrote) = touch.map_or((res.version, false), |i| {
+            (touched[i].entry_version, touched[i].wrote)
         });
         if version != entry && !(wrote && version == entry + 1) {
             return Err(GraphError::StaleHandle {
@@ -487,7 +568,7 @@ impl<'g, 'a> PassBuilder<'g, 'a> {
 
         let (mips, layers) = res.desc.dims();
         let range = range.unwrap_or(SubresourceRange::new(0, mips, 0, layers));
-        if !range.fits(mips, layers) || res.written.len() != mips as usize * layers as usize {
+        if !range.fits(mips, layers) || res.subs.len() != mips as usize * layers as usize {
             return Err(GraphError::InvalidRange {
                 pass: pass.name.clone(),
                 resource: res.name.clone(),
@@ -497,7 +578,10 @@ impl<'g, 'a> PassBuilder<'g, 'a> {
 
         // Reads may share subresources if they agree on the layout (buffers
         // have none); a write shares them with nothing.
-        for other in pass.accesses.iter().filter(|a| a.resource == id) {
+        for other in accesses[pass.accesses.range()]
+            .iter()
+            .filter(|a| a.resource == id)
+        {
             let layouts_differ = kind == ResourceKind::Image && other.info.layout != info.layout;
             if other.range.overlaps(&range) && (other.info.writes || info.writes || layouts_differ)
             {
@@ -510,8 +594,9 @@ impl<'g, 'a> PassBuilder<'g, 'a> {
             }
         }
 
-        let subs = subresources(range, layers);
-        if info.reads && subs.clone().any(|s| !res.written[s]) {
+        let res_subs = &mut subs[res.subs.range()];
+        let cells = subresources(range, layers);
+        if info.reads && cells.clone().any(|s| !res_subs[s].written) {
             return Err(GraphError::ReadBeforeWrite {
                 pass: pass.name.clone(),
                 resource: res.name.clone(),
@@ -519,37 +604,45 @@ impl<'g, 'a> PassBuilder<'g, 'a> {
         }
 
         let me = index as u32;
-        for s in subs {
+        for s in cells {
+            let sub = &mut res_subs[s];
             if info.reads {
-                if let Some(w) = res.last_writer[s] {
-                    if w != me && !pass.producers.contains(&w) {
-                        pass.producers.push(w);
+                if let Some(w) = sub.last_writer {
+                    if w != me && !producers[pass.producers.range()].contains(&w) {
+                        producers.push(w);
+                        pass.producers.end += 1;
                     }
                 }
             }
             if info.writes {
-                res.last_writer[s] = Some(me);
-                res.written[s] = true;
+                sub.last_writer = Some(me);
+                sub.written = true;
             }
         }
 
-        let slot = match touched {
+        let slot = match touch {
             Some(i) => i,
             None => {
-                pass.touched.push((id, res.version, false));
-                pass.touched.len() - 1
+                touched.push(Touch {
+                    resource: id,
+                    entry_version: res.version,
+                    wrote: false,
+                });
+                pass.touched.end += 1;
+                touched.len() - 1
             }
         };
-        if info.writes && !pass.touched[slot].2 {
-            pass.touched[slot].2 = true;
+        if info.writes && !touched[slot].wrote {
+            touched[slot].wrote = true;
             res.version = entry + 1;
         }
-        pass.accesses.push(PassAccess {
+        accesses.push(PassAccess {
             resource: id,
             range,
             access,
             info,
         });
+        pass.accesses.end += 1;
         Ok(if info.writes { entry + 1 } else { version })
     }
 }

@@ -122,10 +122,11 @@ impl Structure {
                 .iter()
                 .map(|p| (p.side_effect, p.accesses.len()))
                 .collect(),
+            // The graph keeps them flat in the same order already.
             accesses: graph
-                .passes
+                .accesses
                 .iter()
-                .flat_map(|p| p.accesses.iter().map(|a| (a.resource, a.range, a.access)))
+                .map(|a| (a.resource, a.range, a.access))
                 .collect(),
             output_roots: graph.output_roots.clone(),
             outputs: graph.outputs.clone(),
@@ -163,21 +164,21 @@ impl Structure {
                     *desc == r.desc
                         && *import == r.import.as_ref().map(|i| (i.initial, i.final_state))
                 });
-        let mut accesses = self.accesses.iter();
         let passes_match = self
             .passes
             .iter()
             .zip(&graph.passes)
-            .all(|(&(side, count), p)| {
-                side == p.side_effect
-                    && count == p.accesses.len()
-                    && p.accesses.iter().all(|a| {
-                        accesses.next().is_some_and(|&(resource, range, access)| {
-                            resource == a.resource && range == a.range && access == a.access
-                        })
-                    })
-            });
-        names_match && resources_match && passes_match
+            .all(|(&(side, count), p)| side == p.side_effect && count == p.accesses.len());
+        // Both lists are flat in pass order: with equal per-pass counts,
+        // comparing them pairwise compares each pass's accesses.
+        let accesses_match =
+            self.accesses.len() == graph.accesses.len()
+                && self.accesses.iter().zip(&graph.accesses).all(
+                    |(&(resource, range, access), a)| {
+                        resource == a.resource && range == a.range && access == a.access
+                    },
+                );
+        names_match && resources_match && passes_match && accesses_match
     }
 }
 
@@ -206,7 +207,7 @@ impl<'a> Graph<'a> {
             p.name.hash(&mut h);
             p.side_effect.hash(&mut h);
             p.accesses.len().hash(&mut h);
-            for a in &p.accesses {
+            for a in &self.accesses[p.accesses.range()] {
                 a.resource.hash(&mut h);
                 a.range.hash(&mut h);
                 a.access.hash(&mut h);
