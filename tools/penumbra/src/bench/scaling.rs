@@ -140,11 +140,6 @@ fn measure(
     }
     renderer.finish()?;
     let profile = renderer.executor().profile();
-    let mut totals: Vec<f64> = profile
-        .frames
-        .iter()
-        .map(|f| f.passes.iter().filter_map(|p| p.gpu_ms).sum())
-        .collect();
     Ok(Row {
         lights: scene.lights.len(),
         mode: if settings.light_lists {
@@ -153,7 +148,7 @@ fn measure(
             "baseline"
         },
         moving,
-        frame_ms: median(&mut totals).unwrap_or(0.0),
+        frame_ms: profile.gpu_frame_ms_median().unwrap_or(0.0),
         groups: GROUPS
             .iter()
             .map(|(_, prefix)| group_median(&profile.frames, prefix))
