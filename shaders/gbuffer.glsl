@@ -2,17 +2,39 @@
 // colour x texture) of the visible surfaces,
 // plus the view-space z beside the normal (the AO passes read both in one
 // fetch; 0, the clear value, marks background).
+//
+// Two ways in: INDIRECT draws come from the device's cluster culling, with
+// the material index as the instance index and the materials read from
+// one table (factors, texture index, alpha cutoff) with every texture in
+// one array; otherwise the CPU draws each material's clusters with its
+// factor as a push constant and its texture (HAS_TEXTURE) as set 1.
+// ALPHA_MASK cuts out fragments whose alpha is below the cutoff.
 #version 460
 #include "common/frame.glsl"
 
 layout(set = 0, binding = 0) uniform Frame { FrameData frame; };
+#ifdef INDIRECT
+#extension GL_EXT_nonuniform_qualifier : require
+// See crates/passes/src/gbuffer.rs (`MaterialRecord`).
+struct MaterialRecord {
+    vec4 base_color;
+    uint texture_index; // NO_TEXTURE: none
+    float alpha_cutoff;
+    uint pad0;
+    uint pad1;
+};
+const uint NO_TEXTURE = 0xffffffffu;
+layout(set = 0, binding = 1) readonly buffer Materials { MaterialRecord materials[]; };
+layout(set = 1, binding = 0) uniform sampler2D textures[];
+#else
 #ifdef HAS_TEXTURE
 layout(set = 1, binding = 0) uniform sampler2D base_color_texture;
 #endif
-
 layout(push_constant) uniform Push {
     vec4 base_color;
+    float alpha_cutoff;
 } pc;
+#endif
 
 #ifdef STAGE_VERTEX
 layout(location = 0) in vec3 in_position;
@@ -23,7 +45,9 @@ layout(location = 0) out vec3 v_normal;
 layout(location = 1) out vec2 v_uv;
 layout(location = 2) out float v_view_z;
 layout(location = 3) out vec4 v_color;
+layout(location = 4) flat out uint v_material;
 void main() {
+    v_material = uint(gl_InstanceIndex);
     v_normal = in_normal;
     v_uv = in_uv;
     v_color = in_color;
@@ -38,6 +62,7 @@ layout(location = 0) in vec3 v_normal;
 layout(location = 1) in vec2 v_uv;
 layout(location = 2) in float v_view_z;
 layout(location = 3) in vec4 v_color;
+layout(location = 4) flat in uint v_material;
 layout(location = 0) out vec4 out_normal;
 layout(location = 1) out vec4 out_base_color;
 void main() {
@@ -47,9 +72,24 @@ void main() {
         n = -n;
     }
     // Factor x vertex colour (COLOR_0, white without one) x texture.
+#ifdef INDIRECT
+    MaterialRecord m = materials[v_material];
+    vec4 color = m.base_color * v_color;
+    if (m.texture_index != NO_TEXTURE) {
+        color *= texture(textures[nonuniformEXT(m.texture_index)], v_uv);
+    }
+#define ALPHA_CUTOFF m.alpha_cutoff
+#else
     vec4 color = pc.base_color * v_color;
 #ifdef HAS_TEXTURE
     color *= texture(base_color_texture, v_uv);
+#endif
+#define ALPHA_CUTOFF pc.alpha_cutoff
+#endif
+#ifdef ALPHA_MASK
+    if (color.a < ALPHA_CUTOFF) {
+        discard;
+    }
 #endif
     // Kept below 0 (a surface) and within half-float range.
     out_normal = vec4(n, clamp(v_view_z, -65000.0, -1e-4));

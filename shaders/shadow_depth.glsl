@@ -1,9 +1,20 @@
 // Shadow map depth: scene positions into one atlas tile. Depth only, no
 // fragment stage; the hardware slope-scaled bias is dynamic state.
+//
+// ALPHA_MASK casters (foliage) have a fragment stage that cuts out what
+// the G-buffer cuts out: alpha = factor x vertex colour x texture, below
+// the material's cutoff. With INDIRECT the material index is the instance
+// index and the materials come from the table and texture array the
+// G-buffer's device path binds; otherwise the CPU pushes the material's
+// factor and cutoff and binds its texture (HAS_TEXTURE) as set 1.
 #version 460
 
 layout(push_constant) uniform Push {
     mat4 view_proj;
+#if defined(ALPHA_MASK) && !defined(INDIRECT)
+    vec4 base_color;
+    float alpha_cutoff;
+#endif
 } pc;
 
 #if defined(STAGE_FRAGMENT) && defined(EMPTY_FRAGMENT)
@@ -13,7 +24,60 @@ void main() {}
 
 #ifdef STAGE_VERTEX
 layout(location = 0) in vec3 in_position;
+#ifdef ALPHA_MASK
+layout(location = 2) in vec2 in_uv;
+layout(location = 3) in vec4 in_color;
+layout(location = 0) out vec2 v_uv;
+layout(location = 1) out float v_alpha;
+layout(location = 2) flat out uint v_material;
+#endif
 void main() {
+#ifdef ALPHA_MASK
+    v_uv = in_uv;
+    v_alpha = in_color.a;
+    v_material = uint(gl_InstanceIndex);
+#endif
     gl_Position = pc.view_proj * vec4(in_position, 1.0);
+}
+#endif
+
+#if defined(STAGE_FRAGMENT) && defined(ALPHA_MASK)
+#ifdef INDIRECT
+#extension GL_EXT_nonuniform_qualifier : require
+// The G-buffer's table (shaders/gbuffer.glsl, `MaterialRecord`).
+struct MaterialRecord {
+    vec4 base_color;
+    uint texture_index;
+    float alpha_cutoff;
+    uint pad0;
+    uint pad1;
+};
+const uint NO_TEXTURE = 0xffffffffu;
+layout(set = 0, binding = 1) readonly buffer Materials { MaterialRecord materials[]; };
+layout(set = 1, binding = 0) uniform sampler2D textures[];
+#elif defined(HAS_TEXTURE)
+layout(set = 1, binding = 0) uniform sampler2D base_color_texture;
+#endif
+layout(location = 0) in vec2 v_uv;
+layout(location = 1) in float v_alpha;
+layout(location = 2) flat in uint v_material;
+void main() {
+#ifdef INDIRECT
+    MaterialRecord m = materials[v_material];
+    float alpha = m.base_color.a * v_alpha;
+    if (m.texture_index != NO_TEXTURE) {
+        alpha *= texture(textures[nonuniformEXT(m.texture_index)], v_uv).a;
+    }
+    float cutoff = m.alpha_cutoff;
+#else
+    float alpha = pc.base_color.a * v_alpha;
+#ifdef HAS_TEXTURE
+    alpha *= texture(base_color_texture, v_uv).a;
+#endif
+    float cutoff = pc.alpha_cutoff;
+#endif
+    if (alpha < cutoff) {
+        discard;
+    }
 }
 #endif

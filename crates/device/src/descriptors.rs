@@ -110,7 +110,8 @@ impl Drop for DescriptorArena {
 /// Writes descriptors into a set, binding by binding.
 #[derive(Default)]
 pub struct DescriptorWriter {
-    images: Vec<(u32, vk::DescriptorType, vk::DescriptorImageInfo)>,
+    /// Binding, array element, type and image.
+    images: Vec<(u32, u32, vk::DescriptorType, vk::DescriptorImageInfo)>,
     buffers: Vec<(u32, vk::DescriptorType, vk::DescriptorBufferInfo)>,
 }
 
@@ -122,8 +123,20 @@ impl DescriptorWriter {
 
     /// A combined image sampler at `binding`.
     pub fn sampled(
+        self,
+        binding: u32,
+        view: vk::ImageView,
+        sampler: vk::Sampler,
+        layout: vk::ImageLayout,
+    ) -> Self {
+        self.sampled_element(binding, 0, view, sampler, layout)
+    }
+
+    /// A combined image sampler at element `element` of the array at `binding`.
+    pub fn sampled_element(
         mut self,
         binding: u32,
+        element: u32,
         view: vk::ImageView,
         sampler: vk::Sampler,
         layout: vk::ImageLayout,
@@ -133,8 +146,12 @@ impl DescriptorWriter {
             image_view: view,
             image_layout: layout,
         };
-        self.images
-            .push((binding, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, info));
+        self.images.push((
+            binding,
+            element,
+            vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+            info,
+        ));
         self
     }
 
@@ -146,7 +163,7 @@ impl DescriptorWriter {
             image_layout: vk::ImageLayout::GENERAL,
         };
         self.images
-            .push((binding, vk::DescriptorType::STORAGE_IMAGE, info));
+            .push((binding, 0, vk::DescriptorType::STORAGE_IMAGE, info));
         self
     }
 
@@ -176,11 +193,12 @@ impl DescriptorWriter {
     /// be alive.
     pub fn write(&self, device: &ash::Device, set: vk::DescriptorSet) {
         let mut writes = Vec::with_capacity(self.images.len() + self.buffers.len());
-        for (binding, ty, info) in &self.images {
+        for (binding, element, ty, info) in &self.images {
             writes.push(
                 vk::WriteDescriptorSet::default()
                     .dst_set(set)
                     .dst_binding(*binding)
+                    .dst_array_element(*element)
                     .descriptor_type(*ty)
                     .image_info(std::slice::from_ref(info)),
             );

@@ -1,6 +1,7 @@
 //! G-buffer pass: depth (D32), world normal and base colour of the visible
 //! surfaces, from the scene's meshes (shaders/gbuffer.glsl).
 
+use crate::cluster_cull::{DrawLists, ViewLists, CLASS_MASKED, CLASS_ONE_SIDED};
 use crate::frame_inputs::FrameInputs;
 use crate::gpu_scene::{Draw, GpuScene, ATTRIBUTE_STRIDE, POSITION_STRIDE};
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
@@ -8,7 +9,7 @@ use crate::shadow::views::aabb_in_view;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::pipeline::GraphicsDesc;
-use penumbra_device::{DescriptorWriter, Gpu, PipelineLayout};
+use penumbra_device::{DescriptorWriter, Gpu, ImageInfo, PipelineLayout};
 use penumbra_frame::{Access, Graph, Handle, Image, ImageDesc};
 use std::sync::Arc;
 
@@ -36,23 +37,201 @@ pub struct GBuffer {
 }
 
 /// The G-buffer's draws in one frame: clusters outside the camera's
-/// frustum are skipped.
+/// frustum, and one-sided clusters facing wholly away, are skipped.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct GeometryStats {
     /// Clusters in the scene.
     pub clusters: usize,
-    /// Clusters drawn (one draw each).
+    /// Clusters drawn.
     pub draws: usize,
     /// Triangles drawn.
     pub triangles: u64,
+    /// Draw calls recorded: one per cluster on the CPU path, one per
+    /// pipeline on the device path.
+    pub draw_calls: usize,
+    /// Clusters outside the camera's frustum.
+    pub outside: usize,
+    /// One-sided clusters whose normal cone faces away from the camera.
+    pub facing_away: usize,
+    /// Whether the device culled and the draws were indirect.
+    pub device_culled: bool,
 }
 
-/// The G-buffer pipelines: untextured and textured.
-pub fn pipeline_variants() -> [ShaderVariant; 2] {
+/// The G-buffer pipelines of the CPU path: untextured and textured, opaque
+/// and alpha-masked, all two-sided.
+pub fn pipeline_variants() -> [ShaderVariant; 4] {
     [
         ShaderVariant::new("gbuffer.glsl", &[]),
         ShaderVariant::new("gbuffer.glsl", &[("HAS_TEXTURE", "1")]),
+        ShaderVariant::new("gbuffer.glsl", &[("ALPHA_MASK", "1")]),
+        ShaderVariant::new("gbuffer.glsl", &[("HAS_TEXTURE", "1"), ("ALPHA_MASK", "1")]),
     ]
+}
+
+/// The pipeline of the device path for draw list `list` (its
+/// `cluster_cull::CLASS_*` bits: masked, one-sided).
+pub fn indirect_variant(list: usize) -> ShaderVariant {
+    let mut defines = vec![("INDIRECT", "1")];
+    if list & CLASS_MASKED != 0 {
+        defines.push(("ALPHA_MASK", "1"));
+    }
+    if list & CLASS_ONE_SIDED != 0 {
+        defines.push(("ONE_SIDED", "1"));
+    }
+    ShaderVariant::new("gbuffer.glsl", &defines)
+}
+
+/// One material in the device path's table (`MaterialRecord` in
+/// shaders/gbuffer.glsl).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct MaterialRecord {
+    base_color: [f32; 4],
+    texture_index: u32,
+    alpha_cutoff: f32,
+    pad: [u32; 2],
+}
+
+/// `texture_index` of a material without a texture.
+const NO_TEXTURE: u32 = u32::MAX;
+
+/// The device path's material table: factors, texture indices and alpha
+/// cutoffs in one buffer, every texture in one descriptor array.
+pub struct BindlessMaterials {
+    /// The [`MaterialRecord`]s.
+    pub records: penumbra_device::Buffer,
+    /// Set 1 of [`indirect_layout`]: the textures, in table order.
+    pub textures: vk::DescriptorSet,
+    /// The layout the indirect pipelines are built with.
+    pub layout: Arc<PipelineLayout>,
+    _arena: penumbra_device::DescriptorArena,
+    _white: Option<(penumbra_device::Image, penumbra_device::ImageView)>,
+}
+
+/// Most textures the device path binds at once; a scene with more is
+/// drawn by the CPU path.
+pub const MAX_BINDLESS_TEXTURES: usize = 1024;
+
+impl BindlessMaterials {
+    /// The table of `scene`'s materials, and the indirect pipelines built
+    /// for it; `None` when the scene has more than
+    /// [`MAX_BINDLESS_TEXTURES`] textures.
+    pub fn new(
+        gpu: &Gpu,
+        scene: &GpuScene,
+        sampler: vk::Sampler,
+        pipelines: &mut PipelineSet,
+    ) -> Result<Option<Self>, PassesError> {
+        let textured: Vec<&penumbra_device::ImageView> = scene
+            .materials
+            .iter()
+            .filter_map(|m| m.texture.as_ref().map(|(_, view)| view))
+            .collect();
+        if textured.len() > MAX_BINDLESS_TEXTURES {
+            return Ok(None);
+        }
+        let mut next_texture = 0u32;
+        let records: Vec<MaterialRecord> = scene
+            .materials
+            .iter()
+            .map(|m| MaterialRecord {
+                base_color: m.base_color.to_array(),
+                texture_index: match m.texture {
+                    Some(_) => {
+                        next_texture += 1;
+                        next_texture - 1
+                    }
+                    None => NO_TEXTURE,
+                },
+                alpha_cutoff: m.alpha_cutoff.unwrap_or(0.0),
+                pad: [0; 2],
+            })
+            .collect();
+        let records = penumbra_device::transfer::upload_buffer(
+            gpu,
+            "gbuffer.materials",
+            bytemuck::cast_slice(&records),
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
+        // The array holds at least one texture: a scene without any binds
+        // one white texel there, never read, so every descriptor is valid.
+        let white = if textured.is_empty() {
+            let info = ImageInfo::d2(
+                vk::Format::R8G8B8A8_UNORM,
+                1,
+                1,
+                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+            );
+            let image = penumbra_device::Image::new(gpu, "gbuffer.white", info)?;
+            penumbra_device::transfer::upload_image(gpu, &image, 0, &[255; 4])?;
+            let view = penumbra_device::ImageView::of(gpu, &image)?;
+            Some((image, view))
+        } else {
+            None
+        };
+        let textured: Vec<&penumbra_device::ImageView> = match &white {
+            Some((_, view)) => vec![view],
+            None => textured,
+        };
+        let layout = indirect_layout(gpu, textured.len() as u32)?;
+        let mut arena = penumbra_device::DescriptorArena::new(gpu, "gbuffer.textures");
+        let textures = arena.allocate(layout.set_layouts()[1])?;
+        let mut writer = DescriptorWriter::new();
+        for (i, view) in textured.iter().enumerate() {
+            writer = writer.sampled_element(
+                0,
+                i as u32,
+                view.raw(),
+                sampler,
+                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+            );
+        }
+        writer.write(gpu.device(), textures);
+        crate::shadow::render::build_indirect_pipelines(pipelines, &layout)?;
+        for list in 0..4 {
+            pipelines.add_graphics(indirect_variant(list), &layout, |vs, fs| {
+                let mut desc = pipeline_desc(vs, fs);
+                if list & CLASS_ONE_SIDED != 0 {
+                    desc.cull_mode = vk::CullModeFlags::BACK;
+                }
+                desc
+            })?;
+        }
+        Ok(Some(Self {
+            records,
+            textures,
+            layout,
+            _arena: arena,
+            _white: white,
+        }))
+    }
+}
+
+/// The device path's layout: set 0 the frame uniforms and the material
+/// table, set 1 `texture_count` textures; a view-projection as push
+/// constant (read by the masked shadow casters that share it).
+pub fn indirect_layout(gpu: &Gpu, texture_count: u32) -> Result<Arc<PipelineLayout>, PassesError> {
+    let stages = vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT;
+    let frame = [
+        binding(0, vk::DescriptorType::UNIFORM_BUFFER, stages),
+        binding(
+            1,
+            vk::DescriptorType::STORAGE_BUFFER,
+            vk::ShaderStageFlags::FRAGMENT,
+        ),
+    ];
+    let textures = [binding(
+        0,
+        vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+        vk::ShaderStageFlags::FRAGMENT,
+    )
+    .descriptor_count(texture_count)];
+    Ok(Arc::new(PipelineLayout::new(
+        gpu,
+        "gbuffer.indirect.layout",
+        &[&frame, &textures],
+        64,
+    )?))
 }
 
 /// Builds the graphics pipeline description of one G-buffer variant.
@@ -111,9 +290,9 @@ pub fn pipeline_desc<'a>(vertex: &'a [u32], fragment: &'a [u32]) -> GraphicsDesc
     }
 }
 
-/// The pipeline layout: set 0 the frame uniforms, set 1 the material
-/// texture (bound only by the textured variant); the base colour factor is
-/// a push constant.
+/// The CPU path's pipeline layout: set 0 the frame uniforms, set 1 the
+/// material texture (bound only by the textured variants); the base colour
+/// factor and the alpha cutoff are push constants.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     let stages = vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT;
     let frame = [binding(0, vk::DescriptorType::UNIFORM_BUFFER, stages)];
@@ -126,7 +305,7 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
         gpu,
         "gbuffer.layout",
         &[&frame, &texture],
-        16,
+        32,
     )?))
 }
 
@@ -141,73 +320,215 @@ pub fn build_pipelines(
     Ok(())
 }
 
+/// How the G-buffer gets its draws.
+#[derive(Clone, Copy)]
+pub enum GeometryPath<'a> {
+    /// The CPU culls clusters by frustum and draws each one, binding
+    /// each material's pipeline, set and colour where the material changes.
+    Cpu,
+    /// The device culled ([`crate::cluster_cull`]): one indirect draw per
+    /// pipeline, materials read from the table.
+    Device {
+        /// The frame's draw lists.
+        lists: DrawLists,
+        /// The camera's lists in them.
+        view: ViewLists,
+        /// The material table.
+        materials: &'a BindlessMaterials,
+        /// The material table's buffer, imported into the frame.
+        records: Handle<penumbra_frame::Buffer>,
+    },
+}
+
 /// Adds the G-buffer pass.
 pub fn gbuffer<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
     scene: &'a GpuScene,
     pipelines: &'a PipelineSet,
+    path: GeometryPath<'a>,
 ) -> GBuffer {
     let (w, h) = frame.size;
     let depth = g.create_image("gbuffer.depth", ImageDesc::d2(DEPTH_FORMAT, w, h));
     let normal = g.create_image("gbuffer.normal", ImageDesc::d2(NORMAL_FORMAT, w, h));
     let base_color = g.create_image("gbuffer.base_color", ImageDesc::d2(BASE_COLOR_FORMAT, w, h));
     let mut pass = g.add_pass("gbuffer");
-    let depth = pass.write(depth, Access::DepthAttachmentWrite);
-    let normal = pass.write(normal, Access::ColorAttachmentWrite);
-    let base_color = pass.write(base_color, Access::ColorAttachmentWrite);
+    let targets = Targets {
+        depth: pass.write(depth, Access::DepthAttachmentWrite),
+        normal: pass.write(normal, Access::ColorAttachmentWrite),
+        base_color: pass.write(base_color, Access::ColorAttachmentWrite),
+        size: (w, h),
+    };
     pass.read(frame.uniforms, Access::VertexUniformBuffer);
     pass.read(frame.positions, Access::VertexBuffer);
     pass.read(frame.attributes, Access::VertexBuffer);
     pass.read(frame.indices, Access::IndexBuffer);
     let uniforms = frame.uniforms;
     let arena = frame.arena;
-    let material_sets = frame.material_sets;
-    // Clusters outside the camera's frustum are not drawn.
-    let visible: Vec<&'a Draw> = scene
-        .draws
-        .iter()
-        .filter(|d| aabb_in_view(&frame.view_proj, d.bounds.min, d.bounds.max))
-        .collect();
-    let stats = GeometryStats {
-        clusters: scene.draws.len(),
-        draws: visible.len(),
-        triangles: visible.iter().map(|d| u64::from(d.index_count / 3)).sum(),
+    let stats = match path {
+        GeometryPath::Cpu => {
+            let material_sets = frame.material_sets;
+            // Clusters outside the camera's frustum are not drawn.
+            let visible: Vec<&'a Draw> = scene
+                .draws
+                .iter()
+                .filter(|d| aabb_in_view(&frame.view_proj, d.bounds.min, d.bounds.max))
+                .collect();
+            let stats = GeometryStats {
+                clusters: scene.draws.len(),
+                draws: visible.len(),
+                triangles: visible.iter().map(|d| u64::from(d.index_count / 3)).sum(),
+                draw_calls: visible.len(),
+                outside: scene.draws.len() - visible.len(),
+                ..GeometryStats::default()
+            };
+            pass.record(move |ctx| {
+                let (d, cmd) = (ctx.device, ctx.cmd);
+                let plain = pipelines.get(&pipeline_variants()[0])?;
+                let set = frame_set(ctx, arena, plain.layout(), uniforms, None)?;
+                targets.begin(ctx)?;
+                scene.bind_geometry(d, cmd, true);
+                // Pipeline, sets and colour change only where the material
+                // does (a mesh's clusters are consecutive): one bind per
+                // run, not per draw.
+                let mut bound: Option<usize> = None;
+                for &draw in &visible {
+                    if bound != Some(draw.material) {
+                        let material = &scene.materials[draw.material];
+                        let texture_set = material_sets.get(draw.material).copied().flatten();
+                        let masked = usize::from(material.alpha_cutoff.is_some()) * 2;
+                        let textured = usize::from(texture_set.is_some());
+                        let pipeline = pipelines.get(&pipeline_variants()[masked + textured])?;
+                        pipeline.bind(d, cmd);
+                        match texture_set {
+                            Some(texture_set) => pipeline.bind_sets(d, cmd, &[set, texture_set]),
+                            None => pipeline.bind_sets(d, cmd, &[set]),
+                        }
+                        let push = CpuPush {
+                            base_color: material.base_color.to_array(),
+                            alpha_cutoff: material.alpha_cutoff.unwrap_or(0.0),
+                            pad: [0.0; 3],
+                        };
+                        pipeline.push_constants(d, cmd, bytemuck::bytes_of(&push));
+                        bound = Some(draw.material);
+                    }
+                    scene.draw(d, cmd, draw);
+                }
+                targets.end(ctx);
+                Ok(())
+            });
+            stats
+        }
+        GeometryPath::Device {
+            lists,
+            view,
+            materials,
+            records,
+        } => {
+            lists.read_in(&mut pass);
+            pass.read(records, Access::FragmentStorageRead);
+            let stats = GeometryStats {
+                clusters: scene.draws.len(),
+                draw_calls: view.lists.iter().filter(|l| l.1 > 0).count(),
+                device_culled: true,
+                ..GeometryStats::default()
+            };
+            pass.record(move |ctx| {
+                let (d, cmd) = (ctx.device, ctx.cmd);
+                let set = frame_set(ctx, arena, &materials.layout, uniforms, Some(records))?;
+                targets.begin(ctx)?;
+                scene.bind_geometry(d, cmd, true);
+                for (list, &(_, capacity)) in view.lists.iter().enumerate() {
+                    if capacity == 0 {
+                        continue;
+                    }
+                    let pipeline = pipelines.get(&indirect_variant(list))?;
+                    pipeline.bind(d, cmd);
+                    pipeline.bind_sets(d, cmd, &[set, materials.textures]);
+                    lists.draw(ctx, &view, list)?;
+                }
+                targets.end(ctx);
+                Ok(())
+            });
+            stats
+        }
     };
-    pass.record(move |ctx| {
-        let d = ctx.device;
-        let cmd = ctx.cmd;
-        let plain = pipelines.get(&pipeline_variants()[0])?;
-        let textured = pipelines.get(&pipeline_variants()[1])?;
-        let set = arena
-            .borrow_mut()
-            .allocate(plain.layout().set_layouts()[0])?;
-        DescriptorWriter::new()
-            .buffer(
-                0,
-                vk::DescriptorType::UNIFORM_BUFFER,
-                ctx.buffer(uniforms)?,
-                0,
-                vk::WHOLE_SIZE,
-            )
-            .write(d, set);
+    GBuffer {
+        depth: targets.depth,
+        normal: targets.normal,
+        base_color: targets.base_color,
+        stats,
+    }
+}
+
+/// The CPU path's push constants (`Push` in shaders/gbuffer.glsl).
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct CpuPush {
+    base_color: [f32; 4],
+    alpha_cutoff: f32,
+    pad: [f32; 3],
+}
+
+/// Set 0 of either path: the frame uniforms, and the material table on
+/// the device path.
+pub(crate) fn frame_set(
+    ctx: &penumbra_frame::PassContext<'_>,
+    arena: &std::cell::RefCell<penumbra_device::DescriptorArena>,
+    layout: &PipelineLayout,
+    uniforms: Handle<penumbra_frame::Buffer>,
+    records: Option<Handle<penumbra_frame::Buffer>>,
+) -> Result<vk::DescriptorSet, PassesError> {
+    let set = arena.borrow_mut().allocate(layout.set_layouts()[0])?;
+    let mut writer = DescriptorWriter::new().buffer(
+        0,
+        vk::DescriptorType::UNIFORM_BUFFER,
+        ctx.buffer(uniforms)?,
+        0,
+        vk::WHOLE_SIZE,
+    );
+    if let Some(records) = records {
+        writer = writer.buffer(
+            1,
+            vk::DescriptorType::STORAGE_BUFFER,
+            ctx.buffer(records)?,
+            0,
+            vk::WHOLE_SIZE,
+        );
+    }
+    writer.write(ctx.device, set);
+    Ok(set)
+}
+
+/// The pass's three attachments.
+#[derive(Clone, Copy)]
+struct Targets {
+    depth: Handle<Image>,
+    normal: Handle<Image>,
+    base_color: Handle<Image>,
+    size: (u32, u32),
+}
+
+impl Targets {
+    /// Begins rendering into the cleared attachments, viewport set.
+    fn begin(&self, ctx: &penumbra_frame::PassContext<'_>) -> Result<(), PassesError> {
         let clear_color = |c: [f32; 4]| vk::ClearValue {
             color: vk::ClearColorValue { float32: c },
         };
         let colors = [
             attachment(
-                ctx.image_view(normal, None)?,
+                ctx.image_view(self.normal, None)?,
                 vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
                 clear_color([0.0; 4]),
             ),
             attachment(
-                ctx.image_view(base_color, None)?,
+                ctx.image_view(self.base_color, None)?,
                 vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
                 clear_color([0.0; 4]),
             ),
         ];
         let depth_attachment = attachment(
-            ctx.image_view(depth, None)?,
+            ctx.image_view(self.depth, None)?,
             vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
             vk::ClearValue {
                 depth_stencil: vk::ClearDepthStencilValue {
@@ -216,59 +537,32 @@ pub fn gbuffer<'a>(
                 },
             },
         );
-        let area = full_area(w, h);
-        // SAFETY: `cmd` is the frame's command buffer, recording while the executor runs this
-        // pass, and the executor's barriers put the three attachments, declared writes of this
-        // pass, in the attachment layouts named; their views live until the frame finishes; the
-        // rendering info borrows `colors` and `depth_attachment`, locals alive for the call, and
-        // `area` is the attachments' full extent. No rendering is active yet in this command
+        let area = full_area(self.size.0, self.size.1);
+        // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs the
+        // G-buffer pass, and the executor's barriers put the three attachments, declared writes of
+        // this pass, in the attachment layouts named; their views live until the frame finishes;
+        // the rendering info borrows `colors` and `depth_attachment`, locals alive for the call,
+        // and `area` is the attachments' full extent. No rendering is active yet in this command
         // buffer.
         unsafe {
-            d.cmd_begin_rendering(
-                cmd,
+            ctx.device.cmd_begin_rendering(
+                ctx.cmd,
                 &vk::RenderingInfo::default()
                     .render_area(area)
                     .layer_count(1)
                     .color_attachments(&colors)
                     .depth_attachment(&depth_attachment),
             );
-            set_viewport(d, cmd, area);
+            set_viewport(ctx.device, ctx.cmd, area);
         }
-        scene.bind_geometry(d, cmd, true);
-        // Pipeline, sets and colour change only where the material does (a
-        // mesh's clusters are consecutive): one bind per run, not per draw.
-        let mut bound: Option<usize> = None;
-        for &draw in &visible {
-            if bound != Some(draw.material) {
-                let material = &scene.materials[draw.material];
-                let pipeline = match material_sets.get(draw.material).copied().flatten() {
-                    Some(texture_set) => {
-                        textured.bind(d, cmd);
-                        textured.bind_sets(d, cmd, &[set, texture_set]);
-                        textured
-                    }
-                    None => {
-                        plain.bind(d, cmd);
-                        plain.bind_sets(d, cmd, &[set]);
-                        plain
-                    }
-                };
-                let color = material.base_color.to_array();
-                pipeline.push_constants(d, cmd, bytemuck::bytes_of(&color));
-                bound = Some(draw.material);
-            }
-            scene.draw(d, cmd, draw);
-        }
-        // SAFETY: the rendering begun above is still active in `cmd`, and nothing in between ended
-        // it.
-        unsafe { d.cmd_end_rendering(cmd) };
         Ok(())
-    });
-    GBuffer {
-        depth,
-        normal,
-        base_color,
-        stats,
+    }
+
+    /// Ends the rendering [`Self::begin`] began.
+    fn end(&self, ctx: &penumbra_frame::PassContext<'_>) {
+        // SAFETY: called after `begin` in the same recording; nothing in between ended the
+        // rendering.
+        unsafe { ctx.device.cmd_end_rendering(ctx.cmd) };
     }
 }
 

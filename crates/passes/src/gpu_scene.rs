@@ -54,6 +54,92 @@ pub struct Draw {
     /// Bumped each time the draw's mesh moves ([`GpuScene::move_mesh`]):
     /// cached shadow tiles holding it must be drawn again.
     pub version: u32,
+    /// The cone holding its triangles' facing directions, when they all
+    /// face within 90° of one axis: what lets a view skip a cluster that
+    /// faces wholly away from it.
+    pub cone: Option<NormalCone>,
+    /// Whether its mesh was moved by a mirroring transform, which turns its
+    /// front faces clockwise: it is then drawn two-sided.
+    pub mirrored: bool,
+}
+
+/// The facing directions of a cluster's triangles (their geometric
+/// normals, counter-clockwise front faces), bounded by a cone, and the
+/// sphere holding its vertices.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NormalCone {
+    /// Unit axis.
+    pub axis: glam::Vec3,
+    /// Cosine of the half-angle (above 0: narrower than a hemisphere).
+    pub cos_angle: f32,
+    /// Sine of the half-angle.
+    pub sin_angle: f32,
+    /// Centre of the bounding sphere.
+    pub center: glam::Vec3,
+    /// Radius of the bounding sphere.
+    pub radius: f32,
+}
+
+impl NormalCone {
+    /// The cone of the triangles `indices` over `positions`; `None` when
+    /// they face more than a hemisphere apart (or are all degenerate).
+    pub fn of(positions: &[glam::Vec3], indices: &[u32]) -> Option<Self> {
+        let vertex = |i: u32| positions.get(i as usize).copied();
+        let normals: Vec<glam::Vec3> = indices
+            .chunks_exact(3)
+            .filter_map(|t| {
+                let (a, b, c) = (vertex(t[0])?, vertex(t[1])?, vertex(t[2])?);
+                (b - a).cross(c - a).try_normalize()
+            })
+            .collect();
+        let axis = normals
+            .iter()
+            .fold(glam::Vec3::ZERO, |sum, &n| sum + n)
+            .try_normalize()?;
+        let cos_angle = normals
+            .iter()
+            .map(|n| n.dot(axis))
+            .fold(f32::INFINITY, f32::min);
+        // Rounding in the normals: widen slightly so no front face is culled.
+        let cos_angle = cos_angle - 1e-3;
+        if cos_angle <= 0.0 {
+            return None;
+        }
+        let points: Vec<glam::Vec3> = indices.iter().filter_map(|&i| vertex(i)).collect();
+        let bounds = Aabb::from_points(points.iter());
+        let center = 0.5 * (bounds.min + bounds.max);
+        let radius = points
+            .iter()
+            .map(|p| p.distance(center))
+            .fold(0.0f32, f32::max);
+        Some(Self {
+            axis,
+            cos_angle,
+            sin_angle: (1.0 - cos_angle * cos_angle).max(0.0).sqrt(),
+            center,
+            radius,
+        })
+    }
+
+    /// The cone after `transform`, when it keeps angles and winding (a
+    /// rotation, translation and uniform positive scale); `None` otherwise.
+    fn transformed(&self, transform: glam::Mat4) -> Option<Self> {
+        let linear = glam::Mat3::from_mat4(transform);
+        let scale = linear.x_axis.length();
+        let similar = [linear.y_axis, linear.z_axis]
+            .iter()
+            .all(|a| (a.length() - scale).abs() <= 1e-4 * scale)
+            && linear.x_axis.dot(linear.y_axis).abs() <= 1e-4 * scale * scale
+            && linear.y_axis.dot(linear.z_axis).abs() <= 1e-4 * scale * scale
+            && linear.z_axis.dot(linear.x_axis).abs() <= 1e-4 * scale * scale
+            && linear.determinant() > 0.0;
+        similar.then(|| Self {
+            axis: (linear * self.axis).normalize_or(self.axis),
+            center: transform.transform_point3(self.center),
+            radius: self.radius * scale * (1.0 + 1e-4),
+            ..*self
+        })
+    }
 }
 
 /// The triangles of `indices` (over `positions`) in Morton order of their
@@ -124,6 +210,10 @@ pub struct GpuMaterial {
     pub base_color: Vec4,
     /// The base colour texture and its view, when the material has one.
     pub texture: Option<(Image, ImageView)>,
+    /// Whether both faces are drawn (otherwise back faces are culled).
+    pub double_sided: bool,
+    /// Alpha-tested: texels whose alpha is below this are cut out.
+    pub alpha_cutoff: Option<f32>,
 }
 
 /// One scene mesh as loaded, so that it can be moved: where its vertices
@@ -140,8 +230,8 @@ pub struct MeshRecord {
     normals: Vec<glam::Vec3>,
     uvs: Vec<glam::Vec2>,
     colors: Vec<Vec4>,
-    /// Each draw's bounds as loaded.
-    draw_bounds: Vec<Aabb>,
+    /// Each draw's bounds and normal cone as loaded.
+    draw_bounds: Vec<(Aabb, Option<NormalCone>)>,
 }
 
 /// New vertex data for one moved mesh: bytes for the position and the
@@ -233,6 +323,8 @@ impl GpuScene {
                     material,
                     bounds,
                     version: 0,
+                    cone: NormalCone::of(&mesh.positions, cluster),
+                    mirrored: false,
                 });
                 indices.extend_from_slice(cluster);
             }
@@ -244,7 +336,10 @@ impl GpuScene {
                 normals: mesh.normals.clone(),
                 uvs: mesh.uvs.clone().unwrap_or_default(),
                 colors: mesh.colors.clone().unwrap_or_default(),
-                draw_bounds: draws[first_draw..].iter().map(|d| d.bounds).collect(),
+                draw_bounds: draws[first_draw..]
+                    .iter()
+                    .map(|d| (d.bounds, d.cone))
+                    .collect(),
             });
         }
         // Vulkan buffers cannot be empty: an empty scene gets one dummy element.
@@ -292,12 +387,16 @@ impl GpuScene {
             materials.push(GpuMaterial {
                 base_color: m.base_color,
                 texture,
+                double_sided: true,
+                alpha_cutoff: None,
             });
         }
         if materials.is_empty() {
             materials.push(GpuMaterial {
                 base_color: Vec4::ONE,
                 texture: None,
+                double_sided: true,
+                alpha_cutoff: None,
             });
         }
         Ok(Self {
@@ -357,7 +456,9 @@ impl GpuScene {
             .iter_mut()
             .zip(&record.draw_bounds)
         {
-            draw.bounds = transformed_bounds(loaded, transform);
+            draw.bounds = transformed_bounds(&loaded.0, transform);
+            draw.cone = loaded.1.and_then(|c| c.transformed(transform));
+            draw.mirrored = transform.determinant() < 0.0;
             draw.version = draw.version.wrapping_add(1);
         }
         // The scene's bounds only grow: shadow views fitted to them (and so

@@ -90,6 +90,7 @@
 
 pub mod ao;
 pub mod capture;
+pub mod cluster_cull;
 pub mod debug_view;
 pub mod frame_inputs;
 pub mod gbuffer;

@@ -209,6 +209,8 @@ struct ShadowPhase<'a> {
     slot: &'a SlotResources,
     subgroups: shadow::resolve::Subgroups,
     light_count: u32,
+    /// The tiles' device-culled draws, when the device culls.
+    tile_lists: Option<shadow::render::TileLists<'a>>,
 }
 
 /// The shadow phase of a frame: the tiles that need drawing into `atlas`,
@@ -265,6 +267,7 @@ fn shadow_passes<'a>(
         atlas,
         shadows.tiles,
         floors,
+        phase.tile_lists,
     );
     let resolve_inputs = shadow::resolve::ResolveInputs {
         atlas,
@@ -424,6 +427,8 @@ struct SlotResources {
     /// Images replaced while earlier frames might still read them, dropped
     /// when this slot comes round again.
     retired: Vec<penumbra_device::Image>,
+    /// Device culling's buffers.
+    culling: crate::cluster_cull::CullSlot,
 }
 
 /// Writes `data` into a host-visible storage buffer of `slot`, growing it when needed.
@@ -473,6 +478,9 @@ pub struct Renderer {
     slots: Vec<SlotResources>,
     material_sets: Vec<Option<vk::DescriptorSet>>,
     _material_arena: DescriptorArena,
+    /// The device path's material table; `None` where the device cannot
+    /// draw indirectly (the CPU path draws).
+    bindless: Option<gbuffer::BindlessMaterials>,
     pipelines: PipelineSet,
     environment: Environment,
     samplers: Samplers,
@@ -494,6 +502,8 @@ pub struct Renderer {
     visibility_override: Option<VisibilityOverride>,
     shadow_stats: ShadowStats,
     geometry_stats: GeometryStats,
+    /// The slot of the latest frame that culled on the device.
+    latest_cull_slot: Option<usize>,
     /// The shadow resolve variant the latest frame bound, if it resolved.
     resolve_variant: Option<crate::pipelines::ShaderVariant>,
     slot_captures: Vec<FrameCapture>,
@@ -521,7 +531,11 @@ impl Renderer {
         gbuffer::build_pipelines(&mut pipelines, &gbuffer_layout)?;
         lighting::build_pipelines(&mut pipelines, &lighting::layout(gpu)?)?;
         tonemap::build_pipelines(&mut pipelines, &tonemap::layout(gpu)?)?;
-        shadow::render::build_pipelines(&mut pipelines, &shadow::render::layout(gpu)?)?;
+        shadow::render::build_pipelines(
+            &mut pipelines,
+            &shadow::render::layout(gpu)?,
+            &shadow::render::masked_layout(gpu)?,
+        )?;
         shadow::depth_range::build_pipelines(&mut pipelines, gpu)?;
         crate::light_lists::build_pipelines(&mut pipelines, gpu)?;
         ao::build_pipelines(&mut pipelines, gpu)?;
@@ -572,6 +586,17 @@ impl Renderer {
                 None => None,
             });
         }
+        let bindless = if gpu.info().features.indirect_draws {
+            crate::cluster_cull::build_pipelines(&mut pipelines, gpu)?;
+            gbuffer::BindlessMaterials::new(
+                gpu,
+                &gpu_scene,
+                samplers.linear_repeat.raw(),
+                &mut pipelines,
+            )?
+        } else {
+            None
+        };
         let mut executor = Executor::new(gpu, ExecutorOptions::default())?;
         // The sky lights the ambient term: uploaded and prefiltered on the GPU once.
         let environment = Environment::builtin_sky(gpu, &mut executor, &pipelines)?;
@@ -623,6 +648,7 @@ impl Renderer {
                 )?,
                 depth_range_written: false,
                 retired: Vec::new(),
+                culling: Default::default(),
             });
         }
         let slots_len = slots.len();
@@ -631,6 +657,7 @@ impl Renderer {
             slots,
             material_sets,
             _material_arena: material_arena,
+            bindless,
             pipelines,
             environment,
             samplers,
@@ -646,6 +673,7 @@ impl Renderer {
             visibility_override: None,
             shadow_stats: ShadowStats::default(),
             geometry_stats: GeometryStats::default(),
+            latest_cull_slot: None,
             resolve_variant: None,
             slot_captures: vec![FrameCapture::default(); slots_len],
             slot_targets: vec![Vec::new(); slots_len],
@@ -771,6 +799,8 @@ impl Renderer {
             ao::AoValue::for_device(&settings.ao, &self.gpu).format()
         };
         self.prepare_readbacks(slot_index, captures, (w, h), ambient_format)?;
+        let cull_plan =
+            self.plan_culling(slot_index, camera, view_proj, settings, &shadow_frame)?;
 
         let slot = &self.slots[slot_index];
         let mut g = Graph::new();
@@ -835,7 +865,39 @@ impl Renderer {
             samplers: &self.samplers,
             view_proj,
         };
-        let gbuf = gbuffer(&mut g, &frame, &self.scene, &self.pipelines);
+        let draw_lists = cull_plan
+            .as_ref()
+            .and_then(|_| slot.culling.cull(&mut g, &slot.arena, &self.pipelines));
+        let path = match (&cull_plan, draw_lists, &self.bindless) {
+            (Some(plan), Some(lists), Some(materials)) => gbuffer::GeometryPath::Device {
+                lists,
+                view: plan.camera,
+                materials,
+                records: scene_buffer(
+                    &mut g,
+                    "gbuffer.materials",
+                    &materials.records,
+                    Access::FragmentStorageRead,
+                ),
+            },
+            _ => gbuffer::GeometryPath::Cpu,
+        };
+        let tile_lists = match (&cull_plan, draw_lists, &path) {
+            (
+                Some(plan),
+                Some(lists),
+                gbuffer::GeometryPath::Device {
+                    materials, records, ..
+                },
+            ) => Some(shadow::render::TileLists {
+                lists,
+                views: plan.tiles.clone(),
+                materials,
+                records: *records,
+            }),
+            _ => None,
+        };
+        let gbuf = gbuffer(&mut g, &frame, &self.scene, &self.pipelines, path);
         self.geometry_stats = gbuf.stats;
         if reduce_depth {
             let result = g.import_buffer(
@@ -874,6 +936,7 @@ impl Renderer {
                 slot,
                 subgroups: shadow::resolve::Subgroups::of(&self.gpu),
                 light_count: self.lights.len() as u32,
+                tile_lists,
             };
             // The mask is kept for whoever reads it (captures, debug views,
             // the benchmark); otherwise the resolve sums the direct light
@@ -1035,6 +1098,66 @@ impl Renderer {
             slot.lights.write(0, bytemuck::cast_slice(&self.lights))?;
         }
         Ok(view_proj)
+    }
+
+    /// Uploads this frame's clusters and views (the camera, then every tile
+    /// drawn this frame) when the device culls; `None` when the CPU does.
+    fn plan_culling(
+        &mut self,
+        slot_index: usize,
+        camera: &Camera,
+        view_proj: Mat4,
+        settings: &RenderSettings,
+        shadow_frame: &Option<ShadowFrame>,
+    ) -> Result<Option<crate::cluster_cull::CullPlan>, PassesError> {
+        use crate::cluster_cull::{ClusterTable, CullView, Facing};
+        if !settings.device_culling || self.bindless.is_none() {
+            return Ok(None);
+        }
+        let eye = match camera.projection {
+            crate::scene::Projection::Perspective { .. } => camera.position.extend(1.0),
+            crate::scene::Projection::Orthographic { .. } => {
+                (camera.rotation * glam::Vec3::NEG_Z).extend(0.0)
+            }
+        };
+        let mut views = vec![CullView {
+            view_proj,
+            facing: Facing::CullBackFaces(eye),
+        }];
+        views.extend(
+            shadow_frame
+                .iter()
+                .flat_map(|f| &f.tiles)
+                .map(|t| CullView {
+                    view_proj: t.view_proj,
+                    facing: Facing::BothSides,
+                }),
+        );
+        self.collect_cull_counts(slot_index)?;
+        let table = ClusterTable::of(&self.scene);
+        let plan = self.slots[slot_index]
+            .culling
+            .upload(&self.gpu, &table, &views)?;
+        self.latest_cull_slot = Some(slot_index);
+        Ok(Some(plan))
+    }
+
+    /// Reads the camera's culling counts of slot `slot_index`'s last frame
+    /// (which must have finished) into the geometry stats, when that frame
+    /// is the latest that culled.
+    fn collect_cull_counts(&mut self, slot_index: usize) -> Result<(), PassesError> {
+        let counts = self.slots[slot_index].culling.take_counts()?;
+        if self.latest_cull_slot != Some(slot_index) {
+            return Ok(());
+        }
+        if let Some(camera) = counts.as_ref().and_then(|c| c.first()) {
+            let stats = &mut self.geometry_stats;
+            stats.draws = camera.lists.iter().map(|&n| n as usize).sum();
+            stats.triangles = u64::from(camera.triangles);
+            stats.outside = camera.outside as usize;
+            stats.facing_away = camera.facing_away as usize;
+        }
+        Ok(())
     }
 
     /// This frame's shadow work (none when shadows are off or the caller
@@ -1327,6 +1450,7 @@ impl Renderer {
     pub fn read_capture(&mut self, submission: Submission) -> Result<FrameCapture, PassesError> {
         self.executor.wait(submission)?;
         let index = submission.slot;
+        self.collect_cull_counts(index)?;
         let mut out = self.slot_captures[index].clone();
         if self.slot_targets[index].is_empty() {
             return Err(PassesError::NoCapture);
@@ -1367,6 +1491,10 @@ impl Renderer {
 
     /// Waits for all frames and collects their timings.
     pub fn finish(&mut self) -> Result<(), PassesError> {
-        Ok(self.executor.finish()?)
+        self.executor.finish()?;
+        if let Some(slot) = self.latest_cull_slot {
+            self.collect_cull_counts(slot)?;
+        }
+        Ok(())
     }
 }

@@ -30,6 +30,13 @@ pub struct RenderSettings {
     /// baseline (every pixel evaluates every light).
     #[serde(default = "light_lists_default")]
     pub light_lists: bool,
+    /// Cluster culling on the device ([`crate::cluster_cull`]) with one
+    /// indirect draw per pipeline, where the device can
+    /// ([`penumbra_device::OptionalFeatures::indirect_draws`]); off, or on
+    /// a device without it, the CPU culls and draws cluster by cluster.
+    /// [`crate::gbuffer::GeometryStats::device_culled`] says which ran.
+    #[serde(default = "light_lists_default")]
+    pub device_culling: bool,
     /// Benchmark mode: also run each method's floor pass (the minimal pass
     /// reading the same inputs with no math) so its cost can be compared.
     #[serde(default)]
@@ -51,12 +58,14 @@ impl Default for RenderSettings {
             shadows: ShadowSettings::default(),
             ao: AoSettings::default(),
             light_lists: true,
+            device_culling: true,
             measure_floors: false,
             debug_view: None,
         }
     }
 }
 
+/// The default of the switches that are on unless turned off.
 fn light_lists_default() -> bool {
     true
 }

@@ -274,6 +274,11 @@ struct RenderArgs {
     /// the lists are measured against).
     #[arg(long)]
     no_light_lists: bool,
+    /// Cull clusters and draw them on the CPU, one draw call each, instead
+    /// of culling on the device with one indirect draw per pipeline (the
+    /// baseline; also what runs on a device without indirect draws).
+    #[arg(long)]
+    cpu_culling: bool,
     /// Draw every shadow tile every frame instead of keeping the atlas and
     /// redrawing only the tiles whose content changed (the same image:
     /// the baseline the cache is measured against).
@@ -311,7 +316,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 37] = [
+const RECIPE_CONFLICTS: [&str; 38] = [
     "scene",
     "camera",
     "size",
@@ -328,6 +333,7 @@ const RECIPE_CONFLICTS: [&str; 37] = [
     "depth_range_fit",
     "atlas_size",
     "no_light_lists",
+    "cpu_culling",
     "no_shadow_cache",
     "ao",
     "ao_samples",
@@ -564,6 +570,7 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
         ao: ao_settings(&args.ao),
         debug_view: args.view.map(|v| v.debug_view(args.view_light)),
         light_lists: !args.no_light_lists,
+        device_culling: !args.cpu_culling,
         ..RenderSettings::default()
     };
     // The settings' own pipelines (the shadow resolve variant, a debug

@@ -300,6 +300,11 @@ impl Gpu {
             sampler_anisotropy: core.sampler_anisotropy != 0,
             multi_viewport: core.multi_viewport != 0,
             storage_image_extended_formats: core.shader_storage_image_extended_formats != 0,
+            indirect_draws: f12.draw_indirect_count != 0
+                && core.multi_draw_indirect != 0
+                && core.draw_indirect_first_instance != 0
+                && f12.runtime_descriptor_array != 0
+                && f12.shader_sampled_image_array_non_uniform_indexing != 0,
         };
 
         let mut props11 = vk::PhysicalDeviceVulkan11Properties::default();
@@ -397,8 +402,14 @@ impl Gpu {
             .sampler_anisotropy(features.sampler_anisotropy)
             .multi_viewport(features.multi_viewport)
             .geometry_shader(features.geometry_shader)
-            .shader_storage_image_extended_formats(features.storage_image_extended_formats);
-        let mut e12 = vk::PhysicalDeviceVulkan12Features::default().timeline_semaphore(true);
+            .shader_storage_image_extended_formats(features.storage_image_extended_formats)
+            .multi_draw_indirect(features.indirect_draws)
+            .draw_indirect_first_instance(features.indirect_draws);
+        let mut e12 = vk::PhysicalDeviceVulkan12Features::default()
+            .timeline_semaphore(true)
+            .draw_indirect_count(features.indirect_draws)
+            .runtime_descriptor_array(features.indirect_draws)
+            .shader_sampled_image_array_non_uniform_indexing(features.indirect_draws);
         let mut e13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)
             .synchronization2(true)

@@ -29,6 +29,12 @@ pub struct OptionalFeatures {
     /// Storage images in the extended formats (R16F and others), which the
     /// AO passes write when no bent normal travels with the visibility.
     pub storage_image_extended_formats: bool,
+    /// What device-driven drawing needs: `vkCmdDrawIndexedIndirectCount`
+    /// (Vulkan 1.2 `drawIndirectCount`), multi-draw indirect, a first
+    /// instance in indirect commands (the passes carry the material index
+    /// there), and sampled-image arrays indexed non-uniformly (the bindless
+    /// material textures).
+    pub indirect_draws: bool,
 }
 
 /// Limits that matter to the renderer.
@@ -162,6 +168,7 @@ impl fmt::Display for DeviceInfo {
             ("sampler anisotropy", o.sampler_anisotropy),
             ("multi viewport", o.multi_viewport),
             ("ext. storage formats", o.storage_image_extended_formats),
+            ("indirect draws", o.indirect_draws),
         ] {
             writeln!(f, "  {name:<22} {}", yes_no(on))?;
         }

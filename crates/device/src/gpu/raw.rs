@@ -162,6 +162,7 @@ impl Gpu {
             multi_viewport: enabled_features.multi_viewport && supported.multi_viewport,
             storage_image_extended_formats: enabled_features.storage_image_extended_formats
                 && supported.storage_image_extended_formats,
+            indirect_draws: enabled_features.indirect_draws && supported.indirect_draws,
         };
         let log = ValidationLog::default();
         let debug_instance = if debug_utils && capture_messages {

@@ -222,6 +222,8 @@ mod tests {
                 material: 0,
                 bounds: crate::scene::Aabb::EMPTY,
                 version: 0,
+                cone: None,
+                mirrored: false,
             };
             3
         ];

@@ -4,9 +4,10 @@
 //! disturb each other, and in a persistent atlas ([`super::cache`]) the
 //! tiles not rendered this frame keep their contents.
 
+use crate::cluster_cull::{DrawLists, ViewLists, CLASS_MASKED};
 use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::attachment;
-use crate::gpu_scene::{GpuScene, POSITION_STRIDE};
+use crate::gpu_scene::{GpuScene, ATTRIBUTE_STRIDE, POSITION_STRIDE};
 use crate::pipelines::{PipelineSet, ShaderVariant};
 use crate::PassesError;
 use glam::Mat4;
@@ -46,6 +47,19 @@ pub fn floor_variant() -> ShaderVariant {
     ShaderVariant::new("shadow_depth.glsl", &[("EMPTY_FRAGMENT", "1")])
 }
 
+/// The alpha-masked caster variant: a fragment stage that cuts out what
+/// the G-buffer cuts out. `indirect`: materials from the device path's
+/// table; otherwise pushed, with the texture (if `textured`) as set 0.
+pub fn masked_variant(textured: bool, indirect: bool) -> ShaderVariant {
+    let mut defines = vec![("ALPHA_MASK", "1")];
+    if indirect {
+        defines.push(("INDIRECT", "1"));
+    } else if textured {
+        defines.push(("HAS_TEXTURE", "1"));
+    }
+    ShaderVariant::new("shadow_depth.glsl", &defines)
+}
+
 /// The layout: the view-projection matrix as a push constant.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     Ok(Arc::new(PipelineLayout::new(
@@ -56,31 +70,104 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     )?))
 }
 
+/// The CPU path's layout for masked casters: set 0 the material's texture
+/// (the G-buffer's texture sets bind here), and the view-projection,
+/// factor and cutoff as push constants ([`MaskedPush`]).
+pub fn masked_layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
+    let texture = [crate::pipelines::binding(
+        0,
+        vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+        vk::ShaderStageFlags::FRAGMENT,
+    )];
+    Ok(Arc::new(PipelineLayout::new(
+        gpu,
+        "shadow_depth.masked.layout",
+        &[&texture],
+        std::mem::size_of::<MaskedPush>() as u32,
+    )?))
+}
+
+/// The CPU path's push constants for masked casters.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct MaskedPush {
+    view_proj: [f32; 16],
+    base_color: [f32; 4],
+    alpha_cutoff: f32,
+    pad: [f32; 3],
+}
+
 /// Builds the depth-only pipeline: depth clamp (casters in front of the
-/// near plane still occlude), dynamic depth bias, both faces drawn.
+/// near plane still occlude), dynamic depth bias, both faces drawn; and
+/// the CPU path's masked casters.
 pub fn build_pipelines(
     set: &mut PipelineSet,
     layout: &Arc<PipelineLayout>,
+    masked: &Arc<PipelineLayout>,
 ) -> Result<(), PassesError> {
-    set.add_depth_only(variant(), layout, |vs| depth_desc(vs, None))?;
-    set.add_graphics(floor_variant(), layout, |vs, fs| depth_desc(vs, Some(fs)))
+    set.add_depth_only(variant(), layout, |vs| depth_desc(vs, None, false))?;
+    set.add_graphics(floor_variant(), layout, |vs, fs| {
+        depth_desc(vs, Some(fs), false)
+    })?;
+    for textured in [false, true] {
+        set.add_graphics(masked_variant(textured, false), masked, |vs, fs| {
+            depth_desc(vs, Some(fs), true)
+        })?;
+    }
+    Ok(())
 }
 
-fn depth_desc<'a>(vs: &'a [u32], fs: Option<&'a [u32]>) -> GraphicsDesc<'a> {
+/// Builds the device path's masked-caster pipeline with `layout`, the
+/// G-buffer's device-path layout (its material table and textures).
+pub fn build_indirect_pipelines(
+    set: &mut PipelineSet,
+    layout: &Arc<PipelineLayout>,
+) -> Result<(), PassesError> {
+    set.add_graphics(masked_variant(true, true), layout, |vs, fs| {
+        depth_desc(vs, Some(fs), true)
+    })
+}
+
+/// A depth pipeline's description; `masked` casters also read their uv
+/// and vertex colour.
+fn depth_desc<'a>(vs: &'a [u32], fs: Option<&'a [u32]>, masked: bool) -> GraphicsDesc<'a> {
+    let mut vertex_bindings = vec![vk::VertexInputBindingDescription {
+        binding: 0,
+        stride: POSITION_STRIDE,
+        input_rate: vk::VertexInputRate::VERTEX,
+    }];
+    let mut vertex_attributes = vec![vk::VertexInputAttributeDescription {
+        location: 0,
+        binding: 0,
+        format: vk::Format::R32G32B32_SFLOAT,
+        offset: 0,
+    }];
+    if masked {
+        vertex_bindings.push(vk::VertexInputBindingDescription {
+            binding: 1,
+            stride: ATTRIBUTE_STRIDE,
+            input_rate: vk::VertexInputRate::VERTEX,
+        });
+        vertex_attributes.extend([
+            vk::VertexInputAttributeDescription {
+                location: 2,
+                binding: 1,
+                format: vk::Format::R32G32_SFLOAT,
+                offset: 12,
+            },
+            vk::VertexInputAttributeDescription {
+                location: 3,
+                binding: 1,
+                format: vk::Format::R8G8B8A8_UNORM,
+                offset: 20,
+            },
+        ]);
+    }
     GraphicsDesc {
         vertex: vs,
         fragment: fs,
-        vertex_bindings: vec![vk::VertexInputBindingDescription {
-            binding: 0,
-            stride: POSITION_STRIDE,
-            input_rate: vk::VertexInputRate::VERTEX,
-        }],
-        vertex_attributes: vec![vk::VertexInputAttributeDescription {
-            location: 0,
-            binding: 0,
-            format: vk::Format::R32G32B32_SFLOAT,
-            offset: 0,
-        }],
+        vertex_bindings,
+        vertex_attributes,
         color_formats: vec![],
         depth_format: Some(ATLAS_FORMAT),
         depth_test: true,
@@ -111,9 +198,26 @@ pub enum AtlasTarget {
     },
 }
 
+/// The device-culled draws of the tiles: the frame's lists, and each
+/// tile's share of them, in tile order.
+#[derive(Clone)]
+pub struct TileLists<'a> {
+    /// The frame's draw lists.
+    pub lists: DrawLists,
+    /// One per tile.
+    pub views: Vec<ViewLists>,
+    /// The material table masked casters read.
+    pub materials: &'a crate::gbuffer::BindlessMaterials,
+    /// The table's buffer, imported into the frame.
+    pub records: Handle<penumbra_frame::Buffer>,
+}
+
 /// Adds one pass per tile and returns the atlas. With `floors`, each tile
 /// pass is followed by its floor: the same draws into the same tile of a
 /// second, transient atlas with an empty fragment stage (benchmark only).
+/// With `device`, the tiles draw the device-culled lists (one indirect draw
+/// per pipeline), else each of its `draws`.
+#[allow(clippy::too_many_arguments)]
 pub fn render_atlas<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
@@ -122,6 +226,7 @@ pub fn render_atlas<'a>(
     target: AtlasTarget,
     tiles: Vec<TileRender>,
     floors: Option<u32>,
+    device: Option<TileLists<'a>>,
 ) -> Handle<Image> {
     let transient = |g: &mut Graph<'a>, name: &str, size: u32| {
         g.create_image(name, ImageDesc::d2(ATLAS_FORMAT, size, size))
@@ -136,6 +241,14 @@ pub fn render_atlas<'a>(
     };
     let mut floor_atlas = floors.map(|size| transient(g, "shadow.floor-atlas", size));
     for (i, tile) in tiles.into_iter().enumerate() {
+        let lists = device.as_ref().and_then(|d| {
+            d.views.get(i).map(|&view| DeviceDraws {
+                lists: d.lists,
+                view,
+                materials: d.materials,
+                records: d.records,
+            })
+        });
         if let Some(floor) = floor_atlas.as_mut() {
             let name = format!("{}.floor", tile.name);
             *floor = tile_pass(
@@ -148,6 +261,7 @@ pub fn render_atlas<'a>(
                 scene,
                 pipelines,
                 tile.clone(),
+                lists.clone(),
             );
         }
         atlas = tile_pass(
@@ -160,6 +274,7 @@ pub fn render_atlas<'a>(
             scene,
             pipelines,
             tile,
+            lists,
         );
     }
     if let Some(floor) = floor_atlas {
@@ -210,6 +325,15 @@ fn clear_pass(g: &mut Graph<'_>, atlas: Handle<Image>) -> Handle<Image> {
     target
 }
 
+/// One tile's share of the device-culled draws.
+#[derive(Clone)]
+struct DeviceDraws<'a> {
+    lists: DrawLists,
+    view: ViewLists,
+    materials: &'a crate::gbuffer::BindlessMaterials,
+    records: Handle<penumbra_frame::Buffer>,
+}
+
 /// One tile's depth pass: it clears and draws only its own render area.
 /// With `discard` (the first tile of a transient atlas) the rest of the
 /// atlas need not be kept; otherwise the other tiles' texels stay.
@@ -224,8 +348,18 @@ fn tile_pass<'a>(
     scene: &'a GpuScene,
     pipelines: &'a PipelineSet,
     tile: TileRender,
+    lists: Option<DeviceDraws<'a>>,
 ) -> Handle<Image> {
     let mut pass = g.add_pass(name);
+    if let Some(device) = &lists {
+        device.lists.read_in(&mut pass);
+        pass.read(device.records, Access::FragmentStorageRead);
+        pass.read(frame.uniforms, Access::VertexUniformBuffer);
+    }
+    // Only the real pass cuts masked casters out; the floor draws every
+    // caster with its empty fragment stage.
+    let cut_out = variant == self::variant();
+    let (arena, uniforms, material_sets) = (frame.arena, frame.uniforms, frame.material_sets);
     let access = if discard {
         Access::DepthAttachmentWrite
     } else {
@@ -233,6 +367,7 @@ fn tile_pass<'a>(
     };
     let target = pass.write(atlas, access);
     pass.read(frame.positions, Access::VertexBuffer);
+    pass.read(frame.attributes, Access::VertexBuffer);
     pass.read(frame.indices, Access::IndexBuffer);
     pass.record(move |ctx| {
         let d = ctx.device;
@@ -269,10 +404,61 @@ fn tile_pass<'a>(
         }
         pipeline.bind(d, cmd);
         pipeline.push_constants(d, cmd, bytemuck::bytes_of(&tile.view_proj));
-        scene.bind_geometry(d, cmd, false);
-        for &index in &tile.draws {
-            if let Some(draw) = scene.draws.get(index) {
-                scene.draw(d, cmd, draw);
+        scene.bind_geometry(d, cmd, true);
+        match &lists {
+            // Shadow views keep two lists: opaque and masked casters.
+            Some(device) => {
+                device.lists.draw(ctx, &device.view, 0)?;
+                if cut_out && device.view.lists[CLASS_MASKED].1 > 0 {
+                    let masked = pipelines.get(&masked_variant(true, true))?;
+                    let set = crate::gbuffer::frame_set(
+                        ctx,
+                        arena,
+                        &device.materials.layout,
+                        uniforms,
+                        Some(device.records),
+                    )?;
+                    masked.bind(d, cmd);
+                    masked.bind_sets(d, cmd, &[set, device.materials.textures]);
+                    masked.push_constants(d, cmd, bytemuck::bytes_of(&tile.view_proj));
+                }
+                device.lists.draw(ctx, &device.view, CLASS_MASKED)?;
+            }
+            None => {
+                let is_masked = |draw: &crate::gpu_scene::Draw| {
+                    cut_out && scene.materials[draw.material].alpha_cutoff.is_some()
+                };
+                let draws: Vec<&crate::gpu_scene::Draw> = tile
+                    .draws
+                    .iter()
+                    .filter_map(|&index| scene.draws.get(index))
+                    .collect();
+                for draw in draws.iter().filter(|d| !is_masked(d)) {
+                    scene.draw(d, cmd, draw);
+                }
+                // Then the masked casters, binding each material's
+                // pipeline, texture and constants where it changes.
+                let mut bound = None;
+                for draw in draws.iter().filter(|d| is_masked(d)) {
+                    if bound != Some(draw.material) {
+                        let material = &scene.materials[draw.material];
+                        let texture = material_sets.get(draw.material).copied().flatten();
+                        let masked = pipelines.get(&masked_variant(texture.is_some(), false))?;
+                        masked.bind(d, cmd);
+                        if let Some(texture) = texture {
+                            masked.bind_sets(d, cmd, &[texture]);
+                        }
+                        let push = MaskedPush {
+                            view_proj: tile.view_proj.to_cols_array(),
+                            base_color: material.base_color.to_array(),
+                            alpha_cutoff: material.alpha_cutoff.unwrap_or(0.0),
+                            pad: [0.0; 3],
+                        };
+                        masked.push_constants(d, cmd, bytemuck::bytes_of(&push));
+                        bound = Some(draw.material);
+                    }
+                    scene.draw(d, cmd, draw);
+                }
             }
         }
         // SAFETY: the rendering begun above is still active in `cmd`, and nothing in between ended
