@@ -55,7 +55,9 @@ pub mod golden;
 /// Tiny scenes built in code, for tests that need exact geometry.
 pub mod scenes {
     use glam::{Vec3, Vec4};
-    use penumbra_passes::scene::{Aabb, Camera, Light, LightKind, Material, Mesh, Scene};
+    use penumbra_passes::scene::{
+        Aabb, AlphaMode, Camera, Light, LightKind, Material, Mesh, Scene,
+    };
 
     /// The index and position of `scene`'s first point light.
     pub fn first_point_light(scene: &Scene) -> Option<(usize, Vec3)> {
@@ -136,11 +138,15 @@ pub mod scenes {
                 name: "grey".into(),
                 base_color: Vec4::new(0.8, 0.8, 0.8, 1.0),
                 base_color_texture: None,
+                alpha: AlphaMode::Opaque,
+                double_sided: false,
             },
             Material {
                 name: "red".into(),
                 base_color: Vec4::new(0.8, 0.2, 0.1, 1.0),
                 base_color_texture: None,
+                alpha: AlphaMode::Opaque,
+                double_sided: false,
             },
         ]
     }

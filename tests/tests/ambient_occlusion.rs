@@ -9,7 +9,7 @@ use penumbra_frame::execute::{Executor, ExecutorOptions};
 use penumbra_passes::ao::environment::{eval_sh, EnvironmentImage};
 use penumbra_passes::ao::{AoMethod, AoSettings, Environment};
 use penumbra_passes::pipelines::PipelineSet;
-use penumbra_passes::scene::{Aabb, Camera, Material, Mesh, Projection, Scene};
+use penumbra_passes::scene::{Aabb, AlphaMode, Camera, Material, Mesh, Projection, Scene};
 use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
 use penumbra_tests::sweeps::{self, Sweep};
 use penumbra_tests::{assert_no_validation_messages, golden, validated_gpu};
@@ -96,6 +96,8 @@ fn scene(meshes: Vec<Mesh>, camera: Camera) -> Scene {
             name: "grey".into(),
             base_color: Vec4::new(0.7, 0.7, 0.7, 1.0),
             base_color_texture: None,
+            alpha: AlphaMode::Opaque,
+            double_sided: false,
         }],
         lights: Vec::new(),
         cameras: vec![camera],
@@ -626,6 +628,8 @@ fn ssdo_bounce_bleeds_a_lit_wall_onto_the_floor() {
         name: "red".into(),
         base_color: Vec4::new(0.8, 0.05, 0.05, 1.0),
         base_color_texture: None,
+        alpha: AlphaMode::Opaque,
+        double_sided: false,
     });
     scene.lights = vec![penumbra_passes::scene::Light {
         name: "sun".into(),

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use glam::{Vec3, Vec4};
 use penumbra_passes::scene::{
-    AccessorProblem, BufferProblem, LightKind, NodeProblem, PrimitiveProblem, Projection, Scene,
-    SceneError,
+    AccessorProblem, AlphaMode, BufferProblem, LightKind, NodeProblem, PrimitiveProblem,
+    Projection, Scene, SceneError,
 };
 use serde_json::{json, Value};
 
@@ -1260,4 +1260,112 @@ fn vertex_colours_are_read_in_both_forms() {
     let colors = floats.meshes[0].colors.as_ref().unwrap();
     assert_eq!(colors[2], Vec4::new(0.0, 0.0, 1.0, 1.0));
     assert!(load(&triangle_doc()).unwrap().meshes[0].colors.is_none());
+}
+
+/// `triangle_doc` with the given materials; the triangle uses material 0.
+fn triangle_with_materials(materials: Value) -> Value {
+    let mut doc = triangle_doc();
+    doc["materials"] = materials;
+    doc["meshes"][0]["primitives"][0]["material"] = json!(0);
+    doc
+}
+
+#[test]
+fn alpha_modes_and_cutoffs_are_read() {
+    let scene = load(&triangle_with_materials(json!([
+        { "name": "solid" },
+        { "name": "mask default", "alphaMode": "MASK" },
+        { "name": "mask 0.3", "alphaMode": "MASK", "alphaCutoff": 0.3 },
+        { "name": "opaque with cutoff", "alphaMode": "OPAQUE", "alphaCutoff": 0.7 },
+        { "name": "two-sided leaf", "alphaMode": "MASK", "alphaCutoff": 0.25, "doubleSided": true }
+    ])))
+    .unwrap();
+    let modes: Vec<(AlphaMode, bool)> = scene
+        .materials
+        .iter()
+        .map(|m| (m.alpha, m.double_sided))
+        .collect();
+    assert_eq!(
+        modes,
+        [
+            (AlphaMode::Opaque, false),
+            (AlphaMode::Mask { cutoff: 0.5 }, false),
+            (AlphaMode::Mask { cutoff: 0.3 }, false),
+            (AlphaMode::Opaque, false),
+            (AlphaMode::Mask { cutoff: 0.25 }, true),
+        ]
+    );
+    assert_eq!(AlphaMode::Mask { cutoff: 0.3 }.cutoff(), Some(0.3));
+    assert_eq!(AlphaMode::Opaque.cutoff(), None);
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    // The glTF default material (no `material` on the primitive) is opaque and single-sided.
+    let default = load(&triangle_doc()).unwrap();
+    assert_eq!(default.materials[0].name, "default");
+    assert_eq!(default.materials[0].alpha, AlphaMode::Opaque);
+    assert!(!default.materials[0].double_sided);
+}
+
+#[test]
+fn blend_is_masked_at_one_half_with_one_warning_per_material() {
+    let scene = load(&triangle_with_materials(json!([
+        { "name": "glass", "alphaMode": "BLEND", "alphaCutoff": 0.9 },
+        { "name": "smoke", "alphaMode": "BLEND", "doubleSided": true },
+        { "name": "solid" }
+    ])))
+    .unwrap();
+    assert_eq!(scene.materials[0].alpha, AlphaMode::Mask { cutoff: 0.5 });
+    assert_eq!(scene.materials[1].alpha, AlphaMode::Mask { cutoff: 0.5 });
+    assert!(scene.materials[1].double_sided);
+    assert_eq!(scene.materials[2].alpha, AlphaMode::Opaque);
+    assert_eq!(scene.warnings.len(), 2, "{:?}", scene.warnings);
+    for (warning, name) in scene.warnings.iter().zip(["\"glass\"", "\"smoke\""]) {
+        assert!(warning.contains("generated.gltf"), "{warning}");
+        assert!(warning.contains(name), "{warning}");
+        assert!(warning.contains("BLEND"), "{warning}");
+    }
+}
+
+#[test]
+fn bad_cutoffs_are_replaced_with_a_warning() {
+    // 1e39 does not fit in f32 and parses as infinity.
+    let doc = triangle_with_materials(json!([
+        { "name": "negative", "alphaMode": "MASK", "alphaCutoff": -0.25 },
+        { "name": "huge", "alphaMode": "MASK", "alphaCutoff": 1e39 },
+        { "name": "above one", "alphaMode": "MASK", "alphaCutoff": 1.5 }
+    ]));
+    let scene = load(&doc).unwrap();
+    assert_eq!(scene.materials[0].alpha, AlphaMode::Mask { cutoff: 0.0 });
+    assert_eq!(scene.materials[1].alpha, AlphaMode::Mask { cutoff: 0.5 });
+    // Legal: the whole surface is cut out.
+    assert_eq!(scene.materials[2].alpha, AlphaMode::Mask { cutoff: 1.5 });
+    assert_eq!(scene.warnings.len(), 2, "{:?}", scene.warnings);
+    assert!(scene.warnings[0].contains("\"negative\"") && scene.warnings[0].contains("-0.25"));
+    assert!(scene.warnings[1].contains("\"huge\""));
+    // An unknown mode is a validation error naming the element.
+    let error = load_err(&triangle_with_materials(
+        json!([{ "name": "odd", "alphaMode": "CUTOUT" }]),
+    ));
+    assert!(error.to_string().contains("materials[0]"), "{error}");
+}
+
+#[test]
+fn texture_alpha_is_kept() {
+    // A 2x1 RGBA image: an opaque red texel and a transparent green one.
+    let mut png = Vec::new();
+    let pixels = image::RgbaImage::from_raw(2, 1, vec![255, 0, 0, 255, 0, 255, 0, 0]).unwrap();
+    pixels
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .unwrap();
+    let mut doc = triangle_with_materials(json!([{
+        "name": "leaf",
+        "alphaMode": "MASK",
+        "doubleSided": true,
+        "pbrMetallicRoughness": { "baseColorTexture": { "index": 0 } }
+    }]));
+    doc["images"] = json!([{ "uri": format!("data:image/png;base64,{}", base64(&png)) }]);
+    doc["textures"] = json!([{ "source": 0 }]);
+    let scene = load(&doc).unwrap();
+    let texture = scene.materials[0].base_color_texture.as_ref().unwrap();
+    assert_eq!((texture.width, texture.height), (2, 1));
+    assert_eq!(texture.rgba8, [255, 0, 0, 255, 0, 255, 0, 0]);
 }

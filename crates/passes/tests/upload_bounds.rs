@@ -8,7 +8,7 @@ use penumbra_passes::ao::environment::{build_pipelines, EnvironmentImage};
 use penumbra_passes::ao::Environment;
 use penumbra_passes::gpu_scene::{Draw, GpuScene};
 use penumbra_passes::pipelines::PipelineSet;
-use penumbra_passes::scene::{Aabb, Material, Mesh, Scene};
+use penumbra_passes::scene::{Aabb, AlphaMode, Material, Mesh, Scene};
 use penumbra_passes::PassesError;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
@@ -34,6 +34,8 @@ fn triangle_scene(indices: Vec<u32>) -> Scene {
             name: "default".into(),
             base_color: Vec4::ONE,
             base_color_texture: None,
+            alpha: AlphaMode::Opaque,
+            double_sided: false,
         }],
         lights: vec![],
         cameras: vec![],

@@ -21,6 +21,12 @@
 //! - Missing normals become flat normals, as the glTF specification requires.
 //! - A texture that cannot be read or decoded falls back to the base colour
 //!   factor with a warning; a missing or truncated *buffer* is an error.
+//!   Textures are decoded to RGBA8 with their alpha kept (an image without
+//!   alpha gets 255), since alpha-tested materials read it.
+//! - `alphaMode` `BLEND` is loaded as `MASK` at cutoff 0.5, with a warning
+//!   per material: this renderer draws no translucency, and an alpha test
+//!   keeps what is mostly opaque. An `alphaCutoff` too large for f32 (it
+//!   parses as infinity) becomes 0.5, a negative one 0, each with a warning.
 //! - Orthographic cameras are kept as [`Projection::Orthographic`].
 
 use std::borrow::Cow;
@@ -39,7 +45,9 @@ use super::error::{
     SceneError, SUPPORTED_REQUIRED,
 };
 use super::source::{read_file_prefix, resolve_uri, split_container, Buffers, UriTarget};
-use super::{Aabb, Camera, Light, LightKind, Material, Mesh, Projection, Scene, Texture};
+use super::{
+    Aabb, AlphaMode, Camera, Light, LightKind, Material, Mesh, Projection, Scene, Texture,
+};
 
 /// Most vertices in a flattened scene (instancing multiplies them): 2^25,
 /// about 1 GiB of positions, normals and texture coordinates, far beyond what
@@ -606,12 +614,49 @@ impl<'a> Loader<'a> {
                     uv_set = Some(info.tex_coord());
                 }
             }
+            let alpha = self.alpha_mode(&material, index, &name);
             self.scene.materials.push(Material {
                 name,
                 base_color: Vec4::from_array(base_color),
                 base_color_texture: texture,
+                alpha,
+                double_sided: material.double_sided(),
             });
             self.uv_sets.push(uv_set);
+        }
+    }
+
+    /// The material's alpha mode. `BLEND` becomes a mask at 0.5 (this
+    /// renderer does not blend) and a cutoff that is negative or not finite
+    /// is replaced, each with a warning naming the material.
+    fn alpha_mode(&mut self, material: &gltf::Material, index: usize, name: &str) -> AlphaMode {
+        const DEFAULT_CUTOFF: f32 = 0.5;
+        match material.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+            gltf::material::AlphaMode::Blend => {
+                self.warnings.warn(format!(
+                    "material {index} {name:?} has alphaMode BLEND, which this renderer \
+                     does not blend: drawn alpha-tested (MASK) at cutoff {DEFAULT_CUTOFF}"
+                ));
+                AlphaMode::Mask {
+                    cutoff: DEFAULT_CUTOFF,
+                }
+            }
+            gltf::material::AlphaMode::Mask => {
+                let given = material.alpha_cutoff().unwrap_or(DEFAULT_CUTOFF);
+                let cutoff = if !given.is_finite() {
+                    DEFAULT_CUTOFF
+                } else {
+                    given.max(0.0)
+                };
+                if cutoff != given {
+                    self.warnings.warn(format!(
+                        "material {index} {name:?} has alphaCutoff {given}, which is not a \
+                         finite number >= 0: using {cutoff}"
+                    ));
+                }
+                AlphaMode::Mask { cutoff }
+            }
         }
     }
 
@@ -682,6 +727,8 @@ impl<'a> Loader<'a> {
             name: "default".to_owned(),
             base_color: Vec4::ONE,
             base_color_texture: None,
+            alpha: AlphaMode::Opaque,
+            double_sided: false,
         });
         self.uv_sets.push(None);
         self.default_material = Some(index);

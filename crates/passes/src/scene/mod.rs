@@ -16,8 +16,10 @@
 //! What is ignored, each with one warning per kind per file: skins (meshes are
 //! drawn in their bind pose), morph targets (base shape), animations,
 //! extensions other than `KHR_lights_punctual` (including material extensions),
-//! material properties other than the base colour, and point and line
-//! primitives (only triangles are drawn). Warnings go to
+//! material properties other than the base colour, the alpha mode and
+//! `doubleSided`, and point and line primitives (only triangles are drawn).
+//! `BLEND` materials are loaded as alpha-tested at cutoff 0.5 (this renderer
+//! does not blend), with one warning per material. Warnings go to
 //! `tracing` and are also kept in [`Scene::warnings`]. A file that *requires*
 //! an extension this loader lacks (Draco compression, say), or is not glTF
 //! 2.0, is refused with an error that names the extension or the version.
@@ -144,6 +146,37 @@ pub struct Texture {
     pub rgba8: Vec<u8>,
 }
 
+/// How a material's base colour alpha decides what is surface (glTF `alphaMode`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum AlphaMode {
+    /// Alpha is ignored: every point of the surface is solid (glTF `OPAQUE`).
+    #[default]
+    Opaque,
+    /// Alpha-tested (glTF `MASK`): a point is solid where its alpha is at
+    /// least `cutoff` and absent (it is drawn, casts and occludes nothing)
+    /// where the alpha is below it. glTF `BLEND` is loaded as `Mask` at 0.5.
+    ///
+    /// The alpha at a point is the product of [`Material::base_color`]`.w`,
+    /// the interpolated [`Mesh::colors`] alpha (1 without colours) and the
+    /// base colour texture's alpha (1 without a texture or without
+    /// [`Mesh::uvs`]), sampled bilinearly with REPEAT wrapping and no mipmaps.
+    Mask {
+        /// Alpha below which the surface is cut out; finite and ≥ 0 (glTF
+        /// `alphaCutoff`, 0.5 when the file gives none).
+        cutoff: f32,
+    },
+}
+
+impl AlphaMode {
+    /// The cutoff of a masked material, `None` for an opaque one.
+    pub fn cutoff(self) -> Option<f32> {
+        match self {
+            AlphaMode::Opaque => None,
+            AlphaMode::Mask { cutoff } => Some(cutoff),
+        }
+    }
+}
+
 /// Surface description: only what shadows and ambient occlusion need to be seen.
 #[derive(Debug, Clone)]
 pub struct Material {
@@ -155,6 +188,13 @@ pub struct Material {
     /// file names a texture that could not be read (a warning says so).
     /// Shared between materials that use the same image.
     pub base_color_texture: Option<Arc<Texture>>,
+    /// Whether the alpha cuts the surface out (see [`AlphaMode`]).
+    pub alpha: AlphaMode,
+    /// glTF `doubleSided`: the back faces are meant to be seen (drawn with the
+    /// normal flipped towards the viewer). When `false` a renderer may cull
+    /// back faces from the camera; casting shadows and occluding do not
+    /// depend on it (a single-sided wall still blocks light from behind).
+    pub double_sided: bool,
 }
 
 /// What kind of light, and where it is.
