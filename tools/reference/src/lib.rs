@@ -11,7 +11,8 @@
 //! - [`Tracer`]: a BVH (from the `obvhs` crate) over every scene triangle with
 //!   a watertight ray/triangle test; any-hit occlusion of a segment, closest
 //!   hit, and the surface offset that keeps a ray from hitting the surface it
-//!   starts on (see [`Tracer::epsilon`]).
+//!   starts on (see [`Tracer::epsilon`]). Alpha-tested materials are cut out
+//!   where their alpha is below the cutoff, sampled as the renderer samples.
 //! - [`Reference`]: the quantities, per point, in parallel (rayon) and
 //!   deterministic (per-point, per-sample hashes; identical across runs and
 //!   thread counts):
@@ -41,6 +42,7 @@
 #![warn(clippy::undocumented_unsafe_blocks)]
 
 mod cache;
+mod cutout;
 pub mod metrics;
 mod points;
 mod reference;

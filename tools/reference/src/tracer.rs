@@ -11,6 +11,9 @@
 //!   [`Tracer::box_padding`], so that axis-aligned (zero-thickness) triangles
 //!   and rounding in the slab test can never make the traversal skip a
 //!   triangle the exact test would hit.
+//! - Alpha-tested triangles (see `cutout`) are the only ones tested beyond
+//!   the ray/triangle test: a hit on a cut-out point returns "no hit", so
+//!   the traversal goes on past it. Scenes without them take the plain path.
 //! - Results do not depend on the order the traversal visits nodes: any-hit
 //!   only asks whether some triangle lies in (0, t_max), and the closest hit
 //!   is the minimum of per-triangle distances that do not depend on the visit order.
@@ -22,6 +25,8 @@ use obvhs::bvh2::Bvh2;
 use obvhs::ray::{Ray, RayHit};
 use obvhs::{Boundable, BvhBuildParams};
 use penumbra_passes::scene::Scene;
+
+use crate::cutout::{Cutout, CutoutBuilder, Cutouts};
 use sha2::{Digest, Sha256};
 use std::time::Duration;
 
@@ -79,7 +84,16 @@ impl WatertightRay {
 
     /// Distance along the ray (in units of the direction's length) to the
     /// triangle, `f32::INFINITY` when the ray misses it or it lies at t ≤ 0.
+    #[inline(always)]
     fn intersect(&self, tri: &[Vec3A; 3]) -> f32 {
+        self.solve(tri).0
+    }
+
+    /// [`WatertightRay::intersect`]'s distance with the hit point's
+    /// unnormalised barycentric weights of corners 0, 1 and 2 (all of one
+    /// sign; divide by their sum).
+    #[inline(always)]
+    fn solve(&self, tri: &[Vec3A; 3]) -> (f32, f32, f32, f32) {
         let (kx, ky, kz) = (self.kx, self.ky, self.kz);
         let s = self.shear;
         let a = tri[0] - self.origin;
@@ -110,18 +124,18 @@ impl WatertightRay {
             w = (bx * ay - by * ax) as f32;
         }
         if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
-            return f32::INFINITY;
+            return (f32::INFINITY, u, v, w);
         }
         let det = u + v + w;
         if det == 0.0 {
-            return f32::INFINITY;
+            return (f32::INFINITY, u, v, w);
         }
         let t_scaled = u * (s.z * a[kz]) + v * (s.z * b[kz]) + w * (s.z * c[kz]);
         let t = t_scaled / det;
         if t > 0.0 && t.is_finite() {
-            t
+            (t, u, v, w)
         } else {
-            f32::INFINITY
+            (f32::INFINITY, u, v, w)
         }
     }
 }
@@ -139,6 +153,9 @@ pub struct Tracer {
     padding: f32,
     key: [u8; 32],
     skipped: usize,
+    /// The triangles that alpha testing can cut out; `None` when there are
+    /// none, so opaque scenes take the plain path.
+    cutouts: Option<Cutouts>,
 }
 
 impl std::fmt::Debug for Tracer {
@@ -146,6 +163,7 @@ impl std::fmt::Debug for Tracer {
         f.debug_struct("Tracer")
             .field("triangles", &self.triangles.len())
             .field("skipped", &self.skipped)
+            .field("masked", &self.masked_triangle_count())
             .field("diagonal", &self.diagonal)
             .field("epsilon", &self.epsilon)
             .finish()
@@ -156,19 +174,31 @@ impl Tracer {
     /// A BVH over all triangles of all meshes of `scene` (world space).
     /// Triangles with an index out of range or a non-finite vertex are left
     /// out with a warning ([`Tracer::skipped_triangles`] counts them).
+    ///
+    /// Triangles of alpha-tested materials ([`AlphaMode::Mask`]) are cut out
+    /// where their alpha is below the cutoff: rays pass through there (see
+    /// the `cutout` module for how the alpha is computed and sampled).
+    ///
+    /// [`AlphaMode::Mask`]: penumbra_passes::scene::AlphaMode::Mask
     pub fn new(scene: &Scene) -> Tracer {
         let mut triangles = Vec::with_capacity(scene.triangle_count());
+        let mut masks = CutoutBuilder::default();
         let mut bad_indices = 0usize;
         for mesh in &scene.meshes {
+            let mask = masks.mesh(mesh, scene.materials.get(mesh.material));
             for tri in mesh.indices.chunks_exact(3) {
+                let corners = [tri[0], tri[1], tri[2]];
                 let vertex = |i: u32| mesh.positions.get(i as usize).copied();
-                match (vertex(tri[0]), vertex(tri[1]), vertex(tri[2])) {
-                    (Some(a), Some(b), Some(c)) => triangles.push([a, b, c]),
+                match corners.map(vertex) {
+                    [Some(a), Some(b), Some(c)] => {
+                        let cutout = mask.as_ref().and_then(|m| m.triangle(corners));
+                        triangles.push(([a, b, c], cutout));
+                    }
                     _ => bad_indices += 1,
                 }
             }
         }
-        let tracer = Tracer::from_triangles(triangles);
+        let tracer = Tracer::build(triangles, masks);
         if bad_indices > 0 {
             tracing::warn!(
                 "scene `{}`: {bad_indices} triangle(s) with an index out of range left out of the reference",
@@ -185,11 +215,23 @@ impl Tracer {
     /// non-finite vertex are left out with a warning; degenerate (zero-area)
     /// ones are kept and can never be hit.
     pub fn from_triangles(triangles: impl IntoIterator<Item = [Vec3; 3]>) -> Tracer {
+        Tracer::build(
+            triangles.into_iter().map(|t| (t, None)),
+            CutoutBuilder::default(),
+        )
+    }
+
+    /// The BVH over `triangles`, each with its cutout if alpha testing can cut it.
+    fn build(
+        triangles: impl IntoIterator<Item = ([Vec3; 3], Option<Cutout>)>,
+        masks: CutoutBuilder,
+    ) -> Tracer {
         let mut kept: Vec<[Vec3A; 3]> = Vec::new();
+        let mut kept_cutouts: Vec<Option<Cutout>> = Vec::new();
         let mut skipped = 0usize;
         let mut hasher = Sha256::new();
         let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
-        for tri in triangles {
+        for (tri, cutout) in triangles {
             if !tri.iter().all(|v| v.is_finite()) {
                 skipped += 1;
                 continue;
@@ -202,6 +244,7 @@ impl Tracer {
                 }
             }
             kept.push(tri.map(Vec3A::from));
+            kept_cutouts.push(cutout);
         }
         if skipped > 0 {
             tracing::warn!(
@@ -209,7 +252,7 @@ impl Tracer {
             );
         }
         hasher.update((kept.len() as u64).to_le_bytes());
-        let key: [u8; 32] = hasher.finalize().into();
+        let geometry_key: [u8; 32] = hasher.finalize().into();
         let diagonal = if kept.is_empty() {
             0.0
         } else {
@@ -227,8 +270,8 @@ impl Tracer {
             .max(1e-12);
         let epsilon = (diagonal * EPSILON_SCALE).max(MIN_EPSILON);
 
-        let (bvh, triangles) = if kept.is_empty() {
-            (None, kept)
+        let (bvh, triangles, ordered_cutouts) = if kept.is_empty() {
+            (None, kept, kept_cutouts)
         } else {
             let boxes: Vec<PaddedBounds> = kept
                 .iter()
@@ -249,7 +292,23 @@ impl Tracer {
                 .iter()
                 .map(|&i| kept.get(i as usize).copied().unwrap_or_default())
                 .collect();
-            (Some(bvh), ordered)
+            let ordered_cutouts: Vec<Option<Cutout>> = bvh
+                .primitive_indices
+                .iter()
+                .map(|&i| kept_cutouts.get(i as usize).copied().flatten())
+                .collect();
+            (Some(bvh), ordered, ordered_cutouts)
+        };
+        let (cutouts, cutout_key) = masks.finish(ordered_cutouts);
+        // Opaque scenes keep the key of the geometry alone.
+        let key = match cutout_key {
+            None => geometry_key,
+            Some(alpha) => {
+                let mut h = Sha256::new();
+                h.update(geometry_key);
+                h.update(alpha);
+                h.finalize().into()
+            }
         };
         Tracer {
             bvh,
@@ -261,12 +320,20 @@ impl Tracer {
             padding,
             key,
             skipped,
+            cutouts: cutout_key.map(|_| cutouts),
         }
     }
 
     /// Number of triangles in the BVH (a triangle split by the builder counts once per piece).
     pub fn triangle_count(&self) -> usize {
         self.triangles.len()
+    }
+
+    /// Triangles of alpha-tested materials that can be cut out somewhere,
+    /// tested at every hit; the rest (opaque materials, and masked triangles
+    /// whose least possible alpha reaches the cutoff) are solid everywhere.
+    pub fn masked_triangle_count(&self) -> usize {
+        self.cutouts.as_ref().map_or(0, Cutouts::len)
     }
 
     /// Triangles left out because of a bad index or a non-finite vertex.
@@ -304,7 +371,9 @@ impl Tracer {
         self.padding
     }
 
-    /// SHA-256 of the triangles (vertex bits in order) for cache keys.
+    /// SHA-256 of the triangles (vertex bits in order) for cache keys; with
+    /// triangles that can be cut out, of those and of everything that decides
+    /// their alpha (cutoffs, corner alphas, texture coordinates, textures).
     pub fn key(&self) -> [u8; 32] {
         self.key
     }
@@ -323,11 +392,20 @@ impl Tracer {
         let (bvh, ray, wt) = self.setup(origin, direction, t_max)?;
         let mut hit = RayHit::none();
         let triangles = &self.triangles;
-        bvh.ray_traverse(ray, &mut hit, |_, id| {
-            triangles
-                .get(id)
-                .map_or(f32::INFINITY, |tri| wt.intersect(tri))
-        });
+        match &self.cutouts {
+            None => {
+                bvh.ray_traverse(ray, &mut hit, |_, id| {
+                    triangles
+                        .get(id)
+                        .map_or(f32::INFINITY, |tri| wt.intersect(tri))
+                });
+            }
+            Some(cutouts) => {
+                bvh.ray_traverse(ray, &mut hit, |ray, id| {
+                    masked_distance(triangles, cutouts, &wt, ray.tmax, id)
+                });
+            }
+        }
         (hit.t < t_max).then_some(hit.t)
     }
 
@@ -339,11 +417,17 @@ impl Tracer {
             return false;
         };
         let triangles = &self.triangles;
-        !bvh.ray_traverse_miss(ray, |_, id| {
-            triangles
-                .get(id)
-                .map_or(f32::INFINITY, |tri| wt.intersect(tri))
-        })
+        let missed = match &self.cutouts {
+            None => bvh.ray_traverse_miss(ray, |_, id| {
+                triangles
+                    .get(id)
+                    .map_or(f32::INFINITY, |tri| wt.intersect(tri))
+            }),
+            Some(cutouts) => bvh.ray_traverse_miss(ray, |ray, id| {
+                masked_distance(triangles, cutouts, &wt, ray.tmax, id)
+            }),
+        };
+        !missed
     }
 
     /// Whether the segment from the surface point (`position`, unit `normal`)
@@ -382,6 +466,29 @@ impl Tracer {
         }
         let (o, d) = (Vec3A::from(origin), Vec3A::from(direction));
         Some((bvh, Ray::new(o, d, 0.0, t_max), WatertightRay::new(o, d)))
+    }
+}
+
+/// The distance to triangle `id`, `f32::INFINITY` where it is missed or
+/// the hit point is cut out; hits at or beyond `t_max` are not alpha-tested
+/// (the traversal ignores them anyway), so a cut-out hit lets the traversal
+/// go on to whatever lies behind it.
+#[inline(always)]
+fn masked_distance(
+    triangles: &[[Vec3A; 3]],
+    cutouts: &Cutouts,
+    wt: &WatertightRay,
+    t_max: f32,
+    id: usize,
+) -> f32 {
+    let Some(tri) = triangles.get(id) else {
+        return f32::INFINITY;
+    };
+    let (t, u, v, w) = wt.solve(tri);
+    if t < t_max && cutouts.cuts(id, u, v, w) {
+        f32::INFINITY
+    } else {
+        t
     }
 }
 
