@@ -6,7 +6,7 @@
 // the material's cutoff. With INDIRECT the material index is the instance
 // index and the materials come from the table and texture array the
 // G-buffer's device path binds; otherwise the CPU pushes the material's
-// factor and cutoff and binds its texture (HAS_TEXTURE) as set 1.
+// factor and cutoff and binds its texture (HAS_TEXTURE) as set 0.
 #version 460
 
 layout(push_constant) uniform Push {
@@ -56,7 +56,8 @@ const uint NO_TEXTURE = 0xffffffffu;
 layout(set = 0, binding = 1) readonly buffer Materials { MaterialRecord materials[]; };
 layout(set = 1, binding = 0) uniform sampler2D textures[];
 #elif defined(HAS_TEXTURE)
-layout(set = 1, binding = 0) uniform sampler2D base_color_texture;
+// Set 0 here: the masked layout has no frame set.
+layout(set = 0, binding = 0) uniform sampler2D base_color_texture;
 #endif
 layout(location = 0) in vec2 v_uv;
 layout(location = 1) in float v_alpha;

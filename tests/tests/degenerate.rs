@@ -81,10 +81,19 @@ fn light_inside_geometry_and_camera_inside_a_caster() {
                 &[CaptureTarget::Display, CaptureTarget::ShadowMask],
             )
             .unwrap();
-        let mask = frame.shadow_visibility.unwrap();
+        let mask = frame.shadow_visibility.clone().unwrap();
         // The buried light reaches nothing outside its closed box: no
-        // visible pixel (the ground and the box seen from outside) is lit by it.
-        let lit = mask[0].iter().filter(|v| **v > 0.5).count();
+        // visible surface (the ground and the box seen from outside; the
+        // hut's walls are one-sided, so from inside the camera sees out) is
+        // lit by it. Background pixels have no surface to light.
+        let lit = mask[0]
+            .iter()
+            .enumerate()
+            .filter(|&(i, v)| {
+                let (x, y) = (i as u32 % frame.width, i as u32 / frame.width);
+                *v > 0.5 && frame.world_position(x, y).is_some()
+            })
+            .count();
         assert_eq!(
             lit, 0,
             "{filter:?}: {lit} pixels lit by a light inside a closed box"

@@ -452,13 +452,17 @@ impl CullSlot {
         arena: &'a RefCell<DescriptorArena>,
         pipelines: &'a PipelineSet,
     ) -> Option<DrawLists> {
+        // Declared at the size this frame uses, not the (grown) allocation:
+        // frames with the same views then declare the same graph, and the
+        // executor reuses its plan.
         let import = |g: &mut Graph<'a>,
                       name: &str,
                       b: &penumbra_device::Buffer,
+                      used: usize,
                       final_state: Option<penumbra_frame::ResourceState>| {
             g.import_buffer(
                 name,
-                BufferDesc::new(b.size()),
+                BufferDesc::new((used as u64).clamp(16, b.size())),
                 penumbra_frame::ImportedBuffer {
                     raw: b.raw(),
                     initial: penumbra_frame::ResourceState::Access(Access::HostWrite),
@@ -467,12 +471,25 @@ impl CullSlot {
             )
         };
         let buffers = CullBuffers {
-            clusters: import(g, "cluster_cull.clusters", self.clusters.as_ref()?, None),
-            views: import(g, "cluster_cull.views", self.views.as_ref()?, None),
+            clusters: import(
+                g,
+                "cluster_cull.clusters",
+                self.clusters.as_ref()?,
+                self.cluster_count as usize * std::mem::size_of::<GpuCluster>(),
+                None,
+            ),
+            views: import(
+                g,
+                "cluster_cull.views",
+                self.views.as_ref()?,
+                self.view_count as usize * std::mem::size_of::<GpuCullView>(),
+                None,
+            ),
             counts: import(
                 g,
                 "cluster_cull.counts",
                 self.counts.as_ref()?,
+                self.view_count as usize * COUNT_WORDS * 4,
                 Some(penumbra_frame::ResourceState::Access(Access::HostRead)),
             ),
             arena,

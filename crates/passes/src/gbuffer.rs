@@ -57,28 +57,33 @@ pub struct GeometryStats {
     pub device_culled: bool,
 }
 
-/// The G-buffer pipelines of the CPU path: untextured and textured, opaque
-/// and alpha-masked, all two-sided.
-pub fn pipeline_variants() -> [ShaderVariant; 4] {
-    [
-        ShaderVariant::new("gbuffer.glsl", &[]),
-        ShaderVariant::new("gbuffer.glsl", &[("HAS_TEXTURE", "1")]),
-        ShaderVariant::new("gbuffer.glsl", &[("ALPHA_MASK", "1")]),
-        ShaderVariant::new("gbuffer.glsl", &[("HAS_TEXTURE", "1"), ("ALPHA_MASK", "1")]),
-    ]
+/// A G-buffer pipeline of the CPU path: with or without a texture, opaque
+/// or alpha-masked, two- or one-sided (back faces culled).
+pub fn cpu_variant(textured: bool, masked: bool, one_sided: bool) -> ShaderVariant {
+    let mut defines = Vec::new();
+    if textured {
+        defines.push(("HAS_TEXTURE", "1"));
+    }
+    if masked {
+        defines.push(("ALPHA_MASK", "1"));
+    }
+    if one_sided {
+        defines.push(("ONE_SIDED", "1"));
+    }
+    ShaderVariant::new("gbuffer.glsl", &defines)
+}
+
+/// Whether a variant's pipeline culls back faces.
+fn culls_back_faces(variant: &ShaderVariant) -> bool {
+    variant.defines.iter().any(|(name, _)| name == "ONE_SIDED")
 }
 
 /// The pipeline of the device path for draw list `list` (its
 /// `cluster_cull::CLASS_*` bits: masked, one-sided).
 pub fn indirect_variant(list: usize) -> ShaderVariant {
-    let mut defines = vec![("INDIRECT", "1")];
-    if list & CLASS_MASKED != 0 {
-        defines.push(("ALPHA_MASK", "1"));
-    }
-    if list & CLASS_ONE_SIDED != 0 {
-        defines.push(("ONE_SIDED", "1"));
-    }
-    ShaderVariant::new("gbuffer.glsl", &defines)
+    let mut variant = cpu_variant(false, list & CLASS_MASKED != 0, list & CLASS_ONE_SIDED != 0);
+    variant.defines.insert(0, ("INDIRECT".into(), "1".into()));
+    variant
 }
 
 /// One material in the device path's table (`MaterialRecord` in
@@ -189,13 +194,7 @@ impl BindlessMaterials {
         writer.write(gpu.device(), textures);
         crate::shadow::render::build_indirect_pipelines(pipelines, &layout)?;
         for list in 0..4 {
-            pipelines.add_graphics(indirect_variant(list), &layout, |vs, fs| {
-                let mut desc = pipeline_desc(vs, fs);
-                if list & CLASS_ONE_SIDED != 0 {
-                    desc.cull_mode = vk::CullModeFlags::BACK;
-                }
-                desc
-            })?;
+            add_pipeline(pipelines, indirect_variant(list), &layout)?;
         }
         Ok(Some(Self {
             records,
@@ -309,15 +308,32 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     )?))
 }
 
-/// Builds both G-buffer variants.
+/// Builds the CPU path's eight variants.
 pub fn build_pipelines(
     set: &mut PipelineSet,
     layout: &Arc<PipelineLayout>,
 ) -> Result<(), PassesError> {
-    for variant in pipeline_variants() {
-        set.add_graphics(variant, layout, pipeline_desc)?;
+    for bits in 0..8 {
+        let variant = cpu_variant(bits & 1 != 0, bits & 2 != 0, bits & 4 != 0);
+        add_pipeline(set, variant, layout)?;
     }
     Ok(())
+}
+
+/// Builds one variant, culling back faces where it says so.
+fn add_pipeline(
+    set: &mut PipelineSet,
+    variant: ShaderVariant,
+    layout: &Arc<PipelineLayout>,
+) -> Result<(), PassesError> {
+    let one_sided = culls_back_faces(&variant);
+    set.add_graphics(variant, layout, |vs, fs| {
+        let mut desc = pipeline_desc(vs, fs);
+        if one_sided {
+            desc.cull_mode = vk::CullModeFlags::BACK;
+        }
+        desc
+    })
 }
 
 /// How the G-buffer gets its draws.
@@ -384,21 +400,24 @@ pub fn gbuffer<'a>(
             };
             pass.record(move |ctx| {
                 let (d, cmd) = (ctx.device, ctx.cmd);
-                let plain = pipelines.get(&pipeline_variants()[0])?;
+                let plain = pipelines.get(&cpu_variant(false, false, false))?;
                 let set = frame_set(ctx, arena, plain.layout(), uniforms, None)?;
                 targets.begin(ctx)?;
                 scene.bind_geometry(d, cmd, true);
                 // Pipeline, sets and colour change only where the material
                 // does (a mesh's clusters are consecutive): one bind per
                 // run, not per draw.
-                let mut bound: Option<usize> = None;
+                let mut bound: Option<(usize, bool)> = None;
                 for &draw in &visible {
-                    if bound != Some(draw.material) {
+                    if bound != Some((draw.material, draw.mirrored)) {
                         let material = &scene.materials[draw.material];
                         let texture_set = material_sets.get(draw.material).copied().flatten();
-                        let masked = usize::from(material.alpha_cutoff.is_some()) * 2;
-                        let textured = usize::from(texture_set.is_some());
-                        let pipeline = pipelines.get(&pipeline_variants()[masked + textured])?;
+                        let pipeline = pipelines.get(&cpu_variant(
+                            texture_set.is_some(),
+                            material.alpha_cutoff.is_some(),
+                            // A mirrored mesh's front faces are clockwise.
+                            !material.double_sided && !draw.mirrored,
+                        ))?;
                         pipeline.bind(d, cmd);
                         match texture_set {
                             Some(texture_set) => pipeline.bind_sets(d, cmd, &[set, texture_set]),
@@ -410,7 +429,7 @@ pub fn gbuffer<'a>(
                             pad: [0.0; 3],
                         };
                         pipeline.push_constants(d, cmd, bytemuck::bytes_of(&push));
-                        bound = Some(draw.material);
+                        bound = Some((draw.material, draw.mirrored));
                     }
                     scene.draw(d, cmd, draw);
                 }
@@ -459,6 +478,87 @@ pub fn gbuffer<'a>(
         base_color: targets.base_color,
         stats,
     }
+}
+
+/// Adds the G-buffer's floor (benchmark only): the triangles the G-buffer
+/// draws, drawn depth-only with the shadow passes' empty-fragment pipeline
+/// into a depth image of the same size, one call per list on the device
+/// path (one per cluster on the CPU path). Its output is marked so that it
+/// is not culled.
+pub fn gbuffer_floor<'a>(
+    g: &mut Graph<'a>,
+    frame: &FrameInputs<'a>,
+    scene: &'a GpuScene,
+    pipelines: &'a PipelineSet,
+    path: GeometryPath<'a>,
+) -> Handle<Image> {
+    let (w, h) = frame.size;
+    let depth = g.create_image("gbuffer.floor.depth", ImageDesc::d2(DEPTH_FORMAT, w, h));
+    let mut pass = g.add_pass("gbuffer.floor");
+    let depth = pass.write(depth, Access::DepthAttachmentWrite);
+    pass.read(frame.positions, Access::VertexBuffer);
+    pass.read(frame.indices, Access::IndexBuffer);
+    let view_proj = frame.view_proj;
+    let visible: Vec<&'a Draw> = match path {
+        GeometryPath::Cpu => scene
+            .draws
+            .iter()
+            .filter(|d| aabb_in_view(&view_proj, d.bounds.min, d.bounds.max))
+            .collect(),
+        GeometryPath::Device { lists, .. } => {
+            lists.read_in(&mut pass);
+            Vec::new()
+        }
+    };
+    pass.record(move |ctx| {
+        let (d, cmd) = (ctx.device, ctx.cmd);
+        let pipeline = pipelines.get(&crate::shadow::render::floor_variant())?;
+        let view = ctx.image_view(depth, None)?;
+        let far = vk::ClearValue {
+            depth_stencil: vk::ClearDepthStencilValue {
+                depth: 1.0,
+                stencil: 0,
+            },
+        };
+        let target = attachment(view, vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL, far);
+        let area = full_area(w, h);
+        // SAFETY: `cmd` is the frame's command buffer, recording while the executor runs this
+        // pass, and the executor's barriers put the depth image, this pass's declared write, in
+        // DEPTH_ATTACHMENT_OPTIMAL; `target` outlives the call and `area` is the image's extent;
+        // the floor pipeline has depth bias as dynamic state, set before any draw; no other
+        // rendering is active in `cmd`.
+        unsafe {
+            d.cmd_begin_rendering(
+                cmd,
+                &vk::RenderingInfo::default()
+                    .render_area(area)
+                    .layer_count(1)
+                    .depth_attachment(&target),
+            );
+            set_viewport(d, cmd, area);
+            d.cmd_set_depth_bias(cmd, 0.0, 0.0, 0.0);
+        }
+        pipeline.bind(d, cmd);
+        pipeline.push_constants(d, cmd, bytemuck::bytes_of(&view_proj));
+        scene.bind_geometry(d, cmd, false);
+        match path {
+            GeometryPath::Cpu => {
+                for &draw in &visible {
+                    scene.draw(d, cmd, draw);
+                }
+            }
+            GeometryPath::Device { lists, view, .. } => {
+                for list in 0..view.lists.len() {
+                    lists.draw(ctx, &view, list)?;
+                }
+            }
+        }
+        // SAFETY: the rendering begun above is still active in `cmd`.
+        unsafe { d.cmd_end_rendering(cmd) };
+        Ok(())
+    });
+    g.mark_output(depth);
+    depth
 }
 
 /// The CPU path's push constants (`Push` in shaders/gbuffer.glsl).

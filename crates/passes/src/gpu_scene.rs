@@ -387,8 +387,11 @@ impl GpuScene {
             materials.push(GpuMaterial {
                 base_color: m.base_color,
                 texture,
-                double_sided: true,
-                alpha_cutoff: None,
+                double_sided: m.double_sided,
+                alpha_cutoff: match m.alpha {
+                    crate::scene::AlphaMode::Opaque => None,
+                    crate::scene::AlphaMode::Mask { cutoff } => Some(cutoff),
+                },
             });
         }
         if materials.is_empty() {

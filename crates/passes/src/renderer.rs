@@ -898,6 +898,9 @@ impl Renderer {
             _ => None,
         };
         let gbuf = gbuffer(&mut g, &frame, &self.scene, &self.pipelines, path);
+        if settings.measure_floors {
+            gbuffer::gbuffer_floor(&mut g, &frame, &self.scene, &self.pipelines, path);
+        }
         self.geometry_stats = gbuf.stats;
         if reduce_depth {
             let result = g.import_buffer(

@@ -279,6 +279,11 @@ struct RenderArgs {
     /// baseline; also what runs on a device without indirect draws).
     #[arg(long)]
     cpu_culling: bool,
+    /// Also run and time each pass's floor (the same inputs and outputs with
+    /// the math left out: the G-buffer's triangles depth-only, each shadow
+    /// tile with an empty fragment stage...), as `bench` does; see `--stats`.
+    #[arg(long)]
+    measure_floors: bool,
     /// Draw every shadow tile every frame instead of keeping the atlas and
     /// redrawing only the tiles whose content changed (the same image:
     /// the baseline the cache is measured against).
@@ -316,7 +321,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 38] = [
+const RECIPE_CONFLICTS: [&str; 39] = [
     "scene",
     "camera",
     "size",
@@ -334,6 +339,7 @@ const RECIPE_CONFLICTS: [&str; 38] = [
     "atlas_size",
     "no_light_lists",
     "cpu_culling",
+    "measure_floors",
     "no_shadow_cache",
     "ao",
     "ao_samples",
@@ -571,6 +577,7 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
         debug_view: args.view.map(|v| v.debug_view(args.view_light)),
         light_lists: !args.no_light_lists,
         device_culling: !args.cpu_culling,
+        measure_floors: args.measure_floors,
         ..RenderSettings::default()
     };
     // The settings' own pipelines (the shadow resolve variant, a debug
