@@ -3,7 +3,7 @@
 
 use glam::Vec3;
 use penumbra_passes::scene::{
-    builtin_scene_bytes, Aabb, LightKind, Projection, Scene, SceneError, BUILTIN_SCENES,
+    builtin_scene_bytes, Aabb, AlphaMode, LightKind, Projection, Scene, SceneError, BUILTIN_SCENES,
 };
 
 fn builtin(name: &str) -> Scene {
@@ -188,4 +188,79 @@ fn plaza_has_256_local_lights_and_no_sun() {
         }
     }
     assert_eq!(scene.cameras.len(), 2);
+}
+
+/// The vegetation scenes' leaves: one alpha-tested, double-sided material
+/// whose texture has holes (alpha 0) and leaves (alpha 255), on every card.
+fn check_leaves(scene: &Scene) {
+    let leaves: Vec<usize> = scene
+        .materials
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| matches!(m.alpha, AlphaMode::Mask { .. }))
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(leaves.len(), 1, "{}: {:?}", scene.name, scene.materials);
+    let material = &scene.materials[leaves[0]];
+    assert_eq!(material.alpha, AlphaMode::Mask { cutoff: 0.5 });
+    assert!(material.double_sided);
+    let texture = material.base_color_texture.as_ref().expect("leaf texture");
+    let alpha = || texture.rgba8.chunks_exact(4).map(|p| p[3]);
+    assert!(alpha().any(|a| a == 0) && alpha().any(|a| a == 255));
+    // Everything else is opaque and single-sided.
+    for (i, m) in scene.materials.iter().enumerate() {
+        if i != leaves[0] {
+            assert_eq!(m.alpha, AlphaMode::Opaque, "{}", m.name);
+            assert!(!m.double_sided, "{}", m.name);
+        }
+    }
+    let leafy: Vec<_> = scene
+        .meshes
+        .iter()
+        .filter(|m| m.material == leaves[0])
+        .collect();
+    assert!(!leafy.is_empty());
+    for mesh in leafy {
+        let uvs = mesh
+            .uvs
+            .as_ref()
+            .expect("leaf cards have texture coordinates");
+        assert_eq!(uvs.len(), mesh.positions.len());
+    }
+    assert_eq!(count(scene, is_sun), 1);
+}
+
+#[test]
+fn foliage_is_small_with_alpha_tested_leaves() {
+    let scene = builtin("foliage");
+    check_leaves(&scene);
+    assert!(scene.triangle_count() < 5_000, "{}", scene.triangle_count());
+    assert!(builtin_scene_bytes("foliage").unwrap().len() < 100_000);
+    assert_eq!(scene.cameras.len(), 2);
+}
+
+#[test]
+fn forest_instances_a_few_trees_over_a_million_triangles() {
+    let bytes = builtin_scene_bytes("forest").unwrap();
+    let started = std::time::Instant::now();
+    let scene = builtin("forest");
+    let elapsed = started.elapsed();
+    println!(
+        "forest: {} triangles in {} meshes from {} bytes, loaded in {elapsed:?}",
+        scene.triangle_count(),
+        scene.meshes.len(),
+        bytes.len()
+    );
+    check_leaves(&scene);
+    assert!(scene.triangle_count() >= 1_000_000);
+    assert!(bytes.len() < 600_000, "{} bytes", bytes.len());
+    // Instancing: hundreds of placed meshes from a handful of glTF meshes.
+    let kinds: std::collections::BTreeSet<&str> = scene
+        .meshes
+        .iter()
+        .filter_map(|m| m.name.split_once('/').map(|(_, mesh)| mesh))
+        .collect();
+    assert!(kinds.len() <= 8, "{kinds:?}");
+    assert!(scene.meshes.len() >= 500, "{} meshes", scene.meshes.len());
+    assert!(scene.cameras.len() >= 2);
 }

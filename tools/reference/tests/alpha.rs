@@ -210,3 +210,53 @@ fn keys_follow_the_alpha_data() {
     assert_eq!(key(&always_solid), plain);
     assert_ne!(base, plain);
 }
+
+/// The built-in `foliage` scene: the leaf cards' shadow on the ground has
+/// holes where the leaf texture is clear, and fills in when the leaves are
+/// made opaque.
+#[test]
+fn foliage_shadows_are_leaf_shaped() {
+    let scene = Scene::builtin("foliage").unwrap();
+    let sun = scene
+        .lights
+        .iter()
+        .find_map(|l| match l.kind {
+            LightKind::Directional { direction } => Some(direction),
+            _ => None,
+        })
+        .unwrap();
+    let mut opaque = scene.clone();
+    for m in &mut opaque.materials {
+        m.alpha = AlphaMode::Opaque;
+    }
+    let (masked, opaque) = (Tracer::new(&scene), Tracer::new(&opaque));
+    assert!(masked.masked_triangle_count() > 0);
+    assert_eq!(opaque.masked_triangle_count(), 0);
+    // A 4 m square of ground around the first sapling's crown's shadow.
+    let crown = scene
+        .meshes
+        .iter()
+        .find(|m| m.name.starts_with("sapling 0/") && m.uvs.is_some())
+        .unwrap()
+        .bounds
+        .center();
+    let centre = crown - sun * (crown.y / -sun.y);
+    let shadowed = |tracer: &Tracer| {
+        let mut count = 0;
+        for i in 0..40 {
+            for j in 0..40 {
+                let p = centre + Vec3::new(i as f32 * 0.1 - 2.0, 0.0, j as f32 * 0.1 - 2.0);
+                let p = Vec3::new(p.x, 0.0, p.z);
+                if tracer.segment_occluded_from_surface(p, Vec3::Y, p - sun * 100.0) {
+                    count += 1;
+                }
+            }
+        }
+        count
+    };
+    let (through_leaves, solid) = (shadowed(&masked), shadowed(&opaque));
+    assert!(
+        through_leaves > 100 && through_leaves * 10 < solid * 8,
+        "{through_leaves} points shadowed through the leaves, {solid} with opaque cards"
+    );
+}

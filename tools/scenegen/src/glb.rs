@@ -1,5 +1,6 @@
-//! A small glTF 2.0 writer: materials, shared geometry, nodes, KHR_lights_punctual
-//! lights and perspective cameras, packed as GLB.
+//! A small glTF 2.0 writer: materials (matte, or alpha-tested with an
+//! embedded PNG), shared geometry, nodes, KHR_lights_punctual lights and
+//! perspective cameras, packed as GLB.
 //!
 //! Output is deterministic: arrays keep insertion order, JSON objects are
 //! serde_json's sorted maps, and every float is written in its shortest
@@ -7,7 +8,7 @@
 
 use std::collections::BTreeMap;
 
-use glam::{Mat3, Quat, Vec3};
+use glam::{Mat3, Quat, Vec2, Vec3};
 use serde_json::{json, Map, Value};
 
 use crate::shapes::Shape;
@@ -74,12 +75,25 @@ fn facing(forward: Vec3) -> Quat {
 /// A named shape generator; the name identifies the geometry within a file.
 pub type Geometry = (&'static str, fn() -> Shape);
 
-/// Geometry written once: accessor indices of positions, normals and indices.
+/// Geometry written once: accessor indices of positions, normals, texture
+/// coordinates (for textured shapes) and indices.
 #[derive(Debug, Clone, Copy)]
 struct GeometryAccessors {
     positions: usize,
     normals: usize,
+    uvs: Option<usize>,
     indices: usize,
+}
+
+impl GeometryAccessors {
+    /// A glTF primitive drawing this geometry with `material`.
+    fn primitive(&self, material: usize) -> Value {
+        let mut attributes = json!({ "POSITION": self.positions, "NORMAL": self.normals });
+        if let Some(uvs) = self.uvs {
+            attributes["TEXCOORD_0"] = uvs.into();
+        }
+        json!({ "attributes": attributes, "indices": self.indices, "material": material })
+    }
 }
 
 /// Accumulates one glTF document and its binary chunk.
@@ -93,8 +107,12 @@ pub struct Builder {
     nodes: Vec<Value>,
     cameras: Vec<Value>,
     lights: Vec<Value>,
+    images: Vec<Value>,
+    textures: Vec<Value>,
+    samplers: Vec<Value>,
     geometries: BTreeMap<String, GeometryAccessors>,
     mesh_for: BTreeMap<(String, usize), usize>,
+    model_for: BTreeMap<String, usize>,
 }
 
 impl Builder {
@@ -111,16 +129,85 @@ impl Builder {
         self.materials.len() - 1
     }
 
-    fn view(&mut self, bytes: &[u8], target: u32) -> usize {
+    /// Adds a PNG image as a texture sampled bilinearly with REPEAT wrap
+    /// and no mipmaps (what the renderer does with every base colour
+    /// texture); returns the texture's index.
+    pub fn png_texture(&mut self, name: &str, png: &[u8]) -> usize {
+        let view = self.view(png, None);
+        self.images
+            .push(json!({ "name": name, "bufferView": view, "mimeType": "image/png" }));
+        if self.samplers.is_empty() {
+            // LINEAR (9729) both ways, REPEAT (10497) both ways.
+            self.samplers.push(json!({
+                "magFilter": 9729,
+                "minFilter": 9729,
+                "wrapS": 10497,
+                "wrapT": 10497,
+            }));
+        }
+        self.textures.push(json!({
+            "name": name,
+            "sampler": 0,
+            "source": self.images.len() - 1,
+        }));
+        self.textures.len() - 1
+    }
+
+    /// Adds a double-sided, alpha-tested material (glTF `MASK` at `cutoff`)
+    /// whose base colour is `rgb` times `texture`; returns its index.
+    pub fn masked_material(
+        &mut self,
+        name: &str,
+        rgb: [f32; 3],
+        texture: usize,
+        cutoff: f32,
+    ) -> usize {
+        self.materials.push(json!({
+            "name": name,
+            "alphaMode": "MASK",
+            "alphaCutoff": num(cutoff),
+            "doubleSided": true,
+            "pbrMetallicRoughness": {
+                "baseColorFactor": [num(rgb[0]), num(rgb[1]), num(rgb[2]), 1],
+                "baseColorTexture": { "index": texture },
+                "metallicFactor": 0,
+                "roughnessFactor": num(0.8),
+            }
+        }));
+        self.materials.len() - 1
+    }
+
+    /// Appends `bytes` (4-byte aligned) as a buffer view; `target` for vertex
+    /// and index data, `None` for an image.
+    fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
         self.bin.resize(self.bin.len().next_multiple_of(4), 0);
-        self.buffer_views.push(json!({
+        let mut view = json!({
             "buffer": 0,
             "byteOffset": self.bin.len(),
             "byteLength": bytes.len(),
-            "target": target,
-        }));
+        });
+        if let Some(target) = target {
+            view["target"] = target.into();
+        }
+        self.buffer_views.push(view);
         self.bin.extend_from_slice(bytes);
         self.buffer_views.len() - 1
+    }
+
+    fn vec2_accessor(&mut self, data: &[Vec2]) -> usize {
+        let bytes: Vec<u8> = data
+            .iter()
+            .flat_map(|v| v.to_array())
+            .flat_map(f32::to_le_bytes)
+            .collect();
+        let view = self.view(&bytes, Some(34962));
+        self.accessors.push(json!({
+            "bufferView": view,
+            "componentType": 5126,
+            "count": data.len(),
+            "type": "VEC2",
+        }));
+        self.accessors.len() - 1
     }
 
     fn vec3_accessor(&mut self, data: &[Vec3], with_bounds: bool) -> usize {
@@ -129,7 +216,7 @@ impl Builder {
             .flat_map(|v| v.to_array())
             .flat_map(f32::to_le_bytes)
             .collect();
-        let view = self.view(&bytes, 34962);
+        let view = self.view(&bytes, Some(34962));
         let mut accessor = json!({
             "bufferView": view,
             "componentType": 5126,
@@ -156,7 +243,7 @@ impl Builder {
         } else {
             (indices.iter().flat_map(|i| i.to_le_bytes()).collect(), 5125)
         };
-        let view = self.view(&bytes, 34963);
+        let view = self.view(&bytes, Some(34963));
         self.accessors.push(json!({
             "bufferView": view,
             "componentType": component,
@@ -172,9 +259,13 @@ impl Builder {
             return g;
         }
         let shape = (geometry.1)();
+        let positions = self.vec3_accessor(&shape.positions, true);
+        let normals = self.vec3_accessor(&shape.normals, false);
+        let uvs = (!shape.uvs.is_empty()).then(|| self.vec2_accessor(&shape.uvs));
         let g = GeometryAccessors {
-            positions: self.vec3_accessor(&shape.positions, true),
-            normals: self.vec3_accessor(&shape.normals, false),
+            positions,
+            normals,
+            uvs,
             indices: self.index_accessor(&shape.indices, shape.positions.len()),
         };
         self.geometries.insert(geometry.0.to_owned(), g);
@@ -191,17 +282,38 @@ impl Builder {
                 let g = self.geometry(geometry);
                 self.meshes.push(json!({
                     "name": geometry.0,
-                    "primitives": [{
-                        "attributes": { "POSITION": g.positions, "NORMAL": g.normals },
-                        "indices": g.indices,
-                        "material": material,
-                    }]
+                    "primitives": [g.primitive(material)]
                 }));
                 let m = self.meshes.len() - 1;
                 self.mesh_for.insert(key, m);
                 m
             }
         };
+        self.mesh_node(name, mesh, place);
+    }
+
+    /// Places a model of several parts, each a geometry with its material,
+    /// as one node: one glTF mesh with a primitive per part serves every
+    /// placement of the model named `model` (instancing).
+    pub fn model(&mut self, name: &str, model: &str, parts: &[(Geometry, usize)], place: Place) {
+        let mesh = match self.model_for.get(model) {
+            Some(&m) => m,
+            None => {
+                let primitives: Vec<Value> = parts
+                    .iter()
+                    .map(|&(geometry, material)| self.geometry(geometry).primitive(material))
+                    .collect();
+                self.meshes
+                    .push(json!({ "name": model, "primitives": primitives }));
+                let m = self.meshes.len() - 1;
+                self.model_for.insert(model.to_owned(), m);
+                m
+            }
+        };
+        self.mesh_node(name, mesh, place);
+    }
+
+    fn mesh_node(&mut self, name: &str, mesh: usize, place: Place) {
         let mut node = Map::new();
         node.insert("name".into(), name.into());
         node.insert("mesh".into(), mesh.into());
@@ -319,7 +431,7 @@ impl Builder {
     pub fn finish(mut self, scene_name: &str) -> Vec<u8> {
         self.bin.resize(self.bin.len().next_multiple_of(4), 0);
         let all_nodes: Vec<usize> = (0..self.nodes.len()).collect();
-        let document = json!({
+        let mut document = json!({
             "asset": { "version": "2.0", "generator": "penumbra-scenegen" },
             "extensionsUsed": ["KHR_lights_punctual"],
             "extensions": { "KHR_lights_punctual": { "lights": self.lights } },
@@ -333,6 +445,16 @@ impl Builder {
             "bufferViews": self.buffer_views,
             "buffers": [{ "byteLength": self.bin.len() }],
         });
+        // Only scenes with textures name them, so the others keep their bytes.
+        for (key, list) in [
+            ("images", self.images),
+            ("samplers", self.samplers),
+            ("textures", self.textures),
+        ] {
+            if !list.is_empty() {
+                document[key] = Value::Array(list);
+            }
+        }
         let mut json = serde_json::to_vec(&document).unwrap_or_default();
         // GLB pads the JSON chunk with spaces and the BIN chunk with zeros.
         json.resize(json.len().next_multiple_of(4), b' ');

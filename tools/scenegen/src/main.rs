@@ -3,7 +3,8 @@
 //! files in the repository can be checked against a fresh generation.
 //!
 //! Usage: `cargo run -p penumbra-scenegen [-- [--out DIR] [NAME...]]`, where
-//! NAME is one of `bench room street crevices demo plaza sky` (default: all).
+//! NAME is one of `bench room street crevices demo plaza foliage forest sky`
+//! (default: all).
 
 // Every unsafe block says why it is sound (issue 15); keep it that way.
 #![warn(clippy::undocumented_unsafe_blocks)]
@@ -12,6 +13,7 @@ mod glb;
 mod scenes;
 mod shapes;
 mod sky;
+mod trees;
 
 use std::path::PathBuf;
 
@@ -20,7 +22,7 @@ use clap::Parser;
 
 /// Everything this tool writes, by name.
 const OUTPUTS: &[&str] = &[
-    "bench", "room", "street", "crevices", "demo", "plaza", "sky",
+    "bench", "room", "street", "crevices", "demo", "plaza", "foliage", "forest", "sky",
 ];
 
 #[derive(Parser)]
@@ -29,7 +31,8 @@ struct Args {
     /// Output directory (default: the workspace's assets/).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// What to write: bench, room, street, crevices, demo, plaza, sky (default: all).
+    /// What to write: bench, room, street, crevices, demo, plaza, foliage, forest, sky
+    /// (default: all).
     names: Vec<String>,
 }
 
@@ -41,6 +44,8 @@ fn generate(name: &str) -> anyhow::Result<(String, Vec<u8>)> {
         "crevices" => scenes::crevices(),
         "demo" => scenes::demo(),
         "plaza" => scenes::plaza(),
+        "foliage" => scenes::foliage()?,
+        "forest" => scenes::forest()?,
         "sky" => {
             let toward_sun = -scenes::sun_travel(scenes::MAIN_SUN.0, scenes::MAIN_SUN.1);
             return Ok(("sky.hdr".to_owned(), sky::sky_hdr(toward_sun.to_array())?));

@@ -4,10 +4,13 @@
 //! glTF units (lux for the sun, candela for local lights) and sized so that a
 //! sunlit surface and a surface under a local light receive a few lux each.
 
+use std::f32::consts::TAU;
+
 use glam::Vec3;
 
 use crate::glb::{Builder, Geometry, Place};
-use crate::shapes::{cuboid, cylinder, plane, uv_sphere, Shape};
+use crate::shapes::{cuboid, cylinder, plane, uv_sphere, Lcg, Shape};
+use crate::trees;
 
 const PLANE: Geometry = ("plane", plane);
 const CUBE: Geometry = ("cube", cuboid);
@@ -352,20 +355,6 @@ pub fn room() -> Vec<u8> {
     b.finish("room")
 }
 
-/// A tiny deterministic generator (a 32-bit LCG) so the street varies without a dependency.
-struct Lcg(u32);
-
-impl Lcg {
-    fn next(&mut self) -> f32 {
-        self.0 = self.0.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-        (self.0 >> 8) as f32 / (1u32 << 24) as f32
-    }
-
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.next()
-    }
-}
-
 /// Radius of the street lamps' bulbs, meters.
 const LAMP_BULB_RADIUS: f32 = 0.12;
 
@@ -706,4 +695,183 @@ pub fn plaza() -> Vec<u8> {
         200.0,
     );
     b.finish("plaza")
+}
+
+const SAPLING_BARK: Geometry = ("sapling bark", || trees::bark(&trees::SAPLING));
+const SAPLING_CROWN: Geometry = ("sapling crown", || trees::crown(&trees::SAPLING));
+const SHRUB_BARK: Geometry = ("shrub bark", || trees::bark(&trees::SHRUB));
+const SHRUB_CROWN: Geometry = ("shrub crown", || trees::crown(&trees::SHRUB));
+const BROADLEAF_BARK: Geometry = ("broadleaf bark", || trees::bark(&trees::BROADLEAF));
+const BROADLEAF_CROWN: Geometry = ("broadleaf crown", || trees::crown(&trees::BROADLEAF));
+const TALL_BARK: Geometry = ("tall bark", || trees::bark(&trees::TALL));
+const TALL_CROWN: Geometry = ("tall crown", || trees::crown(&trees::TALL));
+
+/// Side of `forest`'s terrain, meters.
+const FOREST_SIZE: f32 = 160.0;
+/// Spacing of `forest`'s tree grid, meters (each tree jittered within its cell).
+const FOREST_SPACING: f32 = 7.0;
+/// Radius of the clearing around `forest`'s `clearing` camera, meters.
+const FOREST_CLEARING: f32 = 9.0;
+/// Where `forest`'s `clearing` camera stands (x, z).
+const FOREST_CLEARING_AT: (f32, f32) = (-8.0, -40.0);
+
+/// The materials of the vegetation scenes: bark, and leaves cut out of
+/// their cards by the leaf texture's alpha.
+struct Vegetation {
+    bark: usize,
+    leaves: usize,
+}
+
+impl Vegetation {
+    fn new(b: &mut Builder) -> anyhow::Result<Vegetation> {
+        let texture = b.png_texture("leaf twig", &trees::leaf_png()?);
+        Ok(Vegetation {
+            bark: b.material("bark", [0.28, 0.2, 0.13]),
+            // Near white: the texture carries the green.
+            leaves: b.masked_material("leaves", [0.9, 0.95, 0.85], texture, 0.5),
+        })
+    }
+
+    fn place(
+        &self,
+        b: &mut Builder,
+        name: &str,
+        (model, bark, crown): (&str, Geometry, Geometry),
+        place: Place,
+    ) {
+        b.model(
+            name,
+            model,
+            &[(bark, self.bark), (crown, self.leaves)],
+            place,
+        );
+    }
+}
+
+type Plant = (&'static str, Geometry, Geometry);
+const SAPLING_PLANT: Plant = ("sapling", SAPLING_BARK, SAPLING_CROWN);
+const SHRUB_PLANT: Plant = ("shrub", SHRUB_BARK, SHRUB_CROWN);
+const BROADLEAF_PLANT: Plant = ("broadleaf", BROADLEAF_BARK, BROADLEAF_CROWN);
+const TALL_PLANT: Plant = ("tall tree", TALL_BARK, TALL_CROWN);
+
+/// Alpha-tested foliage, small: two saplings and three shrubs whose leaves
+/// are cards cut out by a leaf texture, on a plain ground under a high sun.
+pub fn foliage() -> anyhow::Result<Vec<u8>> {
+    let mut b = Builder::default();
+    let ground_m = b.material("ground", [0.45, 0.42, 0.35]);
+    let plants = Vegetation::new(&mut b)?;
+    ground(&mut b, ground_m, 24.0, 24.0);
+    for (i, (x, z, yaw)) in [(-2.0, 0.5, 0.0), (2.5, -1.5, 1.9)].iter().enumerate() {
+        plants.place(
+            &mut b,
+            &format!("sapling {i}"),
+            SAPLING_PLANT,
+            Place::new(v(*x, 0.0, *z), Vec3::ONE, *yaw),
+        );
+    }
+    for (i, (x, z, scale, yaw)) in [
+        (0.5, 2.5, 1.0, 0.4),
+        (-4.5, -2.5, 0.8, 2.2),
+        (4.0, 2.0, 1.2, 4.0),
+    ]
+    .iter()
+    .enumerate()
+    {
+        plants.place(
+            &mut b,
+            &format!("shrub {i}"),
+            SHRUB_PLANT,
+            Place::new(v(*x, 0.0, *z), Vec3::splat(*scale), *yaw),
+        );
+    }
+    b.sun(
+        "sun",
+        sun_travel(55.0, 30.0),
+        SUN_RGB,
+        3.0,
+        SUN_ANGULAR_RADIUS,
+    );
+    b.camera("overview", v(2.0, 7.0, -9.0), v(-0.5, 0.5, 1.0), 0.8, 100.0);
+    // Under the first sapling's shadow, looking down at the leaf outlines.
+    b.camera("shade", v(-5.6, 1.9, 1.6), v(-3.6, 0.0, -0.5), 0.9, 100.0);
+    Ok(b.finish("foliage"))
+}
+
+/// Over a million triangles from a few meshes: some 400 trees of two kinds
+/// and a few hundred shrubs, each instance one node referencing its kind's
+/// mesh, on rolling terrain.
+pub fn forest() -> anyhow::Result<Vec<u8>> {
+    let mut b = Builder::default();
+    let ground_m = b.material("forest floor", [0.3, 0.27, 0.18]);
+    let plants = Vegetation::new(&mut b)?;
+    const TERRAIN: Geometry = ("terrain", || trees::terrain(FOREST_SIZE, 40));
+    b.object(
+        "terrain",
+        TERRAIN,
+        ground_m,
+        Place::new(Vec3::ZERO, Vec3::ONE, 0.0),
+    );
+
+    let mut rng = Lcg(0xF0_2E57);
+    let cells = ((FOREST_SIZE - 10.0) / FOREST_SPACING) as i32;
+    let half = cells as f32 * FOREST_SPACING * 0.5;
+    let (cx, cz) = FOREST_CLEARING_AT;
+    let (mut trees_placed, mut shrubs_placed) = (0, 0);
+    for row in 0..cells {
+        for col in 0..cells {
+            let x = col as f32 * FOREST_SPACING - half + rng.range(0.15, 0.85) * FOREST_SPACING;
+            let z = row as f32 * FOREST_SPACING - half + rng.range(0.15, 0.85) * FOREST_SPACING;
+            let (yaw, scale, kind) = (rng.range(0.0, TAU), rng.range(0.85, 1.15), rng.next());
+            let shrub = rng.next() < 0.5;
+            if (x - cx).hypot(z - cz) < FOREST_CLEARING {
+                continue;
+            }
+            let plant = if kind < 0.55 {
+                BROADLEAF_PLANT
+            } else {
+                TALL_PLANT
+            };
+            let foot = v(x, trees::terrain_height(x, z), z);
+            plants.place(
+                &mut b,
+                &format!("tree {trees_placed}"),
+                plant,
+                Place::new(foot, Vec3::splat(scale), yaw),
+            );
+            trees_placed += 1;
+            if shrub {
+                // Half a cell away, where the next tree is not.
+                let (sx, sz) = (x + 0.5 * FOREST_SPACING, z + 0.3 * FOREST_SPACING);
+                plants.place(
+                    &mut b,
+                    &format!("shrub {shrubs_placed}"),
+                    SHRUB_PLANT,
+                    Place::new(
+                        v(sx, trees::terrain_height(sx, sz), sz),
+                        Vec3::splat(scale),
+                        -yaw,
+                    ),
+                );
+                shrubs_placed += 1;
+            }
+        }
+    }
+
+    b.sun(
+        "sun",
+        sun_travel(MAIN_SUN.0, MAIN_SUN.1),
+        SUN_RGB,
+        3.0,
+        SUN_ANGULAR_RADIUS,
+    );
+    b.camera(
+        "overview",
+        v(0.0, 30.0, -FOREST_SIZE * 0.5 - 10.0),
+        v(0.0, 0.0, -20.0),
+        0.8,
+        400.0,
+    );
+    let eye = v(cx, trees::terrain_height(cx, cz) + 1.7, cz);
+    b.camera("clearing", eye, eye + v(0.6, 0.02, 1.0), 0.9, 400.0);
+    Ok(b.finish("forest"))
 }

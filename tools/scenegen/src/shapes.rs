@@ -2,15 +2,36 @@
 //! serves a whole scene. Faces wind counter-clockwise seen from outside, with
 //! outward normals; flat faces get their own vertices so edges stay sharp.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use std::f32::consts::{PI, TAU};
 
-/// An indexed triangle mesh with per-vertex normals.
+/// An indexed triangle mesh with per-vertex normals and, for textured
+/// shapes, texture coordinates.
 #[derive(Debug, Clone, Default)]
 pub struct Shape {
     pub positions: Vec<Vec3>,
     pub normals: Vec<Vec3>,
+    /// One per position (glTF convention: v grows downwards), or empty for
+    /// an untextured shape.
+    pub uvs: Vec<Vec2>,
     pub indices: Vec<u32>,
+}
+
+/// A tiny deterministic generator (a 32-bit LCG) so generated content
+/// varies without a dependency.
+pub struct Lcg(pub u32);
+
+impl Lcg {
+    /// The next number in 0..1.
+    pub fn next(&mut self) -> f32 {
+        self.0 = self.0.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        (self.0 >> 8) as f32 / (1u32 << 24) as f32
+    }
+
+    /// The next number in `lo..hi`.
+    pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
+        lo + (hi - lo) * self.next()
+    }
 }
 
 impl Shape {

@@ -10,6 +10,9 @@ const FILES: &[&str] = &[
     "street.glb",
     "crevices.glb",
     "demo.glb",
+    "plaza.glb",
+    "foliage.glb",
+    "forest.glb",
     "sky.hdr",
 ];
 

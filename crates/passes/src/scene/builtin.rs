@@ -9,7 +9,9 @@ macro_rules! asset {
 }
 
 /// Names accepted by [`Scene::builtin`](super::Scene::builtin).
-pub const BUILTIN_SCENES: &[&str] = &["bench", "room", "street", "crevices", "demo", "plaza"];
+pub const BUILTIN_SCENES: &[&str] = &[
+    "bench", "room", "street", "crevices", "demo", "plaza", "foliage", "forest",
+];
 
 /// The GLB bytes of a built-in scene, or `None` for an unknown name.
 pub fn builtin_scene_bytes(name: &str) -> Option<&'static [u8]> {
@@ -20,6 +22,8 @@ pub fn builtin_scene_bytes(name: &str) -> Option<&'static [u8]> {
         "crevices" => asset!("crevices.glb"),
         "demo" => asset!("demo.glb"),
         "plaza" => asset!("plaza.glb"),
+        "foliage" => asset!("foliage.glb"),
+        "forest" => asset!("forest.glb"),
         _ => return None,
     };
     Some(bytes)
