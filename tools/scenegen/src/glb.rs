@@ -194,35 +194,34 @@ impl Builder {
         self.buffer_views.len() - 1
     }
 
-    fn vec2_accessor(&mut self, data: &[Vec2]) -> usize {
-        let bytes: Vec<u8> = data
-            .iter()
-            .flat_map(|v| v.to_array())
-            .flat_map(f32::to_le_bytes)
-            .collect();
+    /// Writes `floats` as vertex data; returns a float accessor of `count`
+    /// elements of `kind` (`"VEC3"`, say) over it, not yet added.
+    fn float_accessor(
+        &mut self,
+        floats: impl Iterator<Item = f32>,
+        count: usize,
+        kind: &str,
+    ) -> Value {
+        let bytes: Vec<u8> = floats.flat_map(f32::to_le_bytes).collect();
         let view = self.view(&bytes, Some(34962));
-        self.accessors.push(json!({
+        json!({
             "bufferView": view,
             "componentType": 5126,
-            "count": data.len(),
-            "type": "VEC2",
-        }));
+            "count": count,
+            "type": kind,
+        })
+    }
+
+    fn vec2_accessor(&mut self, data: &[Vec2]) -> usize {
+        let accessor =
+            self.float_accessor(data.iter().flat_map(|v| v.to_array()), data.len(), "VEC2");
+        self.accessors.push(accessor);
         self.accessors.len() - 1
     }
 
     fn vec3_accessor(&mut self, data: &[Vec3], with_bounds: bool) -> usize {
-        let bytes: Vec<u8> = data
-            .iter()
-            .flat_map(|v| v.to_array())
-            .flat_map(f32::to_le_bytes)
-            .collect();
-        let view = self.view(&bytes, Some(34962));
-        let mut accessor = json!({
-            "bufferView": view,
-            "componentType": 5126,
-            "count": data.len(),
-            "type": "VEC3",
-        });
+        let mut accessor =
+            self.float_accessor(data.iter().flat_map(|v| v.to_array()), data.len(), "VEC3");
         if with_bounds {
             let min = data.iter().fold(Vec3::INFINITY, |a, &b| a.min(b));
             let max = data.iter().fold(Vec3::NEG_INFINITY, |a, &b| a.max(b));

@@ -31,6 +31,17 @@ pub fn sun_travel(elevation: f32, azimuth: f32) -> Vec3 {
 /// Sun position of `bench` and `demo`; the sky map's sun disk sits here too.
 pub const MAIN_SUN: (f32, f32) = (40.0, -35.0);
 
+/// The sun of `bench`, `demo` and `forest`: [`MAIN_SUN`], 3 lux, the real sun's size.
+fn main_sun(b: &mut Builder) {
+    b.sun(
+        "sun",
+        sun_travel(MAIN_SUN.0, MAIN_SUN.1),
+        SUN_RGB,
+        3.0,
+        SUN_ANGULAR_RADIUS,
+    );
+}
+
 fn v(x: f32, y: f32, z: f32) -> Vec3 {
     Vec3::new(x, y, z)
 }
@@ -166,13 +177,7 @@ pub fn bench() -> Vec<u8> {
     }
     sphere(&mut b, "ball under slab", red, v(cx, 0.4, cz), 0.4);
 
-    b.sun(
-        "sun",
-        sun_travel(MAIN_SUN.0, MAIN_SUN.1),
-        SUN_RGB,
-        3.0,
-        SUN_ANGULAR_RADIUS,
-    );
+    main_sun(&mut b);
     b.camera(
         "overview",
         v(14.0, 10.0, 14.0),
@@ -611,13 +616,7 @@ pub fn demo() -> Vec<u8> {
         Place::new(v(0.9, 0.8, 0.5), Vec3::splat(0.8), 0.0),
     );
 
-    b.sun(
-        "sun",
-        sun_travel(MAIN_SUN.0, MAIN_SUN.1),
-        SUN_RGB,
-        3.0,
-        SUN_ANGULAR_RADIUS,
-    );
+    main_sun(&mut b);
     b.camera("main", v(6.0, 4.5, 7.0), v(0.0, 0.6, 0.0), 0.75, 60.0);
     b.finish("demo")
 }
@@ -857,13 +856,7 @@ pub fn forest() -> anyhow::Result<Vec<u8>> {
         }
     }
 
-    b.sun(
-        "sun",
-        sun_travel(MAIN_SUN.0, MAIN_SUN.1),
-        SUN_RGB,
-        3.0,
-        SUN_ANGULAR_RADIUS,
-    );
+    main_sun(&mut b);
     b.camera(
         "overview",
         v(0.0, 30.0, -FOREST_SIZE * 0.5 - 10.0),
