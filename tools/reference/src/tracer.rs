@@ -84,7 +84,6 @@ impl WatertightRay {
 
     /// Distance along the ray (in units of the direction's length) to the
     /// triangle, `f32::INFINITY` when the ray misses it or it lies at t ≤ 0.
-    #[inline(always)]
     fn intersect(&self, tri: &[Vec3A; 3]) -> f32 {
         self.solve(tri).0
     }
@@ -389,23 +388,17 @@ impl Tracer {
     /// for meters). `None` for a miss, and for a non-finite origin or a zero
     /// or non-finite direction. `t_max` may be `f32::INFINITY`.
     pub fn closest_hit(&self, origin: Vec3, direction: Vec3, t_max: f32) -> Option<f32> {
+        if let Some(cutouts) = &self.cutouts {
+            return self.masked_closest_hit(cutouts, origin, direction, t_max);
+        }
         let (bvh, ray, wt) = self.setup(origin, direction, t_max)?;
         let mut hit = RayHit::none();
         let triangles = &self.triangles;
-        match &self.cutouts {
-            None => {
-                bvh.ray_traverse(ray, &mut hit, |_, id| {
-                    triangles
-                        .get(id)
-                        .map_or(f32::INFINITY, |tri| wt.intersect(tri))
-                });
-            }
-            Some(cutouts) => {
-                bvh.ray_traverse(ray, &mut hit, |ray, id| {
-                    masked_distance(triangles, cutouts, &wt, ray.tmax, id)
-                });
-            }
-        }
+        bvh.ray_traverse(ray, &mut hit, |_, id| {
+            triangles
+                .get(id)
+                .map_or(f32::INFINITY, |tri| wt.intersect(tri))
+        });
         (hit.t < t_max).then_some(hit.t)
     }
 
@@ -413,21 +406,55 @@ impl Tracer {
     /// 0 < t < `t_max` (the any-hit test: it stops at the first one found).
     /// `false` for a non-finite origin or a zero or non-finite direction.
     pub fn occluded(&self, origin: Vec3, direction: Vec3, t_max: f32) -> bool {
+        if let Some(cutouts) = &self.cutouts {
+            return self.masked_occluded(cutouts, origin, direction, t_max);
+        }
         let Some((bvh, ray, wt)) = self.setup(origin, direction, t_max) else {
             return false;
         };
         let triangles = &self.triangles;
-        let missed = match &self.cutouts {
-            None => bvh.ray_traverse_miss(ray, |_, id| {
-                triangles
-                    .get(id)
-                    .map_or(f32::INFINITY, |tri| wt.intersect(tri))
-            }),
-            Some(cutouts) => bvh.ray_traverse_miss(ray, |ray, id| {
-                masked_distance(triangles, cutouts, &wt, ray.tmax, id)
-            }),
+        !bvh.ray_traverse_miss(ray, |_, id| {
+            triangles
+                .get(id)
+                .map_or(f32::INFINITY, |tri| wt.intersect(tri))
+        })
+    }
+
+    /// [`Tracer::closest_hit`] in a scene with triangles that can be cut
+    /// out; out of line, so the opaque path compiles as it did without them.
+    #[inline(never)]
+    fn masked_closest_hit(
+        &self,
+        cutouts: &Cutouts,
+        origin: Vec3,
+        direction: Vec3,
+        t_max: f32,
+    ) -> Option<f32> {
+        let (bvh, ray, wt) = self.setup(origin, direction, t_max)?;
+        let mut hit = RayHit::none();
+        let triangles = &self.triangles;
+        bvh.ray_traverse(ray, &mut hit, |ray, id| {
+            masked_distance(triangles, cutouts, &wt, ray.tmax, id)
+        });
+        (hit.t < t_max).then_some(hit.t)
+    }
+
+    /// [`Tracer::occluded`] in a scene with triangles that can be cut out.
+    #[inline(never)]
+    fn masked_occluded(
+        &self,
+        cutouts: &Cutouts,
+        origin: Vec3,
+        direction: Vec3,
+        t_max: f32,
+    ) -> bool {
+        let Some((bvh, ray, wt)) = self.setup(origin, direction, t_max) else {
+            return false;
         };
-        !missed
+        let triangles = &self.triangles;
+        !bvh.ray_traverse_miss(ray, |ray, id| {
+            masked_distance(triangles, cutouts, &wt, ray.tmax, id)
+        })
     }
 
     /// Whether the segment from the surface point (`position`, unit `normal`)
