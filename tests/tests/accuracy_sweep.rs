@@ -99,6 +99,14 @@ const KNOWN_GAPS: &[Gap] = &[
     gap("plaza", 1, "*", Metric::Pcss, 0.015),
     gap("plaza", 0, "AO", Metric::AoSigned, 0.21),
     gap("plaza", 1, "AO", Metric::AoSigned, 0.165),
+    // `foliage`'s leaf shadows are mostly edge: hundreds of leaves a few
+    // texels across, each cut out of its card at the texture's resolution,
+    // so the misclassified pixels lie scattered along leaf outlines, both
+    // ways (target/accuracy/foliage-*-hard.png), not in any region.
+    gap("foliage", 0, "sun", Metric::Hard, 0.033),
+    gap("foliage", 1, "sun", Metric::Hard, 0.028),
+    gap("foliage", 0, "sun", Metric::Pcss, 0.032),
+    gap("foliage", 1, "sun", Metric::Pcss, 0.022),
 ];
 
 const fn gap(
@@ -236,4 +244,11 @@ fn street() {
 #[test]
 fn plaza() {
     check_scene("plaza");
+}
+
+/// Alpha-tested leaves: their cut-outs in the image and in the shadows
+/// against the reference's cut-out rays.
+#[test]
+fn foliage() {
+    check_scene("foliage");
 }

@@ -249,3 +249,46 @@ fn masked_materials_cut_out_of_the_image_and_the_shadow() {
     }
     assert_no_validation_messages(&gpu);
 }
+
+/// A textured material on a mesh without uvs reads as untextured (as the
+/// loader and the reference take it): the masked card is solid all over.
+#[test]
+fn a_texture_without_uvs_is_not_read() {
+    let gpu = validated_gpu();
+    let camera = Camera::looking_at("view", Vec3::new(0.0, 0.6, 4.0), Vec3::ZERO, 0.9);
+    let mut bare = card(1.0, 2);
+    bare.uvs = None;
+    let mut s = scene(vec![ground(8.0, 0), bare], vec![sun_at(90.0, 0.0)], camera);
+    // A texture transparent everywhere: read, it would cut the whole card.
+    let mut clear = half_cut_material(true);
+    if let Some(texture) = clear.base_color_texture.as_mut() {
+        let texture = Arc::make_mut(texture);
+        texture
+            .rgba8
+            .iter_mut()
+            .skip(3)
+            .step_by(4)
+            .for_each(|a| *a = 0);
+    }
+    s.materials.push(clear);
+    for device_culling in [true, false] {
+        let (frame, _) = render(&gpu, &s, device_culling);
+        let (lit, shaded) = (
+            luminance(&frame, Vec3::new(-0.5, 0.0, 0.0)),
+            luminance(&frame, Vec3::new(0.5, 0.0, 0.0)),
+        );
+        assert!(
+            (lit - shaded).abs() < 3.0,
+            "{device_culling}: {lit} vs {shaded}"
+        );
+        let (under, outside) = (
+            luminance(&frame, Vec3::new(0.0, 0.0, 0.0)),
+            luminance(&frame, Vec3::new(2.0, 0.0, 0.0)),
+        );
+        assert!(
+            outside > under + 30.0,
+            "{device_culling}: the card cast no shadow"
+        );
+    }
+    assert_no_validation_messages(&gpu);
+}

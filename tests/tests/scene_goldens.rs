@@ -34,6 +34,29 @@ fn builtin_scenes_without_shadows_or_occlusion() {
     assert_no_validation_messages(&gpu);
 }
 
+/// The alpha-tested scenes with shadows and AO on: `foliage`'s leaf-shaped
+/// shadows, and `forest`'s million instanced triangles, small.
+#[test]
+fn alpha_tested_scenes() {
+    let gpu = validated_gpu();
+    let mut goldens = golden::Checks::new();
+    for name in ["foliage", "forest"] {
+        let scene = Scene::builtin(name).expect("built-in scene loads");
+        let mut renderer = Renderer::new(&gpu, &scene).expect("renderer");
+        let settings = RenderSettings {
+            width: 160,
+            height: 120,
+            ..RenderSettings::default()
+        };
+        let capture = renderer
+            .capture(&scene.cameras[0], &settings)
+            .expect("capture");
+        goldens.check(name, &capture.rgba, capture.width, capture.height);
+    }
+    goldens.finish();
+    assert_no_validation_messages(&gpu);
+}
+
 /// Frames in flight: many frames on one renderer reuse their transients and
 /// descriptor pools (memory stays flat) with no validation messages.
 #[test]

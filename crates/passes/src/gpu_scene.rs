@@ -276,6 +276,8 @@ impl GpuScene {
         let mut indices: Vec<u32> = Vec::new();
         let mut draws = Vec::new();
         let mut records = Vec::new();
+        // Scene materials whose texture-less twin some mesh uses, in twin order.
+        let mut untextured_twins: Vec<usize> = Vec::new();
         for mesh in &scene.meshes {
             // An index past the mesh's vertices would make the GPU fetch
             // past the end of the vertex buffers.
@@ -307,7 +309,24 @@ impl GpuScene {
             }
             // Clusters of nearby triangles, each with its own bounds, so
             // shadow tiles cull the parts of large meshes outside their frusta.
-            let material = mesh.material.min(scene.materials.len().saturating_sub(1));
+            let mut material = mesh.material.min(scene.materials.len().saturating_sub(1));
+            // A textured material on a mesh without uvs reads as untextured
+            // (as the loader and the reference take it): such meshes get
+            // the material's twin without its texture.
+            let textured = scene
+                .materials
+                .get(material)
+                .is_some_and(|m| m.base_color_texture.is_some());
+            if textured && mesh.uvs.is_none() {
+                let twin = match untextured_twins.iter().position(|&m| m == material) {
+                    Some(i) => i,
+                    None => {
+                        untextured_twins.push(material);
+                        untextured_twins.len() - 1
+                    }
+                };
+                material = scene.materials.len() + twin;
+            }
             let first_draw = draws.len();
             let ordered = coherent_triangles(&mesh.positions, &mesh.indices);
             for cluster in ordered.chunks(CLUSTER_TRIANGLES * 3) {
@@ -388,10 +407,16 @@ impl GpuScene {
                 base_color: m.base_color,
                 texture,
                 double_sided: m.double_sided,
-                alpha_cutoff: match m.alpha {
-                    crate::scene::AlphaMode::Opaque => None,
-                    crate::scene::AlphaMode::Mask { cutoff } => Some(cutoff),
-                },
+                alpha_cutoff: m.alpha.cutoff(),
+            });
+        }
+        for &m in &untextured_twins {
+            let m = &scene.materials[m];
+            materials.push(GpuMaterial {
+                base_color: m.base_color,
+                texture: None,
+                double_sided: m.double_sided,
+                alpha_cutoff: m.alpha.cutoff(),
             });
         }
         if materials.is_empty() {
