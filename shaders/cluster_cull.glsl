@@ -5,6 +5,14 @@
 // triangles face away; write an indexed indirect draw for each kept
 // cluster into the view's list for its pipeline, and the list's count.
 //
+// Occlusion culling, for the camera (the view with flags.y set), runs in
+// two phases. OCCLUSION_PHASE 1 keeps only the clusters that were visible
+// last frame (the visibility buffer); they are drawn, and the depth
+// pyramid is built from their depth. OCCLUSION_PHASE 2 runs over the
+// camera alone: a cluster whose box lies wholly behind the pyramid is
+// hidden; one that is not hidden and was not drawn in phase 1 is drawn
+// now; and every cluster's visibility is stored for the next frame.
+//
 // One workgroup per view. Each invocation takes a contiguous run of
 // clusters: it counts what it keeps, the counts are scanned in shared
 // memory, and then it writes its run at the scanned offsets. So the
@@ -24,10 +32,12 @@ struct Cluster {
 };
 
 struct CullView {
+    mat4 view_proj;   // world to clip (for the occlusion test)
     vec4 planes[6];   // inward frustum planes: dot(n, p) + w >= 0 inside
     vec4 eye;         // w = 1: camera position; w = 0: direction of view
     uvec4 lists;      // first command of each of the view's four lists
-    uvec4 flags;      // x: cull back faces and keep one-sided clusters apart
+    uvec4 flags;      // x: cull back faces and keep one-sided clusters apart;
+                      // y: occlusion-culled (the camera)
 };
 
 struct DrawCommand {
@@ -42,17 +52,90 @@ layout(set = 0, binding = 0) readonly buffer Clusters { Cluster clusters[]; };
 layout(set = 0, binding = 1) readonly buffer Views { CullView views[]; };
 layout(set = 0, binding = 2) writeonly buffer Commands { DrawCommand commands[]; };
 // Per view, 8 words: the four lists' counts, triangles kept, clusters
-// outside the frustum, clusters facing away, 0.
+// outside the frustum, clusters facing away, clusters deferred (phase 1:
+// left to phase 2; phase 2: hidden or drawn already).
 layout(set = 0, binding = 3) writeonly buffer Counts { uint counts[]; };
+
+#ifdef OCCLUSION_PHASE
+// Per cluster: 1 when the camera saw it last frame.
+layout(set = 0, binding = 4) buffer Visibility { uint visible[]; };
+#endif
+#if defined(OCCLUSION_PHASE) && OCCLUSION_PHASE == 2
+#include "common/depth_pyramid.glsl"
+layout(set = 0, binding = 5) readonly buffer Pyramid { float pyramid[]; };
+#endif
 
 layout(push_constant) uniform Push {
     uint cluster_count;
+    // The view of workgroup 0 (phase 2 culls the last view alone).
+    uint first_view;
+    // Whether the visibility buffer holds last frame's (else none was seen).
+    uint history_valid;
+    // Levels of the depth pyramid.
+    uint pyramid_levels;
+    // Size of the frame in pixels.
+    vec2 screen;
+    // Size of the pyramid's level 0.
+    uvec2 pyramid_base;
 } pc;
 
 const uint CLASS_MASKED = 1u;
 const uint CLASS_ONE_SIDED = 2u;
 const uint OUTSIDE = 4u;
 const uint FACING_AWAY = 5u;
+// Phase 1: not seen last frame (left to phase 2). Phase 2: hidden, or
+// drawn in phase 1 already.
+const uint DEFERRED = 6u;
+
+#if defined(OCCLUSION_PHASE) && OCCLUSION_PHASE == 2
+// Whether the box lies wholly behind the depth pyramid: its nearest depth
+// beyond the farthest depth of the pyramid texels covering its screen
+// rectangle, read at the level where the rectangle spans at most 2x2.
+bool hidden(vec3 lo, vec3 hi, mat4 view_proj) {
+    vec2 rect_min = vec2(1e30);
+    vec2 rect_max = vec2(-1e30);
+    float nearest = 1.0;
+    for (int i = 0; i < 8; i++) {
+        vec3 corner = vec3(
+            (i & 1) != 0 ? hi.x : lo.x,
+            (i & 2) != 0 ? hi.y : lo.y,
+            (i & 4) != 0 ? hi.z : lo.z);
+        vec4 clip = view_proj * vec4(corner, 1.0);
+        // A box reaching the eye's plane is never hidden.
+        if (clip.w <= 1e-5) {
+            return false;
+        }
+        vec3 ndc = clip.xyz / clip.w;
+        vec2 pixel = (ndc.xy * 0.5 + 0.5) * pc.screen;
+        rect_min = min(rect_min, pixel);
+        rect_max = max(rect_max, pixel);
+        nearest = min(nearest, ndc.z);
+    }
+    rect_min = clamp(rect_min, vec2(0.0), pc.screen - 1.0);
+    rect_max = clamp(rect_max, vec2(0.0), pc.screen - 1.0);
+    // Pyramid level L texels cover 2^(L+1) pixels.
+    for (uint level = 0u; level < pc.pyramid_levels; level++) {
+        float texel = float(2u << level);
+        ivec2 a = ivec2(floor(rect_min / texel));
+        ivec2 b = ivec2(floor(rect_max / texel));
+        if (b.x - a.x > 1 || b.y - a.y > 1) {
+            continue;
+        }
+        uvec2 size = pyramid_size(pc.pyramid_base, level);
+        uint offset = pyramid_offset(pc.pyramid_base, level);
+        ivec2 last = ivec2(size) - 1;
+        float farthest = 0.0;
+        for (int y = a.y; y <= b.y; y++) {
+            for (int x = a.x; x <= b.x; x++) {
+                uvec2 p = uvec2(min(ivec2(x, y), last));
+                farthest = max(farthest, pyramid[offset + p.y * size.x + p.x]);
+            }
+        }
+        return nearest > farthest;
+    }
+    return false;
+}
+#endif
 
 // Whether every triangle within the cone faces away from the view: the
 // least dot product of a normal in the cone with the direction from the
@@ -73,8 +156,9 @@ bool faces_away(Cluster c, CullView v) {
     return least > margin + 1e-5 * length(d);
 }
 
-// The list a cluster goes to in view `v` (0..3), or OUTSIDE / FACING_AWAY.
-uint classify(Cluster c, CullView v) {
+// The list cluster `index` goes to in view `v` (0..3), or OUTSIDE /
+// FACING_AWAY / DEFERRED.
+uint classify(uint index, Cluster c, CullView v) {
     vec3 lo = c.min_first.xyz;
     vec3 hi = c.max_count.xyz;
     if (any(greaterThan(lo, hi))) {
@@ -94,14 +178,29 @@ uint classify(Cluster c, CullView v) {
     if (one_sided && faces_away(c, v)) {
         return FACING_AWAY;
     }
+#ifdef OCCLUSION_PHASE
+    if (v.flags.y != 0u) {
+        bool seen = pc.history_valid != 0u && visible[index] != 0u;
+#if defined(OCCLUSION_PHASE) && OCCLUSION_PHASE == 1
+        if (!seen) {
+            return DEFERRED;
+        }
+#else
+        if (seen || hidden(lo, hi, v.view_proj)) {
+            return DEFERRED;
+        }
+#endif
+    }
+#endif
     return (class_bits & CLASS_MASKED) | (one_sided ? CLASS_ONE_SIDED : 0u);
 }
+
 
 shared uvec4 run_offsets[64];
 shared uvec4 run_stats[64];
 
 void main() {
-    uint view_index = gl_WorkGroupID.x;
+    uint view_index = pc.first_view + gl_WorkGroupID.x;
     uint t = gl_LocalInvocationID.x;
     CullView v = views[view_index];
     uint chunk = (pc.cluster_count + 63u) / 64u;
@@ -109,17 +208,19 @@ void main() {
     uint end = min(begin + chunk, pc.cluster_count);
 
     uvec4 kept = uvec4(0u);
-    uvec4 stats = uvec4(0u); // triangles, outside, facing away
+    uvec4 stats = uvec4(0u); // triangles, outside, facing away, deferred
     for (uint i = begin; i < end; i++) {
         Cluster c = clusters[i];
-        uint list = classify(c, v);
+        uint list = classify(i, c, v);
         if (list < 4u) {
             kept[list] += 1u;
             stats.x += floatBitsToUint(c.max_count.w) / 3u;
         } else if (list == OUTSIDE) {
             stats.y += 1u;
-        } else {
+        } else if (list == FACING_AWAY) {
             stats.z += 1u;
+        } else {
+            stats.w += 1u;
         }
     }
     run_offsets[t] = kept;
@@ -141,13 +242,22 @@ void main() {
         counts[base + 4u] = totals.x;
         counts[base + 5u] = totals.y;
         counts[base + 6u] = totals.z;
-        counts[base + 7u] = 0u;
+        counts[base + 7u] = totals.w;
     }
     barrier();
     uvec4 next = run_offsets[t];
     for (uint i = begin; i < end; i++) {
         Cluster c = clusters[i];
-        uint list = classify(c, v);
+        uint list = classify(i, c, v);
+#if defined(OCCLUSION_PHASE) && OCCLUSION_PHASE == 2
+        // What the next frame's phase 1 draws: in view, facing it and not
+        // hidden, whichever phase drew it. Read by classify above, written
+        // here by the same invocation.
+        bool seen = pc.history_valid != 0u && visible[i] != 0u;
+        bool deferred_but_visible =
+            list == DEFERRED && seen && !hidden(c.min_first.xyz, c.max_count.xyz, v.view_proj);
+        visible[i] = (list < 4u || deferred_but_visible) ? 1u : 0u;
+#endif
         if (list < 4u) {
             uint slot = v.lists[list] + next[list];
             next[list] += 1u;

@@ -292,3 +292,60 @@ fn a_texture_without_uvs_is_not_read() {
     }
     assert_no_validation_messages(&gpu);
 }
+
+/// Occlusion culling: boxes behind a wall are not drawn once the frame
+/// before has seen the wall, and as the camera strafes past the wall's end
+/// the boxes it uncovers are drawn in the very frame they appear: every
+/// frame's image and depth equal the unculled ones.
+#[test]
+fn occluded_clusters_are_culled_and_disocclusion_draws_them_at_once() {
+    let gpu = validated_gpu();
+    let mut meshes = vec![
+        ground(40.0, 0),
+        cuboid(
+            "wall",
+            Vec3::new(0.0, 1.5, 0.0),
+            Vec3::new(4.0, 1.5, 0.1),
+            0,
+        ),
+    ];
+    for i in 0..40 {
+        let (x, z) = ((i % 8) as f32 * 0.9 - 3.2, -1.0 - (i / 8) as f32 * 0.9);
+        let center = Vec3::new(x, 0.4, z);
+        meshes.push(cuboid(&format!("box {i}"), center, Vec3::splat(0.3), 1));
+    }
+    let eye =
+        |x: f32| Camera::looking_at("view", Vec3::new(x, 1.2, 6.0), Vec3::new(x, 1.0, 0.0), 0.7);
+    let s = scene(meshes, vec![sun_at(50.0, 30.0)], eye(0.0));
+    let mut culled = Renderer::new(&gpu, &s).unwrap();
+    let mut plain = Renderer::new(&gpu, &s).unwrap();
+    let no_occlusion = RenderSettings {
+        occlusion_culling: false,
+        ..settings(true)
+    };
+    let targets = [CaptureTarget::Display, CaptureTarget::Depth];
+    let mut hidden = Vec::new();
+    // Still for three frames, then strafing right past the wall's end.
+    for (frame, x) in [0.0, 0.0, 0.0, 2.0, 4.0, 6.0, 8.0].into_iter().enumerate() {
+        let camera = eye(x);
+        let a = culled
+            .capture_frame(&camera, &settings(true), &targets)
+            .unwrap();
+        let stats = culled.geometry_stats();
+        let b = plain
+            .capture_frame(&camera, &no_occlusion, &targets)
+            .unwrap();
+        assert_eq!(a.depth, b.depth, "frame {frame}: the depth differs");
+        assert_eq!(a.display, b.display, "frame {frame}: the image differs");
+        assert_eq!(stats.draws + stats.occluded, plain.geometry_stats().draws);
+        hidden.push(stats.occluded);
+    }
+    eprintln!("clusters found hidden per frame: {hidden:?}");
+    assert_no_validation_messages(&gpu);
+    // The first frame has no history (nothing is found hidden); once the
+    // wall was seen, the boxes wholly behind it are not drawn.
+    assert_eq!(hidden[0], 0, "{hidden:?}");
+    assert!(hidden[2] >= 30, "{hidden:?}");
+    // Past the wall's end nothing is behind it any more.
+    assert!(hidden[6] < hidden[2], "{hidden:?}");
+}

@@ -53,6 +53,7 @@ pub struct GpuCluster {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GpuCullView {
+    view_proj: [f32; 16],
     planes: [[f32; 4]; 6],
     eye: [f32; 4],
     lists: [u32; 4],
@@ -78,6 +79,8 @@ pub struct CullView {
     pub view_proj: Mat4,
     /// Back-face treatment.
     pub facing: Facing,
+    /// Whether the view is occlusion-culled (the camera, in two phases).
+    pub occlusion: bool,
 }
 
 /// Where one view's four lists live in the command buffer.
@@ -172,10 +175,11 @@ impl ClusterTable {
                     next += capacity;
                 }
                 let record = GpuCullView {
+                    view_proj: v.view_proj.to_cols_array(),
                     planes: frustum_planes(&v.view_proj).map(|p| p.to_array()),
                     eye: eye.to_array(),
                     lists: lists.map(|l| l.0),
-                    flags: [split, 0, 0, 0],
+                    flags: [split, u32::from(v.occlusion), 0, 0],
                 };
                 (
                     record,
@@ -189,9 +193,26 @@ impl ClusterTable {
     }
 }
 
-/// The pass's shader variant.
-pub fn variant() -> ShaderVariant {
-    ShaderVariant::new("cluster_cull.glsl", &[])
+/// The pass's shader variant: `phase` 0 without occlusion culling, else
+/// the occlusion phase (1 or 2).
+pub fn variant(phase: u32) -> ShaderVariant {
+    match phase {
+        1 => ShaderVariant::new("cluster_cull.glsl", &[("OCCLUSION_PHASE", "1")]),
+        2 => ShaderVariant::new("cluster_cull.glsl", &[("OCCLUSION_PHASE", "2")]),
+        _ => ShaderVariant::new("cluster_cull.glsl", &[]),
+    }
+}
+
+/// The culling pass's push constants (`Push` in the shader).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct CullPush {
+    cluster_count: u32,
+    first_view: u32,
+    history_valid: u32,
+    pyramid_levels: u32,
+    screen: [f32; 2],
+    pyramid_base: [u32; 2],
 }
 
 /// Builds the culling pipeline.
@@ -203,14 +224,78 @@ pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesErr
         binding(1, storage, c),
         binding(2, storage, c),
         binding(3, storage, c),
+        binding(4, storage, c),
+        binding(5, storage, c),
     ];
     let layout = Arc::new(PipelineLayout::new(
         gpu,
         "cluster_cull.layout",
         &[&bindings],
-        4,
+        std::mem::size_of::<CullPush>() as u32,
     )?);
-    set.add_compute(variant(), &layout)
+    for phase in 0..3 {
+        set.add_compute(variant(phase), &layout)?;
+    }
+    Ok(())
+}
+
+/// The camera's visibility of every cluster in the latest frame, kept
+/// across frames for occlusion culling's first phase: one u32 per cluster,
+/// on the device.
+#[derive(Default)]
+pub struct OcclusionHistory {
+    buffer: Option<penumbra_device::Buffer>,
+    /// Whether the buffer holds a finished frame's visibility.
+    valid: bool,
+}
+
+/// The state the history is left in, and found in, between frames.
+const HISTORY_STATE: Access = Access::ComputeStorageReadWrite;
+
+impl OcclusionHistory {
+    /// Makes room for `clusters` entries (forgetting the contents when it
+    /// grows).
+    pub fn ensure(&mut self, gpu: &Gpu, clusters: u32) -> Result<(), PassesError> {
+        let bytes = u64::from(clusters.max(1)) * 4;
+        if self.buffer.as_ref().is_none_or(|b| b.size() < bytes) {
+            self.buffer = Some(penumbra_device::Buffer::new(
+                gpu,
+                "cluster_cull.visibility",
+                bytes,
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                penumbra_device::Memory::GpuOnly,
+            )?);
+            self.valid = false;
+        }
+        Ok(())
+    }
+
+    /// Forgets the contents (a failed frame, a reset).
+    pub fn invalidate(&mut self) {
+        self.valid = false;
+    }
+
+    /// Imports the buffer into `g`; returns it and whether it holds last
+    /// frame's visibility. The frame leaves it holding this frame's.
+    fn import(&mut self, g: &mut Graph<'_>) -> Option<(Handle<Buffer>, bool)> {
+        let buffer = self.buffer.as_ref()?;
+        let valid = std::mem::replace(&mut self.valid, true);
+        let initial = if valid {
+            penumbra_frame::ResourceState::Access(HISTORY_STATE)
+        } else {
+            penumbra_frame::ResourceState::Undefined
+        };
+        let handle = g.import_buffer(
+            "cluster_cull.visibility",
+            BufferDesc::new(buffer.size()),
+            penumbra_frame::ImportedBuffer {
+                raw: buffer.raw(),
+                initial,
+                final_state: Some(penumbra_frame::ResourceState::Access(HISTORY_STATE)),
+            },
+        );
+        Some((handle, valid))
+    }
 }
 
 /// The culled draws of a frame: commands and counts, both read as indirect
@@ -223,7 +308,56 @@ pub struct DrawLists {
     pub counts: Handle<Buffer>,
 }
 
+/// A frame's culling once its first pass is added: the lists so far, and
+/// what the occlusion phase needs.
+pub struct FrameCulling<'a> {
+    /// The draw lists (with occlusion culling: the first phase's so far).
+    pub lists: DrawLists,
+    buffers: CullBuffers<'a>,
+    dispatch: Dispatch,
+}
+
+impl<'a> FrameCulling<'a> {
+    /// Whether the camera is culled in two phases.
+    pub fn occlusion(&self) -> bool {
+        self.dispatch.visibility.is_some()
+    }
+
+    /// Adds the second phase: the camera's clusters not drawn in the first
+    /// are tested against `pyramid` (built from the first phase's depth),
+    /// and the visible ones go to the last view's lists; the history gets
+    /// this frame's visibility. Returns the lists with both phases.
+    pub fn cull_occluded(
+        &mut self,
+        g: &mut Graph<'a>,
+        pyramid: crate::depth_pyramid::DepthPyramid,
+        pipelines: &'a PipelineSet,
+    ) -> DrawLists {
+        let Some(visibility) = self.dispatch.visibility else {
+            return self.lists;
+        };
+        let (first, count) = self.dispatch.views;
+        let dispatch = Dispatch {
+            phase: 2,
+            views: (first + count, 1),
+            visibility: Some(visibility),
+            pyramid: Some(pyramid),
+            ..self.dispatch
+        };
+        let (commands, counts) = cull_pass(
+            g,
+            &self.buffers,
+            (self.lists.commands, self.lists.counts),
+            dispatch,
+            pipelines,
+        );
+        self.lists = DrawLists { commands, counts };
+        self.lists
+    }
+}
+
 /// The buffers the pass reads and writes.
+#[derive(Clone, Copy)]
 pub struct CullBuffers<'a> {
     /// The frame's [`GpuCluster`] records (host-written).
     pub clusters: Handle<Buffer>,
@@ -235,47 +369,102 @@ pub struct CullBuffers<'a> {
     pub arena: &'a RefCell<DescriptorArena>,
 }
 
-/// Adds the culling pass for `view_count` views over `cluster_count`
-/// clusters and returns the draw lists.
-pub fn cull_clusters<'a>(
-    g: &mut Graph<'a>,
-    buffers: CullBuffers<'a>,
+/// What one culling dispatch covers.
+#[derive(Debug, Clone, Copy)]
+struct Dispatch {
+    /// 0 without occlusion culling, else its phase.
+    phase: u32,
+    /// The first view and the number of views.
+    views: (u32, u32),
     cluster_count: u32,
-    view_count: u32,
+    /// The visibility history and whether it is valid (occlusion only).
+    visibility: Option<(Handle<Buffer>, bool)>,
+    /// The depth pyramid (phase 2 only).
+    pyramid: Option<crate::depth_pyramid::DepthPyramid>,
+    /// Frame size in pixels.
+    screen: (u32, u32),
+}
+
+/// Adds one culling pass, writing `dispatch`'s views' commands into
+/// `commands` and counts into `counts`; returns their new versions.
+fn cull_pass<'a>(
+    g: &mut Graph<'a>,
+    buffers: &CullBuffers<'a>,
+    (commands, counts): (Handle<Buffer>, Handle<Buffer>),
+    dispatch: Dispatch,
     pipelines: &'a PipelineSet,
-) -> DrawLists {
-    let bytes = (u64::from(cluster_count) * u64::from(view_count) * COMMAND_BYTES).max(16);
-    let commands = g.create_buffer("cluster_cull.commands", BufferDesc::new(bytes));
-    let mut pass = g.add_pass("cluster_cull");
+) -> (Handle<Buffer>, Handle<Buffer>) {
+    let mut pass = g.add_pass(match dispatch.phase {
+        2 => "cluster_cull.occlusion",
+        _ => "cluster_cull",
+    });
     pass.read(buffers.clusters, Access::ComputeStorageRead);
     pass.read(buffers.views, Access::ComputeStorageRead);
-    let commands = pass.write(commands, Access::ComputeStorageWrite);
-    let counts = pass.write(buffers.counts, Access::ComputeStorageWrite);
+    // Phase 2 adds its view's lists and counts to phase 1's.
+    let access = if dispatch.phase == 2 {
+        Access::ComputeStorageReadWrite
+    } else {
+        Access::ComputeStorageWrite
+    };
+    let commands = pass.write(commands, access);
+    let counts = pass.write(counts, access);
+    let visibility = dispatch.visibility.map(|(v, valid)| {
+        let access = if dispatch.phase == 2 {
+            Access::ComputeStorageReadWrite
+        } else {
+            Access::ComputeStorageRead
+        };
+        let v = if dispatch.phase == 2 {
+            pass.write(v, access)
+        } else {
+            pass.read(v, access);
+            v
+        };
+        (v, valid)
+    });
+    if let Some(pyramid) = dispatch.pyramid {
+        pass.read(pyramid.buffer, Access::ComputeStorageRead);
+    }
     let (clusters, views, arena) = (buffers.clusters, buffers.views, buffers.arena);
     pass.record(move |ctx| {
-        let pipeline = pipelines.get(&variant())?;
+        let pipeline = pipelines.get(&variant(dispatch.phase))?;
         let set = arena
             .borrow_mut()
             .allocate(pipeline.layout().set_layouts()[0])?;
         let storage = vk::DescriptorType::STORAGE_BUFFER;
-        DescriptorWriter::new()
+        let mut writer = DescriptorWriter::new()
             .buffer(0, storage, ctx.buffer(clusters)?, 0, vk::WHOLE_SIZE)
             .buffer(1, storage, ctx.buffer(views)?, 0, vk::WHOLE_SIZE)
             .buffer(2, storage, ctx.buffer(commands)?, 0, vk::WHOLE_SIZE)
-            .buffer(3, storage, ctx.buffer(counts)?, 0, vk::WHOLE_SIZE)
-            .write(ctx.device, set);
+            .buffer(3, storage, ctx.buffer(counts)?, 0, vk::WHOLE_SIZE);
+        if let Some((v, _)) = visibility {
+            writer = writer.buffer(4, storage, ctx.buffer(v)?, 0, vk::WHOLE_SIZE);
+        }
+        if let Some(pyramid) = dispatch.pyramid {
+            writer = writer.buffer(5, storage, ctx.buffer(pyramid.buffer)?, 0, vk::WHOLE_SIZE);
+        }
+        writer.write(ctx.device, set);
         pipeline.bind(ctx.device, ctx.cmd);
         pipeline.bind_sets(ctx.device, ctx.cmd, &[set]);
-        pipeline.push_constants(ctx.device, ctx.cmd, bytemuck::bytes_of(&cluster_count));
+        let push = CullPush {
+            cluster_count: dispatch.cluster_count,
+            first_view: dispatch.views.0,
+            history_valid: u32::from(visibility.is_some_and(|(_, valid)| valid)),
+            pyramid_levels: dispatch.pyramid.map_or(0, |p| p.levels),
+            screen: [dispatch.screen.0 as f32, dispatch.screen.1 as f32],
+            pyramid_base: dispatch.pyramid.map_or([0; 2], |p| [p.base.0, p.base.1]),
+        };
+        pipeline.push_constants(ctx.device, ctx.cmd, bytemuck::bytes_of(&push));
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
         // pass, and the executor recorded the pass's barriers first; the compute pipeline, its set
-        // (the four declared buffers) and its push constant are bound above; one workgroup per
-        // view, and the command and count buffers hold every view's lists and counts
-        // (`ClusterTable::plan` gives each view room for every cluster).
-        unsafe { ctx.device.cmd_dispatch(ctx.cmd, view_count, 1, 1) };
+        // (the declared buffers, and the pyramid where the variant reads it) and its push
+        // constants are bound above; one workgroup per view of the dispatch, whose lists and
+        // counts lie inside the buffers (`ClusterTable::plan` gives each view room for every
+        // cluster).
+        unsafe { ctx.device.cmd_dispatch(ctx.cmd, dispatch.views.1, 1, 1) };
         Ok(())
     });
-    DrawLists { commands, counts }
+    (commands, counts)
 }
 
 impl DrawLists {
@@ -352,6 +541,8 @@ pub struct CullSlot {
     counts: Option<penumbra_device::Buffer>,
     view_count: u32,
     cluster_count: u32,
+    /// Whether this frame culls the camera in two phases.
+    occlusion: bool,
     /// Whether the slot's last frame culled (its counts are worth reading).
     pending: bool,
 }
@@ -359,10 +550,12 @@ pub struct CullSlot {
 /// A frame's culling, planned: the camera's lists and each tile's.
 #[derive(Debug, Clone)]
 pub struct CullPlan {
-    /// The camera's lists (view 0).
+    /// The camera's lists (view 0); with occlusion culling, its first phase.
     pub camera: ViewLists,
     /// Each tile's lists, in tile order.
     pub tiles: Vec<ViewLists>,
+    /// With occlusion culling, the camera's second phase (the last view).
+    pub occlusion: Option<ViewLists>,
 }
 
 /// The counts of one view as the shader wrote them.
@@ -376,17 +569,32 @@ pub struct ViewCounts {
     pub outside: u32,
     /// One-sided clusters facing away.
     pub facing_away: u32,
+    /// Occlusion culling's first phase: clusters left to the second; the
+    /// second: clusters hidden or drawn by the first.
+    pub deferred: u32,
 }
 
 impl CullSlot {
     /// Writes this frame's clusters and views (the camera first) into the
-    /// slot's buffers, growing them when needed, and plans the lists.
+    /// slot's buffers, growing them when needed, and plans the lists; with
+    /// `occlusion`, the camera is culled in two phases (a copy of it goes
+    /// last, for the second).
     pub fn upload(
         &mut self,
         gpu: &Gpu,
         table: &ClusterTable,
         views: &[CullView],
+        occlusion: bool,
     ) -> Result<CullPlan, PassesError> {
+        let mut views = views.to_vec();
+        if occlusion {
+            if let Some(camera) = views.first_mut() {
+                camera.occlusion = true;
+                let camera = *camera;
+                views.push(camera);
+            }
+        }
+        let views = &views[..];
         let (records, lists) = table.plan(views);
         let host = |buffer: &mut Option<penumbra_device::Buffer>,
                     name: &str,
@@ -437,21 +645,29 @@ impl CullSlot {
         }
         self.view_count = views.len() as u32;
         self.cluster_count = table.len();
+        self.occlusion = occlusion && !views.is_empty();
         self.pending = true;
         let mut lists = lists.into_iter();
+        let camera = lists.next().unwrap_or_default();
+        let mut rest: Vec<ViewLists> = lists.collect();
+        let second = if self.occlusion { rest.pop() } else { None };
         Ok(CullPlan {
-            camera: lists.next().unwrap_or_default(),
-            tiles: lists.collect(),
+            camera,
+            tiles: rest,
+            occlusion: second,
         })
     }
 
-    /// Imports the slot's buffers into `g` and adds the culling pass.
+    /// Imports the slot's buffers into `g` and adds the culling pass (with
+    /// occlusion culling, its first phase, reading `history`).
     pub fn cull<'a>(
         &'a self,
         g: &mut Graph<'a>,
         arena: &'a RefCell<DescriptorArena>,
         pipelines: &'a PipelineSet,
-    ) -> Option<DrawLists> {
+        history: &mut OcclusionHistory,
+        screen: (u32, u32),
+    ) -> Option<FrameCulling<'a>> {
         // Declared at the size this frame uses, not the (grown) allocation:
         // frames with the same views then declare the same graph, and the
         // executor reuses its plan.
@@ -494,13 +710,36 @@ impl CullSlot {
             ),
             arena,
         };
-        Some(cull_clusters(
-            g,
+        let bytes =
+            (u64::from(self.cluster_count) * u64::from(self.view_count) * COMMAND_BYTES).max(16);
+        let commands = g.create_buffer("cluster_cull.commands", BufferDesc::new(bytes));
+        let visibility = if self.occlusion {
+            history.import(g)
+        } else {
+            None
+        };
+        let first_phase_views = self.view_count - u32::from(visibility.is_some());
+        let dispatch = Dispatch {
+            phase: u32::from(visibility.is_some()),
+            views: (0, first_phase_views),
+            cluster_count: self.cluster_count,
+            visibility,
+            pyramid: None,
+            screen,
+        };
+        let (commands, counts) =
+            cull_pass(g, &buffers, (commands, buffers.counts), dispatch, pipelines);
+        Some(FrameCulling {
+            lists: DrawLists { commands, counts },
             buffers,
-            self.cluster_count,
-            self.view_count,
-            pipelines,
-        ))
+            dispatch,
+        })
+    }
+
+    /// Whether the slot's latest frame culled the camera in two phases (its
+    /// second phase's counts are the last view's).
+    pub fn occlusion(&self) -> bool {
+        self.occlusion
     }
 
     /// The counts of the slot's last culling frame, once (the caller
@@ -526,6 +765,7 @@ impl CullSlot {
                     triangles: w[4],
                     outside: w[5],
                     facing_away: w[6],
+                    deferred: w[7],
                 })
                 .collect(),
         ))
@@ -540,9 +780,17 @@ mod tests {
     fn shader_compiles() {
         let compiler =
             penumbra_device::ShaderCompiler::new(crate::pipelines::shader_sources(), None).unwrap();
-        compiler
-            .compile(variant().file, penumbra_device::ShaderStage::Compute, &[])
-            .unwrap();
+        for phase in 0..3 {
+            let variant = variant(phase);
+            let defines: Vec<(&str, &str)> = variant
+                .defines
+                .iter()
+                .map(|(k, v)| (k.as_str(), v.as_str()))
+                .collect();
+            compiler
+                .compile(variant.file, penumbra_device::ShaderStage::Compute, &defines)
+                .unwrap();
+        }
     }
 
     #[test]
@@ -555,10 +803,12 @@ mod tests {
             CullView {
                 view_proj: Mat4::IDENTITY,
                 facing: Facing::CullBackFaces(Vec4::new(0.0, 0.0, 0.0, 1.0)),
+                occlusion: true,
             },
             CullView {
                 view_proj: Mat4::IDENTITY,
                 facing: Facing::BothSides,
+                occlusion: false,
             },
         ];
         let (records, lists) = table.plan(&views);
@@ -566,8 +816,8 @@ mod tests {
         assert_eq!(lists[0].lists, [(0, 4), (4, 1), (5, 3), (8, 2)]);
         // A shadow view merges the sides: opaque 4 + 3, masked 1 + 2.
         assert_eq!(lists[1].lists, [(10, 7), (17, 3), (20, 0), (20, 0)]);
-        assert_eq!(records[0].flags[0], 1);
-        assert_eq!(records[1].flags[0], 0);
+        assert_eq!(records[0].flags, [1, 1, 0, 0]);
+        assert_eq!(records[1].flags, [0, 0, 0, 0]);
         assert_eq!(records[1].lists, [10, 17, 20, 20]);
     }
 

@@ -53,6 +53,8 @@ pub struct GeometryStats {
     pub outside: usize,
     /// One-sided clusters whose normal cone faces away from the camera.
     pub facing_away: usize,
+    /// Clusters hidden behind what occlusion culling's first phase drew.
+    pub occluded: usize,
     /// Whether the device culled and the draws were indirect.
     pub device_culled: bool,
 }
@@ -356,24 +358,44 @@ pub enum GeometryPath<'a> {
     },
 }
 
-/// Adds the G-buffer pass.
+/// Adds the G-buffer pass. With `previous`, it draws on top of that
+/// G-buffer (occlusion culling's second phase) instead of clearing.
 pub fn gbuffer<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
     scene: &'a GpuScene,
     pipelines: &'a PipelineSet,
     path: GeometryPath<'a>,
+    previous: Option<&GBuffer>,
 ) -> GBuffer {
     let (w, h) = frame.size;
-    let depth = g.create_image("gbuffer.depth", ImageDesc::d2(DEPTH_FORMAT, w, h));
-    let normal = g.create_image("gbuffer.normal", ImageDesc::d2(NORMAL_FORMAT, w, h));
-    let base_color = g.create_image("gbuffer.base_color", ImageDesc::d2(BASE_COLOR_FORMAT, w, h));
-    let mut pass = g.add_pass("gbuffer");
-    let targets = Targets {
-        depth: pass.write(depth, Access::DepthAttachmentWrite),
-        normal: pass.write(normal, Access::ColorAttachmentWrite),
-        base_color: pass.write(base_color, Access::ColorAttachmentWrite),
-        size: (w, h),
+    let (mut pass, targets) = match previous {
+        None => {
+            let depth = g.create_image("gbuffer.depth", ImageDesc::d2(DEPTH_FORMAT, w, h));
+            let normal = g.create_image("gbuffer.normal", ImageDesc::d2(NORMAL_FORMAT, w, h));
+            let base_color =
+                g.create_image("gbuffer.base_color", ImageDesc::d2(BASE_COLOR_FORMAT, w, h));
+            let mut pass = g.add_pass("gbuffer");
+            let targets = Targets {
+                depth: pass.write(depth, Access::DepthAttachmentWrite),
+                normal: pass.write(normal, Access::ColorAttachmentWrite),
+                base_color: pass.write(base_color, Access::ColorAttachmentWrite),
+                size: (w, h),
+                load: false,
+            };
+            (pass, targets)
+        }
+        Some(previous) => {
+            let mut pass = g.add_pass("gbuffer.occluded");
+            let targets = Targets {
+                depth: pass.write(previous.depth, Access::DepthAttachmentReadWrite),
+                normal: pass.write(previous.normal, Access::ColorAttachmentReadWrite),
+                base_color: pass.write(previous.base_color, Access::ColorAttachmentReadWrite),
+                size: (w, h),
+                load: true,
+            };
+            (pass, targets)
+        }
     };
     pass.read(frame.uniforms, Access::VertexUniformBuffer);
     pass.read(frame.positions, Access::VertexBuffer);
@@ -607,6 +629,8 @@ struct Targets {
     normal: Handle<Image>,
     base_color: Handle<Image>,
     size: (u32, u32),
+    /// Keep what an earlier pass drew (else clear).
+    load: bool,
 }
 
 impl Targets {
@@ -637,10 +661,18 @@ impl Targets {
                 },
             },
         );
+        let (colors, depth_attachment) = if self.load {
+            (
+                colors.map(|c| c.load_op(vk::AttachmentLoadOp::LOAD)),
+                depth_attachment.load_op(vk::AttachmentLoadOp::LOAD),
+            )
+        } else {
+            (colors, depth_attachment)
+        };
         let area = full_area(self.size.0, self.size.1);
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs the
         // G-buffer pass, and the executor's barriers put the three attachments, declared writes of
-        // this pass, in the attachment layouts named; their views live until the frame finishes;
+        // this pass (read-writes when loaded), in the attachment layouts named; their views live until the frame finishes;
         // the rendering info borrows `colors` and `depth_attachment`, locals alive for the call,
         // and `area` is the attachments' full extent. No rendering is active yet in this command
         // buffer.

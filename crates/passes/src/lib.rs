@@ -92,6 +92,7 @@ pub mod ao;
 pub mod capture;
 pub mod cluster_cull;
 pub mod debug_view;
+pub mod depth_pyramid;
 pub mod frame_inputs;
 pub mod gbuffer;
 pub mod gpu_scene;

@@ -201,6 +201,106 @@ fn copy_moved_meshes<'a>(
     (positions, attributes)
 }
 
+/// What the geometry phase of a frame reads from the renderer.
+struct GeometryPhase<'a, 'h> {
+    scene: &'a GpuScene,
+    pipelines: &'a PipelineSet,
+    bindless: Option<&'a gbuffer::BindlessMaterials>,
+    slot: &'a SlotResources,
+    /// The device culling of this frame; `None` when the CPU culls.
+    plan: Option<&'a crate::cluster_cull::CullPlan>,
+    history: &'h mut crate::cluster_cull::OcclusionHistory,
+    measure_floors: bool,
+}
+
+/// The geometry phase of a frame: culling on the device where planned
+/// (with occlusion culling, in two phases around the depth pyramid), the
+/// G-buffer, and its floor for the benchmark. Returns the G-buffer and the
+/// shadow tiles' device-culled draws.
+fn geometry_passes<'a>(
+    g: &mut Graph<'a>,
+    frame: &FrameInputs<'a>,
+    phase: GeometryPhase<'a, '_>,
+) -> (GBuffer, Option<shadow::render::TileLists<'a>>) {
+    let culling = phase.plan.and_then(|_| {
+        phase.slot.culling.cull(
+            g,
+            &phase.slot.arena,
+            phase.pipelines,
+            phase.history,
+            frame.size,
+        )
+    });
+    let (Some(plan), Some(mut culling), Some(materials)) = (phase.plan, culling, phase.bindless)
+    else {
+        let gbuf = gbuffer(
+            g,
+            frame,
+            phase.scene,
+            phase.pipelines,
+            gbuffer::GeometryPath::Cpu,
+            None,
+        );
+        if phase.measure_floors {
+            gbuffer::gbuffer_floor(
+                g,
+                frame,
+                phase.scene,
+                phase.pipelines,
+                gbuffer::GeometryPath::Cpu,
+            );
+        }
+        return (gbuf, None);
+    };
+    let records = g.import_buffer(
+        "gbuffer.materials",
+        BufferDesc::new(materials.records.size()),
+        ImportedBuffer {
+            raw: materials.records.raw(),
+            initial: ResourceState::Access(Access::FragmentStorageRead),
+            final_state: None,
+        },
+    );
+    let path = |lists, view| gbuffer::GeometryPath::Device {
+        lists,
+        view,
+        materials,
+        records,
+    };
+    let first = path(culling.lists, plan.camera);
+    let mut gbuf = gbuffer(g, frame, phase.scene, phase.pipelines, first, None);
+    if let (Some(second), true) = (plan.occlusion, culling.occlusion()) {
+        let pyramid = crate::depth_pyramid::build(g, frame, gbuf.depth, phase.pipelines);
+        let lists = culling.cull_occluded(g, pyramid, phase.pipelines);
+        let more = gbuffer(
+            g,
+            frame,
+            phase.scene,
+            phase.pipelines,
+            path(lists, second),
+            Some(&gbuf),
+        );
+        gbuf = GBuffer {
+            stats: GeometryStats {
+                draw_calls: gbuf.stats.draw_calls + more.stats.draw_calls,
+                ..gbuf.stats
+            },
+            ..more
+        };
+    }
+    if phase.measure_floors {
+        let all = path(culling.lists, plan.camera);
+        gbuffer::gbuffer_floor(g, frame, phase.scene, phase.pipelines, all);
+    }
+    let tiles = shadow::render::TileLists {
+        lists: culling.lists,
+        views: plan.tiles.clone(),
+        materials,
+        records,
+    };
+    (gbuf, Some(tiles))
+}
+
 /// What the shadow phase of a frame reads from the renderer.
 struct ShadowPhase<'a> {
     scene: &'a GpuScene,
@@ -504,6 +604,9 @@ pub struct Renderer {
     geometry_stats: GeometryStats,
     /// The slot of the latest frame that culled on the device.
     latest_cull_slot: Option<usize>,
+    /// The camera's cluster visibility of the latest frame, for occlusion
+    /// culling's first phase.
+    occlusion_history: crate::cluster_cull::OcclusionHistory,
     /// The shadow resolve variant the latest frame bound, if it resolved.
     resolve_variant: Option<crate::pipelines::ShaderVariant>,
     slot_captures: Vec<FrameCapture>,
@@ -588,6 +691,7 @@ impl Renderer {
         }
         let bindless = if gpu.info().features.indirect_draws {
             crate::cluster_cull::build_pipelines(&mut pipelines, gpu)?;
+            crate::depth_pyramid::build_pipelines(&mut pipelines, gpu)?;
             gbuffer::BindlessMaterials::new(
                 gpu,
                 &gpu_scene,
@@ -674,6 +778,7 @@ impl Renderer {
             shadow_stats: ShadowStats::default(),
             geometry_stats: GeometryStats::default(),
             latest_cull_slot: None,
+            occlusion_history: Default::default(),
             resolve_variant: None,
             slot_captures: vec![FrameCapture::default(); slots_len],
             slot_targets: vec![Vec::new(); slots_len],
@@ -760,8 +865,10 @@ impl Renderer {
     ) -> Result<Submission, PassesError> {
         let result = self.record_frame(camera, settings, captures, target, sync);
         if result.is_err() {
-            // Whether the failed frame drew its tiles is unknown.
+            // Whether the failed frame drew its tiles (and stored the
+            // camera's visibility) is unknown.
             self.shadow_atlas.invalidate();
+            self.occlusion_history.invalidate();
         }
         result
     }
@@ -865,42 +972,19 @@ impl Renderer {
             samplers: &self.samplers,
             view_proj,
         };
-        let draw_lists = cull_plan
-            .as_ref()
-            .and_then(|_| slot.culling.cull(&mut g, &slot.arena, &self.pipelines));
-        let path = match (&cull_plan, draw_lists, &self.bindless) {
-            (Some(plan), Some(lists), Some(materials)) => gbuffer::GeometryPath::Device {
-                lists,
-                view: plan.camera,
-                materials,
-                records: scene_buffer(
-                    &mut g,
-                    "gbuffer.materials",
-                    &materials.records,
-                    Access::FragmentStorageRead,
-                ),
+        let (gbuf, tile_lists) = geometry_passes(
+            &mut g,
+            &frame,
+            GeometryPhase {
+                scene: &self.scene,
+                pipelines: &self.pipelines,
+                bindless: self.bindless.as_ref(),
+                slot,
+                plan: cull_plan.as_ref(),
+                history: &mut self.occlusion_history,
+                measure_floors: settings.measure_floors,
             },
-            _ => gbuffer::GeometryPath::Cpu,
-        };
-        let tile_lists = match (&cull_plan, draw_lists, &path) {
-            (
-                Some(plan),
-                Some(lists),
-                gbuffer::GeometryPath::Device {
-                    materials, records, ..
-                },
-            ) => Some(shadow::render::TileLists {
-                lists,
-                views: plan.tiles.clone(),
-                materials,
-                records: *records,
-            }),
-            _ => None,
-        };
-        let gbuf = gbuffer(&mut g, &frame, &self.scene, &self.pipelines, path);
-        if settings.measure_floors {
-            gbuffer::gbuffer_floor(&mut g, &frame, &self.scene, &self.pipelines, path);
-        }
+        );
         self.geometry_stats = gbuf.stats;
         if reduce_depth {
             let result = g.import_buffer(
@@ -1126,6 +1210,7 @@ impl Renderer {
         let mut views = vec![CullView {
             view_proj,
             facing: Facing::CullBackFaces(eye),
+            occlusion: false,
         }];
         views.extend(
             shadow_frame
@@ -1134,13 +1219,20 @@ impl Renderer {
                 .map(|t| CullView {
                     view_proj: t.view_proj,
                     facing: Facing::BothSides,
+                    occlusion: false,
                 }),
         );
         self.collect_cull_counts(slot_index)?;
         let table = ClusterTable::of(&self.scene);
-        let plan = self.slots[slot_index]
-            .culling
-            .upload(&self.gpu, &table, &views)?;
+        if settings.occlusion_culling {
+            self.occlusion_history.ensure(&self.gpu, table.len())?;
+        }
+        let plan = self.slots[slot_index].culling.upload(
+            &self.gpu,
+            &table,
+            &views,
+            settings.occlusion_culling,
+        )?;
         self.latest_cull_slot = Some(slot_index);
         Ok(Some(plan))
     }
@@ -1149,16 +1241,32 @@ impl Renderer {
     /// (which must have finished) into the geometry stats, when that frame
     /// is the latest that culled.
     fn collect_cull_counts(&mut self, slot_index: usize) -> Result<(), PassesError> {
-        let counts = self.slots[slot_index].culling.take_counts()?;
+        let culling = &mut self.slots[slot_index].culling;
+        let occlusion = culling.occlusion();
+        let counts = culling.take_counts()?;
         if self.latest_cull_slot != Some(slot_index) {
             return Ok(());
         }
-        if let Some(camera) = counts.as_ref().and_then(|c| c.first()) {
+        let Some(counts) = counts else {
+            return Ok(());
+        };
+        let drawn = |c: &crate::cluster_cull::ViewCounts| -> usize {
+            c.lists.iter().map(|&n| n as usize).sum()
+        };
+        if let Some(camera) = counts.first() {
             let stats = &mut self.geometry_stats;
-            stats.draws = camera.lists.iter().map(|&n| n as usize).sum();
+            stats.draws = drawn(camera);
             stats.triangles = u64::from(camera.triangles);
             stats.outside = camera.outside as usize;
             stats.facing_away = camera.facing_away as usize;
+            stats.occluded = 0;
+            // The second phase: what it drew, and what it found hidden
+            // (its deferred clusters less those the first phase drew).
+            if let Some(second) = counts.last().filter(|_| occlusion) {
+                stats.draws += drawn(second);
+                stats.triangles += u64::from(second.triangles);
+                stats.occluded = (second.deferred as usize).saturating_sub(drawn(camera));
+            }
         }
         Ok(())
     }
@@ -1395,6 +1503,7 @@ impl Renderer {
     pub fn reset_shadow_history(&mut self) {
         self.shadow_planner = None;
         self.shadow_atlas.invalidate();
+        self.occlusion_history.invalidate();
     }
 
     /// What the shadow planner decided for the last frame.

@@ -37,6 +37,12 @@ pub struct RenderSettings {
     /// [`crate::gbuffer::GeometryStats::device_culled`] says which ran.
     #[serde(default = "light_lists_default")]
     pub device_culling: bool,
+    /// With device culling, also cull the camera's clusters hidden behind
+    /// others: in two phases, first the clusters visible last frame, then
+    /// the rest against the depth pyramid of what the first drew (so no
+    /// frame misses what it should show). The image is the same either way.
+    #[serde(default = "light_lists_default")]
+    pub occlusion_culling: bool,
     /// Benchmark mode: also run each method's floor pass (the minimal pass
     /// reading the same inputs with no math) so its cost can be compared.
     #[serde(default)]
@@ -59,6 +65,7 @@ impl Default for RenderSettings {
             ao: AoSettings::default(),
             light_lists: true,
             device_culling: true,
+            occlusion_culling: true,
             measure_floors: false,
             debug_view: None,
         }

@@ -279,6 +279,10 @@ struct RenderArgs {
     /// baseline; also what runs on a device without indirect draws).
     #[arg(long)]
     cpu_culling: bool,
+    /// Keep the camera's clusters hidden behind others (device culling's
+    /// two-phase occlusion test against a depth pyramid): the baseline.
+    #[arg(long)]
+    no_occlusion_culling: bool,
     /// Also run and time each pass's floor (the same inputs and outputs with
     /// the math left out: the G-buffer's triangles depth-only, each shadow
     /// tile with an empty fragment stage...), as `bench` does; see `--stats`.
@@ -321,7 +325,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 39] = [
+const RECIPE_CONFLICTS: [&str; 40] = [
     "scene",
     "camera",
     "size",
@@ -339,6 +343,7 @@ const RECIPE_CONFLICTS: [&str; 39] = [
     "atlas_size",
     "no_light_lists",
     "cpu_culling",
+    "no_occlusion_culling",
     "measure_floors",
     "no_shadow_cache",
     "ao",
@@ -577,6 +582,7 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
         debug_view: args.view.map(|v| v.debug_view(args.view_light)),
         light_lists: !args.no_light_lists,
         device_culling: !args.cpu_culling,
+        occlusion_culling: !args.no_occlusion_culling,
         measure_floors: args.measure_floors,
         ..RenderSettings::default()
     };
