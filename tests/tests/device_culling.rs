@@ -124,9 +124,10 @@ fn device_and_cpu_paths_draw_the_same_frame() {
         "{device_stats:?} {cpu_stats:?}"
     );
     assert_eq!(device_stats.triangles, cpu_stats.triangles);
-    // One call per pipeline in use: one-sided opaque (ground, box) and
-    // two-sided masked (the card); the CPU path calls once per cluster.
-    assert_eq!(device_stats.draw_calls, 2, "{device_stats:?}");
+    // One call per pipeline in use, one-sided opaque (ground, box) and
+    // two-sided masked (the card), in each of occlusion culling's two
+    // G-buffer passes; the CPU path calls once per cluster.
+    assert_eq!(device_stats.draw_calls, 2 * 2, "{device_stats:?}");
     assert_eq!(cpu_stats.draw_calls, cpu_stats.draws);
     let tolerance = Tolerance::default();
     let result = compare(

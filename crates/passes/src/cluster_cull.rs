@@ -788,7 +788,11 @@ mod tests {
                 .map(|(k, v)| (k.as_str(), v.as_str()))
                 .collect();
             compiler
-                .compile(variant.file, penumbra_device::ShaderStage::Compute, &defines)
+                .compile(
+                    variant.file,
+                    penumbra_device::ShaderStage::Compute,
+                    &defines,
+                )
                 .unwrap();
         }
     }

@@ -121,7 +121,10 @@ impl PersistentAtlas {
         {
             return Ok(());
         }
-        let usage = vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | vk::ImageUsageFlags::SAMPLED;
+        // Transfer destination: a fresh atlas is cleared whole by a transfer.
+        let usage = vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT
+            | vk::ImageUsageFlags::SAMPLED
+            | vk::ImageUsageFlags::TRANSFER_DST;
         let image = Image::new(
             gpu,
             "shadow.atlas",

@@ -298,27 +298,33 @@ fn far_depth_attachment(
 /// Clears the whole atlas to the far depth.
 fn clear_pass(g: &mut Graph<'_>, atlas: Handle<Image>) -> Handle<Image> {
     let mut pass = g.add_pass("shadow.atlas.clear");
-    let target = pass.write(atlas, Access::DepthAttachmentWrite);
+    let target = pass.write(atlas, Access::TransferDst);
     pass.record(move |ctx| {
-        let extent = ctx.extent(target)?;
-        let depth = far_depth_attachment(ctx.image_view(target, None)?, ctx.layout(target)?);
-        let area = vk::Rect2D {
-            offset: vk::Offset2D { x: 0, y: 0 },
-            extent,
+        let far = vk::ClearDepthStencilValue {
+            depth: 1.0,
+            stencil: 0,
         };
+        let range = vk::ImageSubresourceRange {
+            aspect_mask: vk::ImageAspectFlags::DEPTH,
+            base_mip_level: 0,
+            level_count: 1,
+            base_array_layer: 0,
+            layer_count: 1,
+        };
+        // A transfer clear, not a render pass's load op: lavapipe fills
+        // memory for it instead of rasterizing the whole atlas.
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
-        // pass, and the executor's barriers put the atlas, this pass's declared write, in
-        // `ctx.layout(target)`; the render area is the whole image; `depth` outlives the call; no
-        // other rendering is active in the command buffer, and the rendering ends right away.
+        // pass, and the executor's barriers put the atlas, this pass's declared transfer write,
+        // in `ctx.layout(target)` (TRANSFER_DST_OPTIMAL); the range is the atlas's one mip and
+        // layer, depth aspect (a D32 format); no rendering is active in the command buffer.
         unsafe {
-            ctx.device.cmd_begin_rendering(
+            ctx.device.cmd_clear_depth_stencil_image(
                 ctx.cmd,
-                &vk::RenderingInfo::default()
-                    .render_area(area)
-                    .layer_count(1)
-                    .depth_attachment(&depth),
+                ctx.image(target)?,
+                ctx.layout(target)?,
+                &far,
+                &[range],
             );
-            ctx.device.cmd_end_rendering(ctx.cmd);
         }
         Ok(())
     });
