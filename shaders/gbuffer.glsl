@@ -14,18 +14,7 @@
 
 layout(set = 0, binding = 0) uniform Frame { FrameData frame; };
 #ifdef INDIRECT
-#extension GL_EXT_nonuniform_qualifier : require
-// See crates/passes/src/gbuffer.rs (`MaterialRecord`).
-struct MaterialRecord {
-    vec4 base_color;
-    uint texture_index; // NO_TEXTURE: none
-    float alpha_cutoff;
-    uint pad0;
-    uint pad1;
-};
-const uint NO_TEXTURE = 0xffffffffu;
-layout(set = 0, binding = 1) readonly buffer Materials { MaterialRecord materials[]; };
-layout(set = 1, binding = 0) uniform sampler2D textures[];
+#include "common/materials.glsl"
 #else
 #ifdef HAS_TEXTURE
 layout(set = 1, binding = 0) uniform sampler2D base_color_texture;
@@ -74,10 +63,7 @@ void main() {
     // Factor x vertex colour (COLOR_0, white without one) x texture.
 #ifdef INDIRECT
     MaterialRecord m = materials[v_material];
-    vec4 color = m.base_color * v_color;
-    if (m.texture_index != NO_TEXTURE) {
-        color *= texture(textures[nonuniformEXT(m.texture_index)], v_uv);
-    }
+    vec4 color = material_color(m, v_uv) * v_color;
 #define ALPHA_CUTOFF m.alpha_cutoff
 #else
     vec4 color = pc.base_color * v_color;

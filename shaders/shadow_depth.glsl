@@ -43,18 +43,7 @@ void main() {
 
 #if defined(STAGE_FRAGMENT) && defined(ALPHA_MASK)
 #ifdef INDIRECT
-#extension GL_EXT_nonuniform_qualifier : require
-// The G-buffer's table (shaders/gbuffer.glsl, `MaterialRecord`).
-struct MaterialRecord {
-    vec4 base_color;
-    uint texture_index;
-    float alpha_cutoff;
-    uint pad0;
-    uint pad1;
-};
-const uint NO_TEXTURE = 0xffffffffu;
-layout(set = 0, binding = 1) readonly buffer Materials { MaterialRecord materials[]; };
-layout(set = 1, binding = 0) uniform sampler2D textures[];
+#include "common/materials.glsl"
 #elif defined(HAS_TEXTURE)
 // Set 0 here: the masked layout has no frame set.
 layout(set = 0, binding = 0) uniform sampler2D base_color_texture;
@@ -65,10 +54,7 @@ layout(location = 2) flat in uint v_material;
 void main() {
 #ifdef INDIRECT
     MaterialRecord m = materials[v_material];
-    float alpha = m.base_color.a * v_alpha;
-    if (m.texture_index != NO_TEXTURE) {
-        alpha *= texture(textures[nonuniformEXT(m.texture_index)], v_uv).a;
-    }
+    float alpha = material_color(m, v_uv).a * v_alpha;
     float cutoff = m.alpha_cutoff;
 #else
     float alpha = pc.base_color.a * v_alpha;

@@ -18,15 +18,14 @@
 //! same planes, so both paths draw the same clusters.
 
 use crate::gpu_scene::{GpuScene, NormalCone};
-use crate::pipelines::{binding, PipelineSet, ShaderVariant};
+use crate::pipelines::{compute_layout, PipelineSet, ShaderVariant};
 use crate::shadow::views::frustum_planes;
 use crate::PassesError;
 use glam::{Mat4, Vec4};
 use penumbra_device::ash::{self, vk};
-use penumbra_device::{DescriptorArena, DescriptorWriter, Gpu, PipelineLayout};
+use penumbra_device::{DescriptorArena, DescriptorWriter, Gpu};
 use penumbra_frame::{Access, Buffer, BufferDesc, Graph, Handle, PassContext};
 use std::cell::RefCell;
-use std::sync::Arc;
 
 /// Class bit: the cluster's material is alpha-masked.
 pub const CLASS_MASKED: usize = 1;
@@ -217,22 +216,12 @@ struct CullPush {
 
 /// Builds the culling pipeline.
 pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesError> {
-    let c = vk::ShaderStageFlags::COMPUTE;
-    let storage = vk::DescriptorType::STORAGE_BUFFER;
-    let bindings = [
-        binding(0, storage, c),
-        binding(1, storage, c),
-        binding(2, storage, c),
-        binding(3, storage, c),
-        binding(4, storage, c),
-        binding(5, storage, c),
-    ];
-    let layout = Arc::new(PipelineLayout::new(
+    let layout = compute_layout(
         gpu,
         "cluster_cull.layout",
-        &[&bindings],
+        &[vk::DescriptorType::STORAGE_BUFFER; 6],
         std::mem::size_of::<CullPush>() as u32,
-    )?);
+    )?;
     for phase in 0..3 {
         set.add_compute(variant(phase), &layout)?;
     }

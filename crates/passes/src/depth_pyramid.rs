@@ -7,12 +7,11 @@
 //! hides is hidden by geometry of this frame.
 
 use crate::frame_inputs::FrameInputs;
-use crate::pipelines::{binding, PipelineSet, ShaderVariant};
+use crate::pipelines::{compute_layout, PipelineSet, ShaderVariant};
 use crate::PassesError;
 use penumbra_device::ash::vk;
-use penumbra_device::{DescriptorWriter, Gpu, PipelineLayout};
+use penumbra_device::{DescriptorWriter, Gpu};
 use penumbra_frame::{Access, Buffer, BufferDesc, Graph, Handle, Image};
-use std::sync::Arc;
 
 /// The pass's shader variant.
 pub fn variant() -> ShaderVariant {
@@ -21,17 +20,9 @@ pub fn variant() -> ShaderVariant {
 
 /// Builds the reduction pipeline.
 pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesError> {
-    let c = vk::ShaderStageFlags::COMPUTE;
-    let bindings = [
-        binding(0, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, c),
-        binding(1, vk::DescriptorType::STORAGE_BUFFER, c),
-    ];
-    let layout = Arc::new(PipelineLayout::new(
-        gpu,
-        "depth_pyramid.layout",
-        &[&bindings],
-        12,
-    )?);
+    use vk::DescriptorType as D;
+    let types = [D::COMBINED_IMAGE_SAMPLER, D::STORAGE_BUFFER];
+    let layout = compute_layout(gpu, "depth_pyramid.layout", &types, 12)?;
     set.add_compute(variant(), &layout)
 }
 

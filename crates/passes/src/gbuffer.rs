@@ -3,7 +3,7 @@
 
 use crate::cluster_cull::{DrawLists, ViewLists, CLASS_MASKED, CLASS_ONE_SIDED};
 use crate::frame_inputs::FrameInputs;
-use crate::gpu_scene::{Draw, GpuScene, ATTRIBUTE_STRIDE, POSITION_STRIDE};
+use crate::gpu_scene::{Draw, GpuScene, VertexInputs};
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
 use crate::shadow::views::aabb_in_view;
 use crate::PassesError;
@@ -237,47 +237,12 @@ pub fn indirect_layout(gpu: &Gpu, texture_count: u32) -> Result<Arc<PipelineLayo
 
 /// Builds the graphics pipeline description of one G-buffer variant.
 pub fn pipeline_desc<'a>(vertex: &'a [u32], fragment: &'a [u32]) -> GraphicsDesc<'a> {
+    let (vertex_bindings, vertex_attributes) = VertexInputs::All.describe();
     GraphicsDesc {
         vertex,
         fragment: Some(fragment),
-        vertex_bindings: vec![
-            vk::VertexInputBindingDescription {
-                binding: 0,
-                stride: POSITION_STRIDE,
-                input_rate: vk::VertexInputRate::VERTEX,
-            },
-            vk::VertexInputBindingDescription {
-                binding: 1,
-                stride: ATTRIBUTE_STRIDE,
-                input_rate: vk::VertexInputRate::VERTEX,
-            },
-        ],
-        vertex_attributes: vec![
-            vk::VertexInputAttributeDescription {
-                location: 0,
-                binding: 0,
-                format: vk::Format::R32G32B32_SFLOAT,
-                offset: 0,
-            },
-            vk::VertexInputAttributeDescription {
-                location: 1,
-                binding: 1,
-                format: vk::Format::R32G32B32_SFLOAT,
-                offset: 0,
-            },
-            vk::VertexInputAttributeDescription {
-                location: 2,
-                binding: 1,
-                format: vk::Format::R32G32_SFLOAT,
-                offset: 12,
-            },
-            vk::VertexInputAttributeDescription {
-                location: 3,
-                binding: 1,
-                format: vk::Format::R8G8B8A8_UNORM,
-                offset: 20,
-            },
-        ],
+        vertex_bindings,
+        vertex_attributes,
         color_formats: vec![NORMAL_FORMAT, BASE_COLOR_FORMAT],
         depth_format: Some(DEPTH_FORMAT),
         depth_test: true,
@@ -535,31 +500,7 @@ pub fn gbuffer_floor<'a>(
     pass.record(move |ctx| {
         let (d, cmd) = (ctx.device, ctx.cmd);
         let pipeline = pipelines.get(&crate::shadow::render::floor_variant())?;
-        let view = ctx.image_view(depth, None)?;
-        let far = vk::ClearValue {
-            depth_stencil: vk::ClearDepthStencilValue {
-                depth: 1.0,
-                stencil: 0,
-            },
-        };
-        let target = attachment(view, vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL, far);
-        let area = full_area(w, h);
-        // SAFETY: `cmd` is the frame's command buffer, recording while the executor runs this
-        // pass, and the executor's barriers put the depth image, this pass's declared write, in
-        // DEPTH_ATTACHMENT_OPTIMAL; `target` outlives the call and `area` is the image's extent;
-        // the floor pipeline has depth bias as dynamic state, set before any draw; no other
-        // rendering is active in `cmd`.
-        unsafe {
-            d.cmd_begin_rendering(
-                cmd,
-                &vk::RenderingInfo::default()
-                    .render_area(area)
-                    .layer_count(1)
-                    .depth_attachment(&target),
-            );
-            set_viewport(d, cmd, area);
-            d.cmd_set_depth_bias(cmd, 0.0, 0.0, 0.0);
-        }
+        crate::shadow::render::begin_depth_rendering(ctx, depth, full_area(w, h), (0.0, 0.0))?;
         pipeline.bind(d, cmd);
         pipeline.push_constants(d, cmd, bytemuck::bytes_of(&view_proj));
         scene.bind_geometry(d, cmd, false);

@@ -18,6 +18,57 @@ pub const POSITION_STRIDE: u32 = 12;
 /// then the vertex colour as RGBA8 unorm).
 pub const ATTRIBUTE_STRIDE: u32 = 24;
 
+/// Which vertex streams a pipeline reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VertexInputs {
+    /// Positions only (location 0): depth-only passes.
+    Positions,
+    /// Positions, uv (location 2) and colour (location 3): alpha-masked
+    /// shadow casters.
+    PositionsUvColor,
+    /// Everything: normal (location 1) too: the G-buffer.
+    All,
+}
+
+impl VertexInputs {
+    /// The pipeline's vertex bindings and attributes for these streams:
+    /// binding 0 the positions, binding 1 the attribute stream.
+    pub fn describe(
+        self,
+    ) -> (
+        Vec<vk::VertexInputBindingDescription>,
+        Vec<vk::VertexInputAttributeDescription>,
+    ) {
+        let stream = |binding, stride| vk::VertexInputBindingDescription {
+            binding,
+            stride,
+            input_rate: vk::VertexInputRate::VERTEX,
+        };
+        let input = |location, binding, format, offset| vk::VertexInputAttributeDescription {
+            location,
+            binding,
+            format,
+            offset,
+        };
+        let position = input(0, 0, vk::Format::R32G32B32_SFLOAT, 0);
+        let normal = input(1, 1, vk::Format::R32G32B32_SFLOAT, 0);
+        let uv = input(2, 1, vk::Format::R32G32_SFLOAT, 12);
+        let color = input(3, 1, vk::Format::R8G8B8A8_UNORM, 20);
+        let positions = stream(0, POSITION_STRIDE);
+        let attributes = stream(1, ATTRIBUTE_STRIDE);
+        match self {
+            VertexInputs::Positions => (vec![positions], vec![position]),
+            VertexInputs::PositionsUvColor => {
+                (vec![positions, attributes], vec![position, uv, color])
+            }
+            VertexInputs::All => (
+                vec![positions, attributes],
+                vec![position, normal, uv, color],
+            ),
+        }
+    }
+}
+
 /// One vertex's attributes as stored: normal, uv, packed RGBA8 colour.
 fn attribute_words(n: glam::Vec3, uv: glam::Vec2, color: Vec4) -> [u32; 6] {
     let c = (color.clamp(Vec4::ZERO, Vec4::ONE) * 255.0).round();

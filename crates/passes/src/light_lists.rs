@@ -16,12 +16,11 @@
 
 use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
-use crate::pipelines::{binding, PipelineSet, ShaderVariant};
+use crate::pipelines::{compute_layout, PipelineSet, ShaderVariant};
 use crate::PassesError;
 use penumbra_device::ash::vk;
-use penumbra_device::{DescriptorWriter, Gpu, PipelineLayout};
+use penumbra_device::{DescriptorWriter, Gpu};
 use penumbra_frame::{Access, Buffer, BufferDesc, Graph, Handle};
-use std::sync::Arc;
 
 /// Side of a tile in pixels (`LIGHT_TILE` in shaders/common/light_lists.glsl).
 pub const TILE: u32 = 16;
@@ -33,19 +32,14 @@ pub fn variant() -> ShaderVariant {
 
 /// Builds the pass's pipeline.
 pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesError> {
-    let c = vk::ShaderStageFlags::COMPUTE;
-    let bindings = [
-        binding(0, vk::DescriptorType::UNIFORM_BUFFER, c),
-        binding(1, vk::DescriptorType::STORAGE_BUFFER, c),
-        binding(2, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, c),
-        binding(3, vk::DescriptorType::STORAGE_BUFFER, c),
+    use vk::DescriptorType as D;
+    let types = [
+        D::UNIFORM_BUFFER,
+        D::STORAGE_BUFFER,
+        D::COMBINED_IMAGE_SAMPLER,
+        D::STORAGE_BUFFER,
     ];
-    let layout = Arc::new(PipelineLayout::new(
-        gpu,
-        "light_lists.layout",
-        &[&bindings],
-        0,
-    )?);
+    let layout = compute_layout(gpu, "light_lists.layout", &types, 0)?;
     set.add_compute(variant(), &layout)
 }
 

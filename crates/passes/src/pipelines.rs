@@ -262,6 +262,27 @@ impl PipelineSet {
     }
 }
 
+/// The layout of a compute pass: one set whose bindings 0, 1, … are one
+/// descriptor each of `types`, and `push_bytes` of push constants.
+pub fn compute_layout(
+    gpu: &Gpu,
+    name: &str,
+    types: &[vk::DescriptorType],
+    push_bytes: u32,
+) -> Result<Arc<PipelineLayout>, PassesError> {
+    let bindings: Vec<_> = types
+        .iter()
+        .enumerate()
+        .map(|(i, &ty)| binding(i as u32, ty, vk::ShaderStageFlags::COMPUTE))
+        .collect();
+    Ok(Arc::new(PipelineLayout::new(
+        gpu,
+        name,
+        &[&bindings],
+        push_bytes,
+    )?))
+}
+
 /// Descriptor set layout binding helper: `count` descriptors of `ty` visible to `stages`.
 pub fn binding(
     binding: u32,

@@ -6,12 +6,11 @@
 
 use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
-use crate::pipelines::{binding, PipelineSet, ShaderVariant};
+use crate::pipelines::{compute_layout, PipelineSet, ShaderVariant};
 use crate::PassesError;
 use penumbra_device::ash::vk;
-use penumbra_device::{DescriptorWriter, Gpu, PipelineLayout};
+use penumbra_device::{DescriptorWriter, Gpu};
 use penumbra_frame::{Access, Buffer, Graph, Handle};
-use std::sync::Arc;
 
 /// The reduction's shader variant.
 pub fn variant() -> ShaderVariant {
@@ -20,18 +19,13 @@ pub fn variant() -> ShaderVariant {
 
 /// Builds the reduction pipeline.
 pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesError> {
-    let c = vk::ShaderStageFlags::COMPUTE;
-    let bindings = [
-        binding(0, vk::DescriptorType::UNIFORM_BUFFER, c),
-        binding(1, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, c),
-        binding(2, vk::DescriptorType::STORAGE_BUFFER, c),
+    use vk::DescriptorType as D;
+    let types = [
+        D::UNIFORM_BUFFER,
+        D::COMBINED_IMAGE_SAMPLER,
+        D::STORAGE_BUFFER,
     ];
-    let layout = Arc::new(PipelineLayout::new(
-        gpu,
-        "depth_range.layout",
-        &[&bindings],
-        0,
-    )?);
+    let layout = compute_layout(gpu, "depth_range.layout", &types, 0)?;
     set.add_compute(variant(), &layout)
 }
 

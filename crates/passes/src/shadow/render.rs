@@ -7,7 +7,7 @@
 use crate::cluster_cull::{DrawLists, ViewLists, CLASS_MASKED};
 use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::attachment;
-use crate::gpu_scene::{GpuScene, ATTRIBUTE_STRIDE, POSITION_STRIDE};
+use crate::gpu_scene::{GpuScene, VertexInputs};
 use crate::pipelines::{PipelineSet, ShaderVariant};
 use crate::PassesError;
 use glam::Mat4;
@@ -131,38 +131,12 @@ pub fn build_indirect_pipelines(
 /// A depth pipeline's description; `masked` casters also read their uv
 /// and vertex colour.
 fn depth_desc<'a>(vs: &'a [u32], fs: Option<&'a [u32]>, masked: bool) -> GraphicsDesc<'a> {
-    let mut vertex_bindings = vec![vk::VertexInputBindingDescription {
-        binding: 0,
-        stride: POSITION_STRIDE,
-        input_rate: vk::VertexInputRate::VERTEX,
-    }];
-    let mut vertex_attributes = vec![vk::VertexInputAttributeDescription {
-        location: 0,
-        binding: 0,
-        format: vk::Format::R32G32B32_SFLOAT,
-        offset: 0,
-    }];
-    if masked {
-        vertex_bindings.push(vk::VertexInputBindingDescription {
-            binding: 1,
-            stride: ATTRIBUTE_STRIDE,
-            input_rate: vk::VertexInputRate::VERTEX,
-        });
-        vertex_attributes.extend([
-            vk::VertexInputAttributeDescription {
-                location: 2,
-                binding: 1,
-                format: vk::Format::R32G32_SFLOAT,
-                offset: 12,
-            },
-            vk::VertexInputAttributeDescription {
-                location: 3,
-                binding: 1,
-                format: vk::Format::R8G8B8A8_UNORM,
-                offset: 20,
-            },
-        ]);
-    }
+    let inputs = if masked {
+        VertexInputs::PositionsUvColor
+    } else {
+        VertexInputs::Positions
+    };
+    let (vertex_bindings, vertex_attributes) = inputs.describe();
     GraphicsDesc {
         vertex: vs,
         fragment: fs,
@@ -295,6 +269,37 @@ fn far_depth_attachment(
     attachment(view, layout, vk::ClearValue { depth_stencil: far })
 }
 
+/// Begins depth-only rendering into `area` of `target` (a declared depth
+/// attachment write of the recording pass), cleared to the far depth, with
+/// the viewport on `area` and the hardware bias (constant, slope) set: the
+/// start of every depth-only pass (the tiles, the G-buffer's floor).
+pub(crate) fn begin_depth_rendering(
+    ctx: &penumbra_frame::PassContext<'_>,
+    target: Handle<Image>,
+    area: vk::Rect2D,
+    (constant, slope): (f32, f32),
+) -> Result<(), PassesError> {
+    let depth = far_depth_attachment(ctx.image_view(target, None)?, ctx.layout(target)?);
+    // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs the
+    // calling pass, and the executor's barriers put `target`, a declared write of that pass, in
+    // `ctx.layout(target)`; callers pass an `area` inside the image (a tile's rectangle handed
+    // out by the allocator, or the whole image); `depth` outlives the call; every depth-only
+    // pipeline has depth bias as dynamic state, set here before any draw; no other rendering is
+    // active in the command buffer.
+    unsafe {
+        ctx.device.cmd_begin_rendering(
+            ctx.cmd,
+            &vk::RenderingInfo::default()
+                .render_area(area)
+                .layer_count(1)
+                .depth_attachment(&depth),
+        );
+        crate::gbuffer::set_viewport(ctx.device, ctx.cmd, area);
+        ctx.device.cmd_set_depth_bias(ctx.cmd, constant, 0.0, slope);
+    }
+    Ok(())
+}
+
 /// Clears the whole atlas to the far depth.
 fn clear_pass(g: &mut Graph<'_>, atlas: Handle<Image>) -> Handle<Image> {
     let mut pass = g.add_pass("shadow.atlas.clear");
@@ -390,24 +395,7 @@ fn tile_pass<'a>(
                 height: h,
             },
         };
-        let depth = far_depth_attachment(ctx.image_view(target, None)?, ctx.layout(target)?);
-        // SAFETY: `cmd` is the frame's command buffer, recording while the executor runs this
-        // pass, and the executor's barriers put the atlas, a declared write of this pass, in
-        // `ctx.layout(target)`; `area` is the tile's rectangle inside the atlas (the tile
-        // allocator hands out rectangles within it); `depth` outlives the call; the pipeline has
-        // depth bias as dynamic state, set here before any draw; no other rendering is active in
-        // `cmd`.
-        unsafe {
-            d.cmd_begin_rendering(
-                cmd,
-                &vk::RenderingInfo::default()
-                    .render_area(area)
-                    .layer_count(1)
-                    .depth_attachment(&depth),
-            );
-            crate::gbuffer::set_viewport(d, cmd, area);
-            d.cmd_set_depth_bias(cmd, tile.depth_bias.0, 0.0, tile.depth_bias.1);
-        }
+        begin_depth_rendering(ctx, target, area, tile.depth_bias)?;
         pipeline.bind(d, cmd);
         pipeline.push_constants(d, cmd, bytemuck::bytes_of(&tile.view_proj));
         scene.bind_geometry(d, cmd, true);

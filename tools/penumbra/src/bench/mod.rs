@@ -25,6 +25,7 @@ pub mod images;
 pub mod measure;
 pub mod report;
 pub mod scaling;
+pub mod scaling_geometry;
 pub mod sweeps;
 pub mod variants;
 
@@ -88,9 +89,15 @@ pub struct BenchArgs {
     /// Run a scaling study instead of the variants: `lights` times `plaza`
     /// with 1, 4, 16, 64 and 256 lights, with and without light lists and
     /// cached tiles, camera still and moving (--size, --frames), into
-    /// --out as scaling-lights.{csv,md,png}.
+    /// --out as scaling-lights.{csv,md,png}; `geometry` times the one scene
+    /// of --scenes (its --camera) instanced --copies times, in view and out
+    /// of view, with device and CPU culling (--size, --frames, --rounds),
+    /// into --out as scaling-geometry.{csv,md,png}.
     #[arg(long, value_enum)]
     pub scaling: Option<Scaling>,
+    /// Copy counts of `--scaling geometry`, comma-separated (1 is always measured).
+    #[arg(long, value_delimiter = ',', default_values_t = scaling_geometry::DEFAULT_COPIES)]
+    pub copies: Vec<usize>,
 }
 
 /// The scaling studies of `--scaling`.
@@ -98,6 +105,8 @@ pub struct BenchArgs {
 pub enum Scaling {
     /// Cost against the number of lights ([`scaling::lights`]).
     Lights,
+    /// Cost against the number of triangles ([`scaling_geometry::geometry`]).
+    Geometry,
 }
 
 fn check(args: &BenchArgs) -> Result<()> {
@@ -178,6 +187,10 @@ pub fn run(
             );
         }
         return Ok(());
+    }
+    if let Some(Scaling::Geometry) = args.scaling {
+        let quiet = progress.mode() == crate::progress::Mode::Quiet;
+        return scaling_geometry_run(options, args, quiet);
     }
     let variant_options = variants::Options {
         size: args.size,
@@ -389,6 +402,49 @@ pub fn run(
         "penumbra: wrote {} (results.csv, results.json, report.md, charts/)",
         args.out.display()
     );
+    Ok(())
+}
+
+/// `--scaling geometry`: the one scene of `--scenes`, its `--camera`, the `--copies`.
+fn scaling_geometry_run(options: &DeviceOptions, args: &BenchArgs, quiet: bool) -> Result<()> {
+    let copies = scaling_geometry::copy_counts(&args.copies)?;
+    let names: Vec<&str> = args
+        .scenes
+        .iter()
+        .map(|s| s.trim())
+        .filter(|s| !s.is_empty())
+        .collect();
+    let [name] = names[..] else {
+        bail!(
+            "--scaling geometry instances one scene; --scenes names {}",
+            names.len()
+        );
+    };
+    let scene =
+        Scene::from_name_or_path(name).with_context(|| format!("loading scene `{name}`"))?;
+    for warning in &scene.warnings {
+        eprintln!("penumbra: warning: {warning}");
+    }
+    let camera = camera_of(&scene, name, args.camera)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let gpu = Gpu::new(options).context("creating the Vulkan device")?;
+    let study = scaling_geometry::Study {
+        name,
+        scene: &scene,
+        camera: &camera,
+        copies: &copies,
+        size: args.size,
+        frames: args.frames,
+        rounds: args.rounds,
+    };
+    scaling_geometry::geometry(&gpu, &args.out, &study)?;
+    if !quiet {
+        eprintln!(
+            "penumbra: wrote {}",
+            args.out.join("scaling-geometry.md").display()
+        );
+    }
     Ok(())
 }
 

@@ -12,7 +12,7 @@
 use anyhow::{Context, Result};
 use glam::Vec3;
 use penumbra_device::Gpu;
-use penumbra_frame::profile::{median, FrameTimings};
+use penumbra_frame::profile::{median, FrameTimings, Profile};
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::shadow::ShadowFilter;
 use penumbra_passes::{RenderSettings, Renderer};
@@ -24,7 +24,7 @@ use std::path::Path;
 pub const LIGHT_COUNTS: [usize; 5] = [1, 4, 16, 64, 256];
 
 /// Untimed frames before the timed ones (the first draws every tile).
-const WARMUP_FRAMES: u32 = 2;
+pub(super) const WARMUP_FRAMES: u32 = 2;
 
 /// Meters the moving camera strafes per frame.
 const STRAFE_PER_FRAME: f32 = 0.05;
@@ -104,6 +104,58 @@ fn group_median(frames: &[FrameTimings], prefix: &str) -> f64 {
     median(&mut sums).unwrap_or(0.0)
 }
 
+/// Median frame and pass-group times of some frames ([`medians`]).
+#[derive(Debug, Clone)]
+pub(super) struct Timed {
+    /// Median GPU frame time, ms.
+    pub frame_ms: f64,
+    /// Median CPU time per frame (graph build, recording, submission), ms.
+    pub cpu_ms: f64,
+    /// Median GPU time per pass group, in the order of the groups asked for, ms.
+    pub groups: Vec<f64>,
+}
+
+/// Renders `warmup` untimed frames, then `frames` timed ones, frame `i`
+/// (counted from the first warm-up frame) seen by `camera_at(i)`; `each`
+/// sees the renderer after every timed frame is submitted. Returns the
+/// timed frames' timings (the renderer's profile is left empty).
+pub(super) fn time_frames(
+    renderer: &mut Renderer,
+    settings: &RenderSettings,
+    (warmup, frames): (u32, u32),
+    camera_at: impl Fn(u32) -> Camera,
+    mut each: impl FnMut(&Renderer),
+) -> Result<Vec<FrameTimings>> {
+    for i in 0..warmup {
+        renderer.render(&camera_at(i), settings, &[])?;
+    }
+    renderer.finish()?;
+    renderer.executor_mut().clear_profile();
+    for i in 0..frames {
+        renderer.render(&camera_at(warmup + i), settings, &[])?;
+        each(renderer);
+    }
+    renderer.finish()?;
+    let timings = renderer.executor().profile().frames;
+    renderer.executor_mut().clear_profile();
+    Ok(timings)
+}
+
+/// Medians over `frames`: the GPU frame, the CPU frame and the GPU time
+/// of each group of `groups` (name, pass name prefix).
+pub(super) fn medians(frames: &[FrameTimings], groups: &[(&str, &str)]) -> Timed {
+    let profile = Profile::new(frames.to_vec());
+    let mut cpu: Vec<f64> = frames.iter().map(|f| f.cpu_total_ms).collect();
+    Timed {
+        frame_ms: profile.gpu_frame_ms_median().unwrap_or(0.0),
+        cpu_ms: median(&mut cpu).unwrap_or(0.0),
+        groups: groups
+            .iter()
+            .map(|(_, prefix)| group_median(frames, prefix))
+            .collect(),
+    }
+}
+
 /// Renders and times one configuration.
 fn measure(
     gpu: &Gpu,
@@ -126,20 +178,19 @@ fn measure(
         }
         c
     };
-    for i in 0..WARMUP_FRAMES {
-        renderer.render(&camera_at(i), settings, &[])?;
-    }
-    renderer.finish()?;
-    renderer.executor_mut().clear_profile();
     let mut drawn = 0usize;
     let mut views = 0usize;
-    for i in 0..frames {
-        renderer.render(&camera_at(WARMUP_FRAMES + i), settings, &[])?;
-        drawn += renderer.shadow_stats().tiles_rendered;
-        views = renderer.shadow_stats().tiles.len();
-    }
-    renderer.finish()?;
-    let profile = renderer.executor().profile();
+    let timings = time_frames(
+        &mut renderer,
+        settings,
+        (WARMUP_FRAMES, frames),
+        camera_at,
+        |r| {
+            drawn += r.shadow_stats().tiles_rendered;
+            views = r.shadow_stats().tiles.len();
+        },
+    )?;
+    let timed = medians(&timings, &GROUPS);
     Ok(Row {
         lights: scene.lights.len(),
         mode: if settings.light_lists {
@@ -148,14 +199,28 @@ fn measure(
             "baseline"
         },
         moving,
-        frame_ms: profile.gpu_frame_ms_median().unwrap_or(0.0),
-        groups: GROUPS
-            .iter()
-            .map(|(_, prefix)| group_median(&profile.frames, prefix))
-            .collect(),
+        frame_ms: timed.frame_ms,
+        groups: timed.groups,
         tiles_drawn: drawn as f64 / frames.max(1) as f64,
         views,
     })
+}
+
+/// The command line's defaults at `size`: PCSS 16/16 shadows and
+/// hemisphere AO, so frames are what `render` draws.
+pub(super) fn command_line_settings(size: (u32, u32)) -> RenderSettings {
+    let mut settings = RenderSettings {
+        width: size.0,
+        height: size.1,
+        ..RenderSettings::default()
+    };
+    settings.shadows.filter = ShadowFilter::Pcss {
+        blocker_taps: 16,
+        filter_taps: 16,
+        adaptive: false,
+    };
+    settings.ao.method = penumbra_passes::settings::AoMethod::Hemisphere;
+    settings
 }
 
 /// Runs the light-count scaling study at `size` with `frames` timed frames
@@ -165,20 +230,9 @@ pub fn lights(gpu: &Gpu, out: &Path, size: (u32, u32), frames: u32) -> Result<Ve
     for count in LIGHT_COUNTS {
         let scene = plaza_with(count)?;
         for defaults in [true, false] {
-            let mut settings = RenderSettings {
-                width: size.0,
-                height: size.1,
-                light_lists: defaults,
-                ..RenderSettings::default()
-            };
-            settings.shadows.filter = ShadowFilter::Pcss {
-                blocker_taps: 16,
-                filter_taps: 16,
-                adaptive: false,
-            };
+            let mut settings = command_line_settings(size);
+            settings.light_lists = defaults;
             settings.shadows.cache_tiles = defaults;
-            // The command line's default AO, so frames are what `render` draws.
-            settings.ao.method = penumbra_passes::settings::AoMethod::Hemisphere;
             for moving in [false, true] {
                 let row = measure(gpu, &scene, &settings, moving, frames)?;
                 eprintln!(
@@ -286,69 +340,78 @@ pub fn markdown(rows: &[Row], size: (u32, u32), frames: u32) -> String {
     text
 }
 
-/// Time against light count, both logarithmic: frame and resolve +
-/// lighting per mode, camera still (solid) and moving (thin).
-fn draw(path: &Path, rows: &[Row], text: bool) -> Result<(), Box<dyn std::error::Error>> {
+/// One line of a [`log_log_chart`].
+#[derive(Debug, Clone)]
+pub(super) struct Line {
+    /// Legend entry; `None` draws the line without one.
+    pub label: Option<String>,
+    /// Colour.
+    pub colour: RGBColor,
+    /// Stroke width in pixels.
+    pub width: u32,
+    /// (x, y) points, in drawing order; y values at or below zero are
+    /// drawn at the chart's floor.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Draws `lines` on logarithmic x and y axes into the PNG at `path`, with
+/// `title`, the axes named `x_desc` and `y_desc` and a legend in the upper
+/// left when `text` (a font is available). The y axis reaches `headroom`
+/// times the largest value, which leaves the legend room above the lines.
+pub(super) fn log_log_chart(
+    path: &Path,
+    (title, x_desc, y_desc): (&str, &str, &str),
+    lines: &[Line],
+    headroom: f64,
+    text: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
     let (w, h) = super::charts::SIZE;
     let mut buffer = vec![0u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();
         root.fill(&WHITE)?;
-        let max_ms = rows.iter().map(|r| r.frame_ms).fold(1.0, f64::max) * 1.5;
-        let min_ms = rows
-            .iter()
-            .map(|r| r.resolve_and_lighting())
+        let points = || lines.iter().flat_map(|l| l.points.iter().copied());
+        let max_y = points().map(|p| p.1).fold(1.0, f64::max) * headroom;
+        let min_y = points()
+            .map(|p| p.1)
             .filter(|v| *v > 0.0)
-            .fold(max_ms, f64::min)
+            .fold(max_y, f64::min)
             * 0.7;
-        let max_lights = *LIGHT_COUNTS.last().unwrap_or(&1) as f64 * 1.3;
+        let max_x = points().map(|p| p.0).fold(1.0, f64::max) * 1.3;
+        let min_x = points()
+            .map(|p| p.0)
+            .filter(|v| *v > 0.0)
+            .fold(max_x, f64::min)
+            * 0.8;
         let mut builder = ChartBuilder::on(&root);
         builder.margin(20);
         if text {
             builder
-                .caption("Cost against lights (plaza)", ("sans-serif", 24))
+                .caption(title, ("sans-serif", 24))
                 .x_label_area_size(48)
                 .y_label_area_size(72);
         }
         let mut chart = builder.build_cartesian_2d(
-            (0.8f64..max_lights).log_scale(),
-            (min_ms.max(0.1)..max_ms).log_scale(),
+            (min_x..max_x).log_scale(),
+            (min_y.max(0.01)..max_y).log_scale(),
         )?;
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc("lights").y_desc("GPU ms (median)");
+            mesh.x_desc(x_desc).y_desc(y_desc);
         }
         mesh.draw()?;
-        let colours = [
-            ("defaults", "frame", RGBColor(40, 90, 170)),
-            ("defaults", "resolve + lighting", RGBColor(60, 160, 90)),
-            ("baseline", "frame", RGBColor(200, 40, 40)),
-            ("baseline", "resolve + lighting", RGBColor(230, 140, 30)),
-        ];
-        for (mode, what, colour) in colours {
-            for moving in [false, true] {
-                let points: Vec<(f64, f64)> = rows
-                    .iter()
-                    .filter(|r| r.mode == mode && r.moving == moving)
-                    .map(|r| {
-                        let ms = if what == "frame" {
-                            r.frame_ms
-                        } else {
-                            r.resolve_and_lighting()
-                        };
-                        (r.lights as f64, ms.max(min_ms))
-                    })
-                    .collect();
-                let width = if moving { 1 } else { 3 };
-                let series =
-                    chart.draw_series(LineSeries::new(points, colour.stroke_width(width)))?;
-                if text && !moving {
-                    series
-                        .label(format!("{mode}: {what}"))
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
-                        });
-                }
+        for line in lines {
+            let points: Vec<(f64, f64)> = line
+                .points
+                .iter()
+                .map(|&(x, y)| (x, y.max(min_y)))
+                .collect();
+            let style = line.colour.stroke_width(line.width);
+            let series = chart.draw_series(LineSeries::new(points, style))?;
+            if let (true, Some(label)) = (text, &line.label) {
+                series
+                    .label(label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
             }
         }
         if text {
@@ -363,6 +426,47 @@ fn draw(path: &Path, rows: &[Row], text: bool) -> Result<(), Box<dyn std::error:
     }
     image::save_buffer(path, &buffer, w, h, image::ExtendedColorType::Rgb8)?;
     Ok(())
+}
+
+/// Time against light count, both logarithmic: frame and resolve +
+/// lighting per mode, camera still (solid) and moving (thin).
+fn draw(path: &Path, rows: &[Row], text: bool) -> Result<(), Box<dyn std::error::Error>> {
+    let colours = [
+        ("defaults", "frame", RGBColor(40, 90, 170)),
+        ("defaults", "resolve + lighting", RGBColor(60, 160, 90)),
+        ("baseline", "frame", RGBColor(200, 40, 40)),
+        ("baseline", "resolve + lighting", RGBColor(230, 140, 30)),
+    ];
+    let mut lines = Vec::new();
+    for (mode, what, colour) in colours {
+        for moving in [false, true] {
+            let points = rows
+                .iter()
+                .filter(|r| r.mode == mode && r.moving == moving)
+                .map(|r| {
+                    let ms = if what == "frame" {
+                        r.frame_ms
+                    } else {
+                        r.resolve_and_lighting()
+                    };
+                    (r.lights as f64, ms)
+                })
+                .collect();
+            lines.push(Line {
+                label: (!moving).then(|| format!("{mode}: {what}")),
+                colour,
+                width: if moving { 1 } else { 3 },
+                points,
+            });
+        }
+    }
+    log_log_chart(
+        path,
+        ("Cost against lights (plaza)", "lights", "GPU ms (median)"),
+        &lines,
+        1.5,
+        text,
+    )
 }
 
 #[cfg(test)]
