@@ -701,6 +701,22 @@ impl Renderer {
         } else {
             None
         };
+        // Say which geometry path frames take (settings may still turn the
+        // device's off).
+        match (&bindless, gpu.info().features.indirect_draws) {
+            (Some(_), _) => tracing::info!(
+                "geometry: clusters culled on the device, one indirect draw per pipeline"
+            ),
+            (None, true) => tracing::info!(
+                "geometry: culled on the CPU, a draw per cluster: the scene has more than {} \
+                 textures",
+                gbuffer::MAX_BINDLESS_TEXTURES
+            ),
+            (None, false) => tracing::info!(
+                "geometry: culled on the CPU, a draw per cluster: the device lacks indirect \
+                 draws (draw-indirect-count, first instance, non-uniform texture indexing)"
+            ),
+        }
         let mut executor = Executor::new(gpu, ExecutorOptions::default())?;
         // The sky lights the ambient term: uploaded and prefiltered on the GPU once.
         let environment = Environment::builtin_sky(gpu, &mut executor, &pipelines)?;
