@@ -220,7 +220,8 @@ fn ao_settings(args: &AoArgs) -> AoSettings {
 
 #[derive(clap::Args)]
 struct RenderArgs {
-    /// A built-in scene (demo, bench, room, street, crevices, plaza) or a path to a .gltf/.glb file.
+    /// A built-in scene (demo, bench, room, street, crevices, plaza, foliage, forest) or a path
+    /// to a .gltf/.glb file.
     #[arg(default_value = "demo")]
     scene: String,
     /// Which of the scene's cameras to use (0-based); without cameras the scene is framed automatically.

@@ -91,7 +91,8 @@ impl ViewArg {
 /// `penumbra view` options.
 #[derive(clap::Args)]
 pub struct ViewArgs {
-    /// A built-in scene (demo, bench, room, street, crevices, plaza) or a .gltf/.glb path.
+    /// A built-in scene (demo, bench, room, street, crevices, plaza, foliage, forest) or a
+    /// .gltf/.glb path.
     #[arg(default_value = "demo")]
     scene: String,
     /// Which of the scene's cameras to start from (0-based).

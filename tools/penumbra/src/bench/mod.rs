@@ -46,7 +46,8 @@ pub const MAX_FRAMES: u32 = 240;
 /// `penumbra bench` options.
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
-    /// Scenes, comma-separated: built-in names (bench, room, street, crevices, demo, plaza) or glTF paths.
+    /// Scenes, comma-separated: built-in names (bench, room, street, crevices, demo, plaza,
+    /// foliage, forest) or glTF paths.
     #[arg(long, value_delimiter = ',', default_value = "bench")]
     pub scenes: Vec<String>,
     /// Variants, comma-separated: families (shadows, bias, cascades, atlas, ao) and/or labels
