@@ -614,6 +614,46 @@ mod tests {
     use super::*;
     use glam::Vec3;
 
+    /// A flat patch facing +Z has a narrow cone around +Z; a closed box's
+    /// faces span more than a hemisphere, so it has none; a rotation turns
+    /// the cone with the patch, a mirror or a shear drops it.
+    #[test]
+    fn normal_cones_bound_the_facing_and_follow_rigid_moves() {
+        let patch = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.1),
+            Vec3::new(0.0, 1.0, 0.0),
+        ];
+        let cone = NormalCone::of(&patch, &[0, 1, 2, 0, 2, 3]).unwrap();
+        assert!(cone.axis.dot(Vec3::Z) > 0.99, "{cone:?}");
+        assert!(cone.cos_angle > 0.9 && cone.cos_angle < 1.0, "{cone:?}");
+        assert!((cone.cos_angle.powi(2) + cone.sin_angle.powi(2) - 1.0).abs() < 1e-5);
+        for p in patch {
+            assert!(p.distance(cone.center) <= cone.radius + 1e-6);
+        }
+        let corners: Vec<Vec3> = (0..8)
+            .map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32))
+            .collect();
+        let faces = [
+            0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4,
+            6, 1, 3, 5, 3, 7, 5,
+        ];
+        assert_eq!(NormalCone::of(&corners, &faces), None);
+        let turn = glam::Mat4::from_rotation_x(std::f32::consts::FRAC_PI_2)
+            * glam::Mat4::from_scale(Vec3::splat(2.0));
+        let turned = cone.transformed(turn).unwrap();
+        assert!((turned.axis - turn.transform_vector3(cone.axis).normalize()).length() < 1e-5);
+        assert_eq!(turned.cos_angle, cone.cos_angle);
+        assert!(turned.radius >= 2.0 * cone.radius);
+        let mirror = glam::Mat4::from_scale(Vec3::new(-1.0, 1.0, 1.0));
+        assert_eq!(cone.transformed(mirror), None);
+        let shear = glam::Mat4::from_cols_array(&[
+            1.0, 0.0, 0.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        ]);
+        assert_eq!(cone.transformed(shear), None);
+    }
+
     #[test]
     fn morton_codes_interleave_the_axes() {
         assert_eq!(morton3(1, 0, 0), 0b001);
