@@ -350,3 +350,38 @@ fn occluded_clusters_are_culled_and_disocclusion_draws_them_at_once() {
     // Past the wall's end nothing is behind it any more.
     assert!(hidden[6] < hidden[2], "{hidden:?}");
 }
+
+/// A mesh moved from behind the camera into view (the embedding API's
+/// `set_mesh_transform`) is culled with its new bounds: the next frame
+/// shows it, as a renderer that had it there from the start does.
+#[test]
+fn a_moved_mesh_is_culled_where_it_is_now() {
+    let gpu = validated_gpu();
+    let camera = Camera::looking_at("view", Vec3::new(0.0, 2.0, 6.0), Vec3::ZERO, 0.9);
+    let s = scene(
+        vec![
+            ground(30.0, 0),
+            cuboid("box", Vec3::new(0.0, 0.5, 12.0), Vec3::splat(0.5), 1),
+        ],
+        vec![sun_at(50.0, 30.0)],
+        camera.clone(),
+    );
+    let into_view = glam::Mat4::from_translation(Vec3::new(0.0, 0.0, -12.0));
+    let targets = [CaptureTarget::Display, CaptureTarget::Depth];
+    let mut moved = Renderer::new(&gpu, &s).unwrap();
+    let before = moved
+        .capture_frame(&camera, &settings(true), &targets)
+        .unwrap();
+    moved.set_mesh_transform(1, into_view).unwrap();
+    let after = moved
+        .capture_frame(&camera, &settings(true), &targets)
+        .unwrap();
+    let mut fresh = Renderer::new(&gpu, &s).unwrap();
+    fresh.set_mesh_transform(1, into_view).unwrap();
+    let expected = fresh
+        .capture_frame(&camera, &settings(true), &targets)
+        .unwrap();
+    assert_no_validation_messages(&gpu);
+    assert_ne!(before.depth, after.depth, "the moved box does not show");
+    assert_eq!(after.depth, expected.depth);
+}

@@ -607,6 +607,8 @@ pub struct Renderer {
     /// The camera's cluster visibility of the latest frame, for occlusion
     /// culling's first phase.
     occlusion_history: crate::cluster_cull::OcclusionHistory,
+    /// The clusters as the culling shader reads them, until a mesh moves.
+    cluster_table: Option<crate::cluster_cull::ClusterTable>,
     /// The shadow resolve variant the latest frame bound, if it resolved.
     resolve_variant: Option<crate::pipelines::ShaderVariant>,
     slot_captures: Vec<FrameCapture>,
@@ -795,6 +797,7 @@ impl Renderer {
             geometry_stats: GeometryStats::default(),
             latest_cull_slot: None,
             occlusion_history: Default::default(),
+            cluster_table: None,
             resolve_variant: None,
             slot_captures: vec![FrameCapture::default(); slots_len],
             slot_targets: vec![Vec::new(); slots_len],
@@ -830,6 +833,7 @@ impl Renderer {
         transform: glam::Mat4,
     ) -> Result<(), PassesError> {
         let upload = self.scene.move_mesh(mesh, transform)?;
+        self.cluster_table = None;
         self.moved_meshes.retain(|(m, _)| *m != mesh);
         self.moved_meshes.push((mesh, upload));
         Ok(())
@@ -1239,13 +1243,16 @@ impl Renderer {
                 }),
         );
         self.collect_cull_counts(slot_index)?;
-        let table = ClusterTable::of(&self.scene);
+        // Built once, and again only after a mesh moved.
+        let table = self
+            .cluster_table
+            .get_or_insert_with(|| ClusterTable::of(&self.scene));
         if settings.occlusion_culling {
             self.occlusion_history.ensure(&self.gpu, table.len())?;
         }
         let plan = self.slots[slot_index].culling.upload(
             &self.gpu,
-            &table,
+            table,
             &views,
             settings.occlusion_culling,
         )?;
