@@ -1534,7 +1534,11 @@ impl Renderer {
         &self.shadow_stats
     }
 
-    /// What the last frame's G-buffer drew.
+    /// What the last frame's G-buffer drew. With device culling the counts
+    /// (clusters and triangles drawn, outside, facing away, hidden) are read
+    /// back once that frame has finished: after [`Self::read_capture`] (or
+    /// a capture) or [`Self::finish`]; until then they are those of the
+    /// latest finished frame.
     pub fn geometry_stats(&self) -> GeometryStats {
         self.geometry_stats
     }
