@@ -1005,7 +1005,18 @@ impl Renderer {
                 measure_floors: settings.measure_floors,
             },
         );
-        self.geometry_stats = gbuf.stats;
+        // The device's counts arrive when the frame has finished; until
+        // then the latest finished frame's stand.
+        let finished = self.geometry_stats;
+        self.geometry_stats = if gbuf.stats.device_culled && finished.device_culled {
+            GeometryStats {
+                clusters: gbuf.stats.clusters,
+                draw_calls: gbuf.stats.draw_calls,
+                ..finished
+            }
+        } else {
+            gbuf.stats
+        };
         if reduce_depth {
             let result = g.import_buffer(
                 "shadow.depth_range",
