@@ -44,8 +44,8 @@ fn alpha_tested_scenes() {
         let scene = Scene::builtin(name).expect("built-in scene loads");
         let mut renderer = Renderer::new(&gpu, &scene).expect("renderer");
         let settings = RenderSettings {
-            width: 160,
-            height: 120,
+            width: 256,
+            height: 192,
             ..RenderSettings::default()
         };
         let capture = renderer
