@@ -592,15 +592,9 @@ impl Targets {
                 clear_color([0.0; 4]),
             ),
         ];
-        let depth_attachment = attachment(
+        let depth_attachment = crate::shadow::render::far_depth_attachment(
             ctx.image_view(self.depth, None)?,
             vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
-            vk::ClearValue {
-                depth_stencil: vk::ClearDepthStencilValue {
-                    depth: 1.0,
-                    stencil: 0,
-                },
-            },
         );
         let (colors, depth_attachment) = if self.load {
             (
@@ -613,9 +607,9 @@ impl Targets {
         let area = full_area(self.size.0, self.size.1);
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs the
         // G-buffer pass, and the executor's barriers put the three attachments, declared writes of
-        // this pass (read-writes when loaded), in the attachment layouts named; their views live until the frame finishes;
-        // the rendering info borrows `colors` and `depth_attachment`, locals alive for the call,
-        // and `area` is the attachments' full extent. No rendering is active yet in this command
+        // this pass (read-writes when loaded), in the attachment layouts named; their views live
+        // until the frame finishes; the rendering info borrows `colors` and `depth_attachment`,
+        // locals alive for the call, and `area` is the attachments' full extent. No rendering is active yet in this command
         // buffer.
         unsafe {
             ctx.device.cmd_begin_rendering(

@@ -258,7 +258,7 @@ pub fn render_atlas<'a>(
 }
 
 /// The atlas as a depth attachment cleared to the far depth.
-fn far_depth_attachment(
+pub(crate) fn far_depth_attachment(
     view: vk::ImageView,
     layout: vk::ImageLayout,
 ) -> vk::RenderingAttachmentInfo<'static> {
