@@ -1,7 +1,7 @@
 //! Cached shadow tiles (issue 18): the atlas persists across frames and a
 //! tile is drawn only when its content changes. Every frame must look
 //! exactly like one rendered without the cache, while static frames draw
-//! nothing and a camera move redraws only the cascades that follow it.
+//! nothing and a camera move only scrolls the cascades that follow it.
 
 use glam::Vec3;
 use penumbra_passes::scene::{Camera, Scene};
@@ -66,19 +66,36 @@ fn rendered_names(stats: &ShadowStats) -> Vec<&str> {
 }
 
 /// `street` has 20 spot lamps and a sun with 4 cascades: frame 1 draws all
-/// 24 tiles, a second frame from the same camera draws none, and a camera
-/// step down the street redraws the cascades only.
+/// 24 tiles, a second frame from the same camera draws none, and camera
+/// steps down the street and a turn draw no whole tile: the cascades that
+/// follow the camera scroll (their held texels are copied to where they
+/// now belong and only the exposed strips are drawn), and every frame
+/// looks as one drawn without the cache. A jump across the scene draws
+/// the nearest cascade whole again.
 #[test]
-fn static_frames_draw_nothing_and_camera_moves_only_cascades() {
+fn static_frames_draw_nothing_and_camera_moves_only_scroll_cascades() {
     let gpu = validated_gpu();
     let scene = Scene::builtin("street").unwrap();
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
     let s = settings(256, 144, true);
+    // A renderer without the cache follows the same cameras, so the atlas
+    // planner's hysteresis (tile sizes) has the same history in both.
+    let mut plain = Renderer::new(&gpu, &scene).unwrap();
+    let mut plain_settings = s.clone();
+    plain_settings.shadows.cache_tiles = false;
+    let mut uncached = |camera: &Camera| frame(&mut plain, camera, &plain_settings).0;
     let camera = scene.cameras[0].clone();
     let (_, first) = frame(&mut renderer, &camera, &s);
+    uncached(&camera);
     let views = first.tiles.len();
     assert_eq!((first.tiles_rendered, first.tiles_reused), (views, 0));
     assert!(views >= 20, "street has {views} shadow views");
+    let cascade_texels: u64 = first
+        .tiles
+        .iter()
+        .filter(|t| t.name.contains("cascade"))
+        .map(|t| t.texels_drawn)
+        .sum();
 
     let (still, second) = frame(&mut renderer, &camera, &s);
     assert_eq!(
@@ -87,18 +104,47 @@ fn static_frames_draw_nothing_and_camera_moves_only_cascades() {
         "{:?}",
         rendered_names(&second)
     );
-    assert_same_display(&still, &uncached(&scene, &camera, &s), "static camera");
+    assert_same_display(&still, &uncached(&camera), "static camera");
 
     let mut moved = camera.clone();
-    moved.position += Vec3::new(0.0, 0.0, 0.5);
-    let (stepped, third) = frame(&mut renderer, &moved, &s);
-    let redrawn = rendered_names(&third);
+    let mut scrolled = 0;
+    for step in 0..4 {
+        moved.position += Vec3::new(0.1, 0.0, 0.5);
+        if step == 3 {
+            // A turn: stable cascades are fitted to a rotation-invariant
+            // sphere, so they shift but keep their scale.
+            moved.rotation = glam::Quat::from_rotation_y(0.05) * moved.rotation;
+        }
+        let (stepped, stats) = frame(&mut renderer, &moved, &s);
+        assert_eq!(
+            stats.tiles_rendered,
+            0,
+            "step {step} drew {:?}",
+            rendered_names(&stats)
+        );
+        let scrolling: Vec<_> = stats.tiles.iter().filter(|t| t.scrolled).collect();
+        assert!(scrolling.iter().all(|t| t.name.contains("cascade")));
+        let drawn: u64 = scrolling.iter().map(|t| t.texels_drawn).sum();
+        assert!(
+            drawn * 4 < cascade_texels,
+            "step {step}: {drawn} of {cascade_texels} cascade texels drawn"
+        );
+        assert_eq!(stats.tiles_reused, views - scrolling.len());
+        scrolled += scrolling.len();
+        assert_same_display(&stepped, &uncached(&moved), &format!("camera step {step}"));
+    }
+    assert!(scrolled > 0, "no cascade scrolled");
+
+    let mut far = moved.clone();
+    far.position += Vec3::new(0.0, 0.0, 60.0);
+    let (jumped, stats) = frame(&mut renderer, &far, &s);
+    // The lamps' tiles are resized to their new footprints too.
+    let redrawn = rendered_names(&stats);
     assert!(
-        !redrawn.is_empty() && redrawn.iter().all(|n| n.contains("cascade")),
-        "a camera step redrew {redrawn:?}"
+        redrawn.iter().any(|n| n.contains("cascade0")),
+        "a jump redrew {redrawn:?}"
     );
-    assert_eq!(third.tiles_reused, views - redrawn.len());
-    assert_same_display(&stepped, &uncached(&scene, &moved, &s), "moved camera");
+    assert_same_display(&jumped, &uncached(&far), "camera jump");
     assert_no_validation_messages(&gpu);
 }
 

@@ -500,7 +500,8 @@ pub fn gbuffer_floor<'a>(
     pass.record(move |ctx| {
         let (d, cmd) = (ctx.device, ctx.cmd);
         let pipeline = pipelines.get(&crate::shadow::render::floor_variant())?;
-        crate::shadow::render::begin_depth_rendering(ctx, depth, full_area(w, h), (0.0, 0.0))?;
+        let area = full_area(w, h);
+        crate::shadow::render::begin_depth_rendering(ctx, depth, area, area, (0.0, 0.0))?;
         pipeline.bind(d, cmd);
         pipeline.push_constants(d, cmd, bytemuck::bytes_of(&view_proj));
         scene.bind_geometry(d, cmd, false);

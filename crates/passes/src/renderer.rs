@@ -1040,6 +1040,7 @@ impl Renderer {
         if let Some(shadows) = &shadow_frame {
             g.counter("shadow.tiles_rendered", shadows.stats.tiles_rendered as f64);
             g.counter("shadow.tiles_reused", shadows.stats.tiles_reused as f64);
+            g.counter("shadow.tiles_scrolled", shadows.stats.tiles_scrolled as f64);
         }
         if let Some(shadows) = shadow_frame {
             let atlas = if cache_tiles {

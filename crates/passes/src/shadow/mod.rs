@@ -84,9 +84,14 @@ pub struct TileStats {
     pub draws: usize,
     /// Triangles drawn into the tile.
     pub triangles: u64,
-    /// Whether the tile was rendered this frame (`false`: the persistent
-    /// atlas already held it, see [`cache`]).
+    /// Whether the tile was drawn whole this frame (`false`: the persistent
+    /// atlas already held it, or it scrolled; see [`cache`]).
     pub rendered: bool,
+    /// Whether it scrolled: the atlas held it shifted by whole texels, so
+    /// only the strips it did not hold were drawn.
+    pub scrolled: bool,
+    /// Texels drawn this frame: the tile's, a scroll's strips', or none.
+    pub texels_drawn: u64,
     /// The view's world → clip matrix (column-major), so benchmarks can count
     /// the triangles that really intersect the tile's frustum.
     pub view_proj: [f32; 16],
@@ -108,10 +113,15 @@ pub struct ShadowStats {
     pub dropped: usize,
     /// View distances the cascades were split over (near, far), if any.
     pub cascade_range: Option<[f32; 2]>,
-    /// Tiles rendered this frame.
+    /// Tiles drawn whole this frame.
     pub tiles_rendered: usize,
+    /// Tiles that scrolled: copied within the atlas, their exposed strips
+    /// drawn ([`cache`]).
+    pub tiles_scrolled: usize,
     /// Tiles the persistent atlas already held, not rendered ([`cache`]).
     pub tiles_reused: usize,
+    /// Texels drawn into the atlas this frame, over every tile.
+    pub texels_drawn: u64,
     /// Every tile.
     pub tiles: Vec<TileStats>,
 }
@@ -132,18 +142,37 @@ pub struct ShadowFrame {
 }
 
 impl ShadowFrame {
-    /// Keeps only the tiles that `cache` says must be rendered into the
-    /// persistent atlas this frame (for `scene` as it is now); the stats
-    /// say which were reused.
+    /// Keeps only the tiles that `cache` says must be drawn into the
+    /// persistent atlas this frame (for `scene` as it is now), marking
+    /// those that scroll; the stats say which were reused or scrolled.
     pub fn skip_cached_tiles(&mut self, cache: &mut cache::TileCache, scene: &GpuScene) {
-        let render = cache.plan(self.atlas_size, &self.tiles, &scene.draws);
-        for (stats, &rendered) in self.stats.tiles.iter_mut().zip(&render) {
-            stats.rendered = rendered;
+        use cache::TileUpdate;
+        let updates = cache.plan(self.atlas_size, &self.tiles, &scene.draws);
+        let tiles = std::mem::take(&mut self.tiles);
+        for ((mut tile, stats), update) in tiles.into_iter().zip(&mut self.stats.tiles).zip(updates)
+        {
+            stats.rendered = update == TileUpdate::Render;
+            stats.scrolled = matches!(update, TileUpdate::Scroll(_));
+            if let TileUpdate::Scroll(scroll) = update {
+                tile.scroll = Some(scroll);
+            }
+            stats.texels_drawn = match update {
+                TileUpdate::Reuse => 0,
+                _ => tile
+                    .areas()
+                    .iter()
+                    .map(|a| u64::from(a[2]) * u64::from(a[3]))
+                    .sum(),
+            };
+            if update != TileUpdate::Reuse {
+                self.tiles.push(tile);
+            }
         }
-        let mut keep = render.iter();
-        self.tiles.retain(|_| keep.next().copied().unwrap_or(true));
-        self.stats.tiles_rendered = self.tiles.len();
-        self.stats.tiles_reused = render.len() - self.tiles.len();
+        let count = |f: fn(&TileStats) -> bool| self.stats.tiles.iter().filter(|t| f(t)).count();
+        self.stats.tiles_rendered = count(|t| t.rendered);
+        self.stats.tiles_scrolled = count(|t| t.scrolled);
+        self.stats.tiles_reused = self.stats.tiles.len() - self.tiles.len();
+        self.stats.texels_drawn = self.stats.tiles.iter().map(|t| t.texels_drawn).sum();
     }
 }
 
@@ -590,6 +619,8 @@ impl ShadowPlanner {
                 triangles,
                 view_proj: view.view_proj.to_cols_array(),
                 rendered: true,
+                scrolled: false,
+                texels_drawn: u64::from(inner.width) * u64::from(inner.height),
             });
             frame.tiles.push(TileRender {
                 name,
@@ -597,6 +628,7 @@ impl ShadowPlanner {
                 rect: [inner.x, inner.y, inner.width, inner.height],
                 draws,
                 depth_bias,
+                scroll: None,
             });
         }
         frame.stats.atlas_size = atlas_size;
@@ -605,6 +637,7 @@ impl ShadowPlanner {
         frame.stats.scaled_down = plan.scaled_down;
         frame.stats.dropped = plan.dropped.len();
         frame.stats.tiles_rendered = frame.tiles.len();
+        frame.stats.texels_drawn = frame.stats.tiles.iter().map(|t| t.texels_drawn).sum();
         frame
     }
 }

@@ -4,6 +4,7 @@
 //! disturb each other, and in a persistent atlas ([`super::cache`]) the
 //! tiles not rendered this frame keep their contents.
 
+use super::cache::Scroll;
 use crate::cluster_cull::{DrawLists, ViewLists, CLASS_MASKED};
 use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::attachment;
@@ -14,7 +15,7 @@ use glam::Mat4;
 use penumbra_device::ash::vk;
 use penumbra_device::pipeline::GraphicsDesc;
 use penumbra_device::{Gpu, PipelineLayout};
-use penumbra_frame::{Access, Graph, Handle, Image, ImageDesc};
+use penumbra_frame::{Access, BufferDesc, Graph, Handle, Image, ImageDesc};
 use std::sync::Arc;
 
 /// Format of the shadow atlas.
@@ -34,6 +35,20 @@ pub struct TileRender {
     pub draws: Vec<usize>,
     /// Hardware depth bias (constant factor, slope factor); zero for none.
     pub depth_bias: (f32, f32),
+    /// Set by the cache when the persistent atlas holds this view shifted
+    /// by whole texels: the shared part is copied and only the rest drawn.
+    /// `None`: the tile is drawn whole.
+    pub scroll: Option<Scroll>,
+}
+
+impl TileRender {
+    /// The rectangles this frame draws: the whole tile, or a scroll's strips.
+    pub fn areas(&self) -> Vec<[u32; 4]> {
+        match &self.scroll {
+            Some(scroll) => scroll.strips(self.rect),
+            None => vec![self.rect],
+        }
+    }
 }
 
 /// The depth-only shader variant.
@@ -213,6 +228,7 @@ pub fn render_atlas<'a>(
         } => (atlas, false),
         AtlasTarget::Persistent { atlas, fresh: true } => (clear_pass(g, atlas), false),
     };
+    atlas = scroll_passes(g, atlas, &tiles);
     let mut floor_atlas = floors.map(|size| transient(g, "shadow.floor-atlas", size));
     for (i, tile) in tiles.into_iter().enumerate() {
         let lists = device.as_ref().and_then(|d| {
@@ -271,11 +287,13 @@ pub(crate) fn far_depth_attachment(
 
 /// Begins depth-only rendering into `area` of `target` (a declared depth
 /// attachment write of the recording pass), cleared to the far depth, with
-/// the viewport on `area` and the hardware bias (constant, slope) set: the
-/// start of every depth-only pass (the tiles, the G-buffer's floor).
+/// the viewport on `viewport` (which holds `area`), the scissor on `area`
+/// and the hardware bias (constant, slope) set: the start of every
+/// depth-only pass (the tiles or their strips, the G-buffer's floor).
 pub(crate) fn begin_depth_rendering(
     ctx: &penumbra_frame::PassContext<'_>,
     target: Handle<Image>,
+    viewport: vk::Rect2D,
     area: vk::Rect2D,
     (constant, slope): (f32, f32),
 ) -> Result<(), PassesError> {
@@ -283,7 +301,8 @@ pub(crate) fn begin_depth_rendering(
     // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs the
     // calling pass, and the executor's barriers put `target`, a declared write of that pass, in
     // `ctx.layout(target)`; callers pass an `area` inside the image (a tile's rectangle handed
-    // out by the allocator, or the whole image); `depth` outlives the call; every depth-only
+    // out by the allocator or a strip of it, or the whole image); `depth` outlives the call; the
+    // viewport and scissor are set before any draw; every depth-only
     // pipeline has depth bias as dynamic state, set here before any draw; no other rendering is
     // active in the command buffer.
     unsafe {
@@ -294,7 +313,8 @@ pub(crate) fn begin_depth_rendering(
                 .layer_count(1)
                 .depth_attachment(&depth),
         );
-        crate::gbuffer::set_viewport(ctx.device, ctx.cmd, area);
+        crate::gbuffer::set_viewport(ctx.device, ctx.cmd, viewport);
+        ctx.device.cmd_set_scissor(ctx.cmd, 0, &[area]);
         ctx.device.cmd_set_depth_bias(ctx.cmd, constant, 0.0, slope);
     }
     Ok(())
@@ -336,6 +356,99 @@ fn clear_pass(g: &mut Graph<'_>, atlas: Handle<Image>) -> Handle<Image> {
     target
 }
 
+/// Moves the shared part of every scrolling tile to its new place: one pass
+/// saves each part to a transient buffer, a second writes it back where the
+/// tile now wants it (a copy within one image may not overlap itself). The
+/// strips the parts leave are drawn by the tiles' own passes after.
+fn scroll_passes(g: &mut Graph<'_>, atlas: Handle<Image>, tiles: &[TileRender]) -> Handle<Image> {
+    const TEXEL_BYTES: u64 = 4;
+    let copies: Vec<_> = tiles
+        .iter()
+        .filter_map(|t| t.scroll.map(|s| s.copy(t.rect)))
+        .filter(|c| c.extent[0] > 0 && c.extent[1] > 0)
+        .collect();
+    if copies.is_empty() {
+        return atlas;
+    }
+    let mut offsets = Vec::with_capacity(copies.len());
+    let mut size = 0;
+    for c in &copies {
+        offsets.push(size);
+        size += u64::from(c.extent[0]) * u64::from(c.extent[1]) * TEXEL_BYTES;
+    }
+    let region = |c: &super::cache::TexelCopy, at: [u32; 2], offset: u64| vk::BufferImageCopy {
+        buffer_offset: offset,
+        buffer_row_length: 0,
+        buffer_image_height: 0,
+        image_subresource: vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::DEPTH,
+            mip_level: 0,
+            base_array_layer: 0,
+            layer_count: 1,
+        },
+        image_offset: vk::Offset3D {
+            x: at[0] as i32,
+            y: at[1] as i32,
+            z: 0,
+        },
+        image_extent: vk::Extent3D {
+            width: c.extent[0],
+            height: c.extent[1],
+            depth: 1,
+        },
+    };
+    let saves: Vec<_> = copies
+        .iter()
+        .zip(&offsets)
+        .map(|(c, &o)| region(c, c.src, o))
+        .collect();
+    let restores: Vec<_> = copies
+        .iter()
+        .zip(&offsets)
+        .map(|(c, &o)| region(c, c.dst, o))
+        .collect();
+    let buffer = g.create_buffer("shadow.atlas.scrolled", BufferDesc::new(size));
+
+    let mut pass = g.add_pass("shadow.atlas.scroll.save");
+    pass.read(atlas, Access::TransferSrc);
+    let saved = pass.write(buffer, Access::TransferDst);
+    pass.record(move |ctx| {
+        // SAFETY: `ctx.cmd` is recording this pass; the barriers put the atlas, read here as a
+        // transfer source, in `ctx.layout(atlas)` and make the buffer, written here, a transfer
+        // destination; every region lies inside the atlas (a held tile's rectangle) and inside the
+        // buffer (sized to hold them all, at 4-byte offsets); no rendering is active.
+        unsafe {
+            ctx.device.cmd_copy_image_to_buffer(
+                ctx.cmd,
+                ctx.image(atlas)?,
+                ctx.layout(atlas)?,
+                ctx.buffer(saved)?,
+                &saves,
+            );
+        }
+        Ok(())
+    });
+
+    let mut pass = g.add_pass("shadow.atlas.scroll.restore");
+    pass.read(saved, Access::TransferSrc);
+    let target = pass.write(atlas, Access::TransferDst);
+    pass.record(move |ctx| {
+        // SAFETY: as for the save, with the buffer the source and the atlas, in
+        // `ctx.layout(target)`, the destination; each region lies inside its tile's new rectangle.
+        unsafe {
+            ctx.device.cmd_copy_buffer_to_image(
+                ctx.cmd,
+                ctx.buffer(saved)?,
+                ctx.image(target)?,
+                ctx.layout(target)?,
+                &restores,
+            );
+        }
+        Ok(())
+    });
+    target
+}
+
 /// One tile's share of the device-culled draws.
 #[derive(Clone)]
 struct DeviceDraws<'a> {
@@ -367,10 +480,11 @@ fn tile_pass<'a>(
         pass.read(device.records, Access::FragmentStorageRead);
         pass.read(frame.uniforms, Access::VertexUniformBuffer);
     }
-    // Only the real pass cuts masked casters out; the floor draws every
-    // caster with its empty fragment stage.
-    let cut_out = variant == self::variant();
-    let (arena, uniforms, material_sets) = (frame.arena, frame.uniforms, frame.material_sets);
+    let frame_sets = FrameSets {
+        arena: frame.arena,
+        uniforms: frame.uniforms,
+        material_sets: frame.material_sets,
+    };
     let access = if discard {
         Access::DepthAttachmentWrite
     } else {
@@ -381,84 +495,126 @@ fn tile_pass<'a>(
     pass.read(frame.attributes, Access::VertexBuffer);
     pass.read(frame.indices, Access::IndexBuffer);
     pass.record(move |ctx| {
-        let d = ctx.device;
-        let cmd = ctx.cmd;
-        let pipeline = pipelines.get(&variant)?;
-        let [x, y, w, h] = tile.rect;
-        let area = vk::Rect2D {
-            offset: vk::Offset2D {
-                x: x as i32,
-                y: y as i32,
-            },
-            extent: vk::Extent2D {
-                width: w,
-                height: h,
-            },
-        };
-        begin_depth_rendering(ctx, target, area, tile.depth_bias)?;
-        pipeline.bind(d, cmd);
-        pipeline.push_constants(d, cmd, bytemuck::bytes_of(&tile.view_proj));
-        scene.bind_geometry(d, cmd, true);
-        match &lists {
-            // Shadow views keep two lists: opaque and masked casters.
-            Some(device) => {
-                device.lists.draw(ctx, &device.view, 0)?;
-                if cut_out && device.view.lists[CLASS_MASKED].1 > 0 {
-                    let masked = pipelines.get(&masked_variant(true, true))?;
-                    let set = crate::gbuffer::frame_set(
-                        ctx,
-                        arena,
-                        &device.materials.layout,
-                        uniforms,
-                        Some(device.records),
-                    )?;
-                    masked.bind(d, cmd);
-                    masked.bind_sets(d, cmd, &[set, device.materials.textures]);
-                    masked.push_constants(d, cmd, bytemuck::bytes_of(&tile.view_proj));
-                }
-                device.lists.draw(ctx, &device.view, CLASS_MASKED)?;
-            }
-            None => {
-                let is_masked = |draw: &crate::gpu_scene::Draw| {
-                    cut_out && scene.materials[draw.material].alpha_cutoff.is_some()
-                };
-                let draws: Vec<&crate::gpu_scene::Draw> = tile
-                    .draws
-                    .iter()
-                    .filter_map(|&index| scene.draws.get(index))
-                    .collect();
-                for draw in draws.iter().filter(|d| !is_masked(d)) {
-                    scene.draw(d, cmd, draw);
-                }
-                // Then the masked casters, binding each material's
-                // pipeline, texture and constants where it changes.
-                let mut bound = None;
-                for draw in draws.iter().filter(|d| is_masked(d)) {
-                    if bound != Some(draw.material) {
-                        let material = &scene.materials[draw.material];
-                        let texture = material_sets.get(draw.material).copied().flatten();
-                        let masked = pipelines.get(&masked_variant(texture.is_some(), false))?;
-                        masked.bind(d, cmd);
-                        if let Some(texture) = texture {
-                            masked.bind_sets(d, cmd, &[texture]);
-                        }
-                        let push = MaskedPush {
-                            view_proj: tile.view_proj.to_cols_array(),
-                            base_color: material.base_color.to_array(),
-                            alpha_cutoff: material.alpha_cutoff.unwrap_or(0.0),
-                            pad: [0.0; 3],
-                        };
-                        masked.push_constants(d, cmd, bytemuck::bytes_of(&push));
-                        bound = Some(draw.material);
-                    }
-                    scene.draw(d, cmd, draw);
-                }
-            }
+        for area in tile.areas() {
+            begin_depth_rendering(
+                ctx,
+                target,
+                rect2d(tile.rect),
+                rect2d(area),
+                tile.depth_bias,
+            )?;
+            draw_casters(ctx, &tile, &variant, &lists, scene, pipelines, frame_sets)?;
+            // SAFETY: the rendering begun above is still active in `ctx.cmd`, and nothing in
+            // between ended it.
+            unsafe { ctx.device.cmd_end_rendering(ctx.cmd) };
         }
-        // SAFETY: the rendering begun above is still active in `cmd`, and nothing in between ended
-        // it.
-        unsafe { d.cmd_end_rendering(cmd) };
         Ok(())
     });
     target
+}
+
+/// The sets a tile's masked casters bind.
+#[derive(Clone, Copy)]
+struct FrameSets<'a> {
+    arena: &'a std::cell::RefCell<penumbra_device::DescriptorArena>,
+    uniforms: Handle<penumbra_frame::Buffer>,
+    material_sets: &'a [Option<vk::DescriptorSet>],
+}
+
+/// `[x, y, width, height]` as a Vulkan rectangle.
+fn rect2d([x, y, w, h]: [u32; 4]) -> vk::Rect2D {
+    vk::Rect2D {
+        offset: vk::Offset2D {
+            x: x as i32,
+            y: y as i32,
+        },
+        extent: vk::Extent2D {
+            width: w,
+            height: h,
+        },
+    }
+}
+
+/// Draws a tile's casters in the rendering begun by the caller: the
+/// device-culled lists, or each of its draws.
+fn draw_casters(
+    ctx: &penumbra_frame::PassContext<'_>,
+    tile: &TileRender,
+    variant: &ShaderVariant,
+    lists: &Option<DeviceDraws<'_>>,
+    scene: &GpuScene,
+    pipelines: &PipelineSet,
+    sets: FrameSets<'_>,
+) -> Result<(), PassesError> {
+    let FrameSets {
+        arena,
+        uniforms,
+        material_sets,
+    } = sets;
+    // Only the real pass cuts masked casters out; the floor draws every
+    // caster with its empty fragment stage.
+    let cut_out = *variant == self::variant();
+    let d = ctx.device;
+    let cmd = ctx.cmd;
+    let pipeline = pipelines.get(variant)?;
+    pipeline.bind(d, cmd);
+    pipeline.push_constants(d, cmd, bytemuck::bytes_of(&tile.view_proj));
+    scene.bind_geometry(d, cmd, true);
+    match &lists {
+        // Shadow views keep two lists: opaque and masked casters.
+        Some(device) => {
+            device.lists.draw(ctx, &device.view, 0)?;
+            if cut_out && device.view.lists[CLASS_MASKED].1 > 0 {
+                let masked = pipelines.get(&masked_variant(true, true))?;
+                let set = crate::gbuffer::frame_set(
+                    ctx,
+                    arena,
+                    &device.materials.layout,
+                    uniforms,
+                    Some(device.records),
+                )?;
+                masked.bind(d, cmd);
+                masked.bind_sets(d, cmd, &[set, device.materials.textures]);
+                masked.push_constants(d, cmd, bytemuck::bytes_of(&tile.view_proj));
+            }
+            device.lists.draw(ctx, &device.view, CLASS_MASKED)?;
+        }
+        None => {
+            let is_masked = |draw: &crate::gpu_scene::Draw| {
+                cut_out && scene.materials[draw.material].alpha_cutoff.is_some()
+            };
+            let draws: Vec<&crate::gpu_scene::Draw> = tile
+                .draws
+                .iter()
+                .filter_map(|&index| scene.draws.get(index))
+                .collect();
+            for draw in draws.iter().filter(|d| !is_masked(d)) {
+                scene.draw(d, cmd, draw);
+            }
+            // Then the masked casters, binding each material's
+            // pipeline, texture and constants where it changes.
+            let mut bound = None;
+            for draw in draws.iter().filter(|d| is_masked(d)) {
+                if bound != Some(draw.material) {
+                    let material = &scene.materials[draw.material];
+                    let texture = material_sets.get(draw.material).copied().flatten();
+                    let masked = pipelines.get(&masked_variant(texture.is_some(), false))?;
+                    masked.bind(d, cmd);
+                    if let Some(texture) = texture {
+                        masked.bind_sets(d, cmd, &[texture]);
+                    }
+                    let push = MaskedPush {
+                        view_proj: tile.view_proj.to_cols_array(),
+                        base_color: material.base_color.to_array(),
+                        alpha_cutoff: material.alpha_cutoff.unwrap_or(0.0),
+                        pad: [0.0; 3],
+                    };
+                    masked.push_constants(d, cmd, bytemuck::bytes_of(&push));
+                    bound = Some(draw.material);
+                }
+                scene.draw(d, cmd, draw);
+            }
+        }
+    }
+    Ok(())
 }

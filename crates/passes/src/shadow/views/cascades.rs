@@ -292,7 +292,13 @@ fn fit_stable(
     let lo = Vec2::new((kx - h) * texel, (ky - h) * texel);
     let hi = Vec2::new((kx + h) * texel, (ky + h) * texel);
 
-    let depth = ortho_depth_range(-center.z - radius, -center.z + radius, scene_depth);
+    // The sphere's depth span is widened to whole multiples of its radius,
+    // so the depth mapping does not follow every camera move: most moves
+    // then shift the cascade by whole texels and nothing else, which lets a
+    // cached cascade scroll (see `cache`).
+    let snap_down = ((-center.z - radius) / radius).floor() * radius;
+    let snap_up = ((-center.z + radius) / radius).ceil() * radius;
+    let depth = ortho_depth_range(snap_down, snap_up, scene_depth);
     let proj = vulkan::orthographic(lo.x, hi.x, lo.y, hi.y, depth.0, depth.1);
     ShadowView::new(
         *light_view,
