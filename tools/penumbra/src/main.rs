@@ -236,6 +236,16 @@ struct RenderArgs {
     /// Output PNG path.
     #[arg(long, default_value = "penumbra.png")]
     out: PathBuf,
+    /// Move the camera this many meters along its right axis every frame
+    /// (frame 0 at the scene's camera), to time camera motion: with
+    /// `--stats`, what the shadow cache redraws or scrolls.
+    #[arg(
+        long,
+        value_name = "METERS",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    strafe: f32,
     /// Shadow method.
     #[arg(long, value_enum, default_value = "pcss")]
     shadows: ShadowArg,
@@ -326,9 +336,10 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 40] = [
+const RECIPE_CONFLICTS: [&str; 41] = [
     "scene",
     "camera",
+    "strafe",
     "size",
     "frames",
     "shadows",
@@ -554,6 +565,9 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
         return recipe::render(options, path, &args.out, progress);
     }
     let start = std::time::Instant::now();
+    if !args.strafe.is_finite() {
+        bail!("--strafe {}: give a finite distance in meters", args.strafe);
+    }
     check_png_path("--out", &args.out)?;
     if let Some(path) = &args.save_recipe {
         check_folder("--save-recipe", path)?;
@@ -605,7 +619,9 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
         } else {
             &[]
         };
-        let submission = renderer.render(&camera, &settings, captures)?;
+        let mut moved = camera.clone();
+        moved.position += camera.rotation * glam::Vec3::X * (args.strafe * i as f32);
+        let submission = renderer.render(&moved, &settings, captures)?;
         if i == 0 {
             // The spinner lasts until the driver's first-use compiles are done.
             if progress.mode() == progress::Mode::Terminal {
