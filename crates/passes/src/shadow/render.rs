@@ -15,7 +15,7 @@ use glam::Mat4;
 use penumbra_device::ash::vk;
 use penumbra_device::pipeline::GraphicsDesc;
 use penumbra_device::{Gpu, PipelineLayout};
-use penumbra_frame::{Access, BufferDesc, Graph, Handle, Image, ImageDesc};
+use penumbra_frame::{Access, Graph, Handle, Image, ImageDesc};
 use std::sync::Arc;
 
 /// Format of the shadow atlas.
@@ -357,11 +357,12 @@ fn clear_pass(g: &mut Graph<'_>, atlas: Handle<Image>) -> Handle<Image> {
 }
 
 /// Moves the shared part of every scrolling tile to its new place: one pass
-/// saves each part to a transient buffer, a second writes it back where the
-/// tile now wants it (a copy within one image may not overlap itself). The
-/// strips the parts leave are drawn by the tiles' own passes after.
+/// copies each part into a transient image of its own, a second copies it
+/// back where the tile now wants it (a copy within one image may not
+/// overlap itself). The strips the parts leave are drawn by the tiles' own
+/// passes after. Image-to-image copies: lavapipe reads a depth image into a
+/// buffer about ten times slower than it copies between images.
 fn scroll_passes(g: &mut Graph<'_>, atlas: Handle<Image>, tiles: &[TileRender]) -> Handle<Image> {
-    const TEXEL_BYTES: u64 = 4;
     let copies: Vec<_> = tiles
         .iter()
         .filter_map(|t| t.scroll.map(|s| s.copy(t.rect)))
@@ -370,79 +371,89 @@ fn scroll_passes(g: &mut Graph<'_>, atlas: Handle<Image>, tiles: &[TileRender]) 
     if copies.is_empty() {
         return atlas;
     }
-    let mut offsets = Vec::with_capacity(copies.len());
-    let mut size = 0;
-    for c in &copies {
-        offsets.push(size);
-        size += u64::from(c.extent[0]) * u64::from(c.extent[1]) * TEXEL_BYTES;
-    }
-    let region = |c: &super::cache::TexelCopy, at: [u32; 2], offset: u64| vk::BufferImageCopy {
-        buffer_offset: offset,
-        buffer_row_length: 0,
-        buffer_image_height: 0,
-        image_subresource: vk::ImageSubresourceLayers {
+    let scratch: Vec<Handle<Image>> = copies
+        .iter()
+        .map(|c| {
+            g.create_image(
+                "shadow.atlas.scrolled",
+                ImageDesc::d2(ATLAS_FORMAT, c.extent[0], c.extent[1]),
+            )
+        })
+        .collect();
+    let region = |c: &super::cache::TexelCopy, src: [u32; 2], dst: [u32; 2]| {
+        let layers = vk::ImageSubresourceLayers {
             aspect_mask: vk::ImageAspectFlags::DEPTH,
             mip_level: 0,
             base_array_layer: 0,
             layer_count: 1,
-        },
-        image_offset: vk::Offset3D {
-            x: at[0] as i32,
-            y: at[1] as i32,
+        };
+        let offset = |[x, y]: [u32; 2]| vk::Offset3D {
+            x: x as i32,
+            y: y as i32,
             z: 0,
-        },
-        image_extent: vk::Extent3D {
-            width: c.extent[0],
-            height: c.extent[1],
-            depth: 1,
-        },
+        };
+        vk::ImageCopy {
+            src_subresource: layers,
+            src_offset: offset(src),
+            dst_subresource: layers,
+            dst_offset: offset(dst),
+            extent: vk::Extent3D {
+                width: c.extent[0],
+                height: c.extent[1],
+                depth: 1,
+            },
+        }
     };
-    let saves: Vec<_> = copies
-        .iter()
-        .zip(&offsets)
-        .map(|(c, &o)| region(c, c.src, o))
-        .collect();
-    let restores: Vec<_> = copies
-        .iter()
-        .zip(&offsets)
-        .map(|(c, &o)| region(c, c.dst, o))
-        .collect();
-    let buffer = g.create_buffer("shadow.atlas.scrolled", BufferDesc::new(size));
+    let saves: Vec<_> = copies.iter().map(|c| region(c, c.src, [0, 0])).collect();
+    let restores: Vec<_> = copies.iter().map(|c| region(c, [0, 0], c.dst)).collect();
 
     let mut pass = g.add_pass("shadow.atlas.scroll.save");
     pass.read(atlas, Access::TransferSrc);
-    let saved = pass.write(buffer, Access::TransferDst);
+    let saved: Vec<_> = scratch
+        .iter()
+        .map(|&s| pass.write(s, Access::TransferDst))
+        .collect();
+    let into = saved.clone();
     pass.record(move |ctx| {
-        // SAFETY: `ctx.cmd` is recording this pass; the barriers put the atlas, read here as a
-        // transfer source, in `ctx.layout(atlas)` and make the buffer, written here, a transfer
-        // destination; every region lies inside the atlas (a held tile's rectangle) and inside the
-        // buffer (sized to hold them all, at 4-byte offsets); no rendering is active.
-        unsafe {
-            ctx.device.cmd_copy_image_to_buffer(
-                ctx.cmd,
-                ctx.image(atlas)?,
-                ctx.layout(atlas)?,
-                ctx.buffer(saved)?,
-                &saves,
-            );
+        for (part, region) in into.iter().zip(&saves) {
+            // SAFETY: `ctx.cmd` is recording this pass; the barriers put the atlas, read here as
+            // a transfer source, in `ctx.layout(atlas)` and `part`, written here, in
+            // `ctx.layout(part)`; the region lies inside the atlas (a held tile's rectangle) and
+            // fills `part` (created at its extent); both are D32 depth; no rendering is active.
+            unsafe {
+                ctx.device.cmd_copy_image(
+                    ctx.cmd,
+                    ctx.image(atlas)?,
+                    ctx.layout(atlas)?,
+                    ctx.image(*part)?,
+                    ctx.layout(*part)?,
+                    std::slice::from_ref(region),
+                );
+            }
         }
         Ok(())
     });
 
     let mut pass = g.add_pass("shadow.atlas.scroll.restore");
-    pass.read(saved, Access::TransferSrc);
+    for &part in &saved {
+        pass.read(part, Access::TransferSrc);
+    }
     let target = pass.write(atlas, Access::TransferDst);
     pass.record(move |ctx| {
-        // SAFETY: as for the save, with the buffer the source and the atlas, in
-        // `ctx.layout(target)`, the destination; each region lies inside its tile's new rectangle.
-        unsafe {
-            ctx.device.cmd_copy_buffer_to_image(
-                ctx.cmd,
-                ctx.buffer(saved)?,
-                ctx.image(target)?,
-                ctx.layout(target)?,
-                &restores,
-            );
+        for (part, region) in saved.iter().zip(&restores) {
+            // SAFETY: as for the save, with `part` the source and the atlas, in
+            // `ctx.layout(target)`, the destination; the region lies inside its tile's new
+            // rectangle.
+            unsafe {
+                ctx.device.cmd_copy_image(
+                    ctx.cmd,
+                    ctx.image(*part)?,
+                    ctx.layout(*part)?,
+                    ctx.image(target)?,
+                    ctx.layout(target)?,
+                    std::slice::from_ref(region),
+                );
+            }
         }
         Ok(())
     });
