@@ -74,10 +74,22 @@ fn rendered_names(stats: &ShadowStats) -> Vec<&str> {
 /// the nearest cascade whole again.
 #[test]
 fn static_frames_draw_nothing_and_camera_moves_only_scroll_cascades() {
+    camera_moves_only_scroll_cascades(true);
+}
+
+/// The same with casters culled on the CPU: a strip draws the tile's
+/// casters that reach it.
+#[test]
+fn cascades_scroll_on_the_cpu_culling_path_too() {
+    camera_moves_only_scroll_cascades(false);
+}
+
+fn camera_moves_only_scroll_cascades(device_culling: bool) {
     let gpu = validated_gpu();
     let scene = Scene::builtin("street").unwrap();
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
-    let s = settings(256, 144, true);
+    let mut s = settings(256, 144, true);
+    s.device_culling = device_culling;
     // A renderer without the cache follows the same cameras, so the atlas
     // planner's hysteresis (tile sizes) has the same history in both.
     let mut plain = Renderer::new(&gpu, &scene).unwrap();

@@ -541,7 +541,8 @@ pub struct CullSlot {
 pub struct CullPlan {
     /// The camera's lists (view 0); with occlusion culling, its first phase.
     pub camera: ViewLists,
-    /// Each tile's lists, in tile order.
+    /// Each tile area's lists, in tile order (a scrolling tile has one
+    /// per strip drawn).
     pub tiles: Vec<ViewLists>,
     /// With occlusion culling, the camera's second phase (the last view).
     pub occlusion: Option<ViewLists>,

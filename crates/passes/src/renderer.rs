@@ -1248,8 +1248,9 @@ impl Renderer {
             shadow_frame
                 .iter()
                 .flat_map(|f| &f.tiles)
-                .map(|t| CullView {
-                    view_proj: t.view_proj,
+                .flat_map(|t| t.cull_views())
+                .map(|view_proj| CullView {
+                    view_proj,
                     facing: Facing::BothSides,
                     occlusion: false,
                 }),

@@ -49,6 +49,36 @@ impl TileRender {
             None => vec![self.rect],
         }
     }
+
+    /// World to clip space of the texels of `area` (inside [`Self::rect`])
+    /// alone: the view's matrix with the area's part of clip space
+    /// stretched to the whole, so that frustum culling against it keeps
+    /// only what can reach the area.
+    pub fn area_view_proj(&self, area: [u32; 4]) -> Mat4 {
+        let [x, y, w, h] = self.rect;
+        let clip = |start: u32, length: u32, origin: u32, size: u32| {
+            let lo = 2.0 * (start - origin) as f32 / size as f32 - 1.0;
+            let hi = 2.0 * (start + length - origin) as f32 / size as f32 - 1.0;
+            (2.0 / (hi - lo), -(hi + lo) / (hi - lo))
+        };
+        let (sx, tx) = clip(area[0], area[2], x, w);
+        let (sy, ty) = clip(area[1], area[3], y, h);
+        Mat4::from_cols(
+            glam::Vec4::new(sx, 0.0, 0.0, 0.0),
+            glam::Vec4::new(0.0, sy, 0.0, 0.0),
+            glam::Vec4::Z,
+            glam::Vec4::new(tx, ty, 0.0, 1.0),
+        ) * self.view_proj
+    }
+
+    /// One culling frustum per area drawn this frame, in [`Self::areas`]
+    /// order.
+    pub fn cull_views(&self) -> Vec<Mat4> {
+        self.areas()
+            .into_iter()
+            .map(|area| self.area_view_proj(area))
+            .collect()
+    }
 }
 
 /// The depth-only shader variant.
@@ -188,12 +218,13 @@ pub enum AtlasTarget {
 }
 
 /// The device-culled draws of the tiles: the frame's lists, and each
-/// tile's share of them, in tile order.
+/// tile area's share of them, in tile order (a scrolling tile has one per
+/// strip, see [`TileRender::cull_views`]).
 #[derive(Clone)]
 pub struct TileLists<'a> {
     /// The frame's draw lists.
     pub lists: DrawLists,
-    /// One per tile.
+    /// One per area drawn, in tile and [`TileRender::areas`] order.
     pub views: Vec<ViewLists>,
     /// The material table masked casters read.
     pub materials: &'a crate::gbuffer::BindlessMaterials,
@@ -230,15 +261,22 @@ pub fn render_atlas<'a>(
     };
     atlas = scroll_passes(g, atlas, &tiles);
     let mut floor_atlas = floors.map(|size| transient(g, "shadow.floor-atlas", size));
+    let mut next_view = 0;
     for (i, tile) in tiles.into_iter().enumerate() {
-        let lists = device.as_ref().and_then(|d| {
-            d.views.get(i).map(|&view| DeviceDraws {
-                lists: d.lists,
-                view,
-                materials: d.materials,
-                records: d.records,
+        // One share of the device lists per area drawn.
+        let areas = tile.areas().len();
+        let lists: Vec<Option<DeviceDraws<'a>>> = (next_view..next_view + areas)
+            .map(|v| {
+                let d = device.as_ref()?;
+                d.views.get(v).map(|&view| DeviceDraws {
+                    lists: d.lists,
+                    view,
+                    materials: d.materials,
+                    records: d.records,
+                })
             })
-        });
+            .collect();
+        next_view += areas;
         if let Some(floor) = floor_atlas.as_mut() {
             let name = format!("{}.floor", tile.name);
             *floor = tile_pass(
@@ -483,10 +521,10 @@ fn tile_pass<'a>(
     scene: &'a GpuScene,
     pipelines: &'a PipelineSet,
     tile: TileRender,
-    lists: Option<DeviceDraws<'a>>,
+    lists: Vec<Option<DeviceDraws<'a>>>,
 ) -> Handle<Image> {
     let mut pass = g.add_pass(name);
-    if let Some(device) = &lists {
+    if let Some(device) = lists.iter().flatten().next() {
         device.lists.read_in(&mut pass);
         pass.read(device.records, Access::FragmentStorageRead);
         pass.read(frame.uniforms, Access::VertexUniformBuffer);
@@ -506,15 +544,15 @@ fn tile_pass<'a>(
     pass.read(frame.attributes, Access::VertexBuffer);
     pass.read(frame.indices, Access::IndexBuffer);
     pass.record(move |ctx| {
-        for area in tile.areas() {
-            begin_depth_rendering(
-                ctx,
-                target,
-                rect2d(tile.rect),
-                rect2d(area),
-                tile.depth_bias,
-            )?;
-            draw_casters(ctx, &tile, &variant, &lists, scene, pipelines, frame_sets)?;
+        for (area, lists) in tile.areas().into_iter().zip(&lists) {
+            let (viewport, scissor) = (rect2d(tile.rect), rect2d(area));
+            begin_depth_rendering(ctx, target, viewport, scissor, tile.depth_bias)?;
+            let casters = Casters {
+                tile: &tile,
+                area,
+                lists,
+            };
+            draw_casters(ctx, casters, &variant, scene, pipelines, frame_sets)?;
             // SAFETY: the rendering begun above is still active in `ctx.cmd`, and nothing in
             // between ended it.
             unsafe { ctx.device.cmd_end_rendering(ctx.cmd) };
@@ -546,17 +584,27 @@ fn rect2d([x, y, w, h]: [u32; 4]) -> vk::Rect2D {
     }
 }
 
-/// Draws a tile's casters in the rendering begun by the caller: the
-/// device-culled lists, or each of its draws.
+/// The casters of one area of a tile.
+struct Casters<'t, 'a> {
+    tile: &'t TileRender,
+    /// The area drawn, inside the tile's rectangle.
+    area: [u32; 4],
+    /// The area's device-culled lists; `None`: the tile's CPU-culled draws.
+    lists: &'t Option<DeviceDraws<'a>>,
+}
+
+/// Draws the casters of an area of a tile in the rendering begun by the
+/// caller: the device-culled lists, or the tile's draws that can reach the
+/// area.
 fn draw_casters(
     ctx: &penumbra_frame::PassContext<'_>,
-    tile: &TileRender,
+    casters: Casters<'_, '_>,
     variant: &ShaderVariant,
-    lists: &Option<DeviceDraws<'_>>,
     scene: &GpuScene,
     pipelines: &PipelineSet,
     sets: FrameSets<'_>,
 ) -> Result<(), PassesError> {
+    let Casters { tile, area, lists } = casters;
     let FrameSets {
         arena,
         uniforms,
@@ -594,10 +642,15 @@ fn draw_casters(
             let is_masked = |draw: &crate::gpu_scene::Draw| {
                 cut_out && scene.materials[draw.material].alpha_cutoff.is_some()
             };
+            // A strip of a scrolled tile keeps the draws that reach it.
+            let strip = (area != tile.rect).then(|| tile.area_view_proj(area));
             let draws: Vec<&crate::gpu_scene::Draw> = tile
                 .draws
                 .iter()
                 .filter_map(|&index| scene.draws.get(index))
+                .filter(|d| {
+                    strip.is_none_or(|m| super::views::aabb_in_view(&m, d.bounds.min, d.bounds.max))
+                })
                 .collect();
             for draw in draws.iter().filter(|d| !is_masked(d)) {
                 scene.draw(d, cmd, draw);
@@ -628,4 +681,44 @@ fn draw_casters(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{Vec3, Vec4};
+
+    /// The area's matrix maps the area's texels onto the whole of clip
+    /// space, and leaves depth alone: what lies outside the area is outside
+    /// its frustum.
+    #[test]
+    fn an_area_frustum_covers_exactly_its_texels() {
+        let tile = TileRender {
+            name: "t".into(),
+            view_proj: Mat4::from_scale(Vec3::new(0.1, 0.1, 0.01)),
+            rect: [100, 200, 64, 32],
+            draws: vec![],
+            depth_bias: (0.0, 0.0),
+            scroll: None,
+        };
+        assert_eq!(tile.area_view_proj(tile.rect), tile.view_proj);
+        // Texels x 100..103 and y 230..232 of the tile.
+        let area = [100, 230, 3, 2];
+        let m = tile.area_view_proj(area);
+        // The tile's clip x of texel edge 100 + k is 2k/64 - 1 (and y likewise).
+        let texel_edge = |tx: u32, ty: u32| {
+            let cx = 2.0 * (tx - 100) as f32 / 64.0 - 1.0;
+            let cy = 2.0 * (ty - 200) as f32 / 32.0 - 1.0;
+            // The world point the tile's matrix takes there (depth 0.5).
+            tile.view_proj.inverse() * Vec4::new(cx, cy, 0.5, 1.0)
+        };
+        let lo = m * texel_edge(100, 230);
+        let hi = m * texel_edge(103, 232);
+        for (got, want) in [
+            (lo, Vec4::new(-1.0, -1.0, 0.5, 1.0)),
+            (hi, Vec4::new(1.0, 1.0, 0.5, 1.0)),
+        ] {
+            assert!((got - want).abs().max_element() < 1e-5, "{got} != {want}");
+        }
+    }
 }
