@@ -4,6 +4,7 @@
 //! nothing and a camera move only scrolls the cascades that follow it.
 
 use glam::Vec3;
+use penumbra_passes::debug_view::DebugView;
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::shadow::{BiasMode, ShadowFilter, ShadowStats};
 use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
@@ -158,6 +159,76 @@ fn camera_moves_only_scroll_cascades(device_culling: bool) {
     );
     assert_same_display(&jumped, &uncached(&far), "camera jump");
     assert_no_validation_messages(&gpu);
+}
+
+/// Pixels of `a` and `b` that differ by more than one code value.
+fn differing_pixels(a: &FrameCapture, b: &FrameCapture) -> usize {
+    let (a, b) = (a.display.as_ref().unwrap(), b.display.as_ref().unwrap());
+    a.chunks(4)
+        .zip(b.chunks(4))
+        .filter(|(p, q)| p.iter().zip(*q).any(|(x, y)| x.abs_diff(*y) > 1))
+        .count()
+}
+
+/// `forest` (a sun over hundreds of trees, each its own clusters): while
+/// the camera strafes, each scrolling cascade draws its strips with only
+/// the clusters that reach them (culled against the strip's own frustum).
+/// The strips lie at the cascades' far rims, out of view for a while, so
+/// the atlas itself is compared too (its debug view). Every frame matches
+/// one drawn without the cache, on both culling paths, up to single
+/// shadow-map texels: a scrolled texel was rasterized under a translation
+/// that differs from this frame's by float rounding, so a texel whose
+/// centre lies on an edge may flip (one covers a few pixels near the
+/// camera). Culling a strip against the wrong frustum loses casters: 37
+/// atlas pixels at the third step.
+#[test]
+fn scrolled_strips_keep_every_caster_that_reaches_them() {
+    // At most a few flipped texels' worth of pixels per frame: in the
+    // image (a texel covers several pixels there) and in the atlas view.
+    const FLIPPED_IMAGE_PIXELS: usize = 24;
+    const FLIPPED_ATLAS_PIXELS: usize = 8;
+    let scene = Scene::builtin("forest").unwrap();
+    for device_culling in [true, false] {
+        let gpu = validated_gpu();
+        let mut cached = Renderer::new(&gpu, &scene).unwrap();
+        let mut plain = Renderer::new(&gpu, &scene).unwrap();
+        let mut s = settings(192, 128, true);
+        s.shadows.filter = ShadowFilter::Hard;
+        s.device_culling = device_culling;
+        let mut plain_settings = s.clone();
+        plain_settings.shadows.cache_tiles = false;
+        let mut camera = scene.cameras[0].clone();
+        let mut scrolled = 0;
+        for step in 0..4 {
+            camera.position += camera.rotation * Vec3::new(0.5, 0.0, 0.0);
+            let (image, stats) = frame(&mut cached, &camera, &s);
+            let (expected, _) = frame(&mut plain, &camera, &plain_settings);
+            // (A cascade whose depth span crosses a whole radius is drawn
+            // whole: its depth mapping changed.)
+            scrolled += stats.tiles_scrolled;
+            // The strips lie at the cascades' far rims, out of this view
+            // for a while: the atlas itself (its debug view) shows them now.
+            let mut atlas_view = s.clone();
+            atlas_view.debug_view = Some(DebugView::Atlas);
+            let mut plain_atlas_view = plain_settings.clone();
+            plain_atlas_view.debug_view = Some(DebugView::Atlas);
+            let (atlas, _) = frame(&mut cached, &camera, &atlas_view);
+            let (expected_atlas, _) = frame(&mut plain, &camera, &plain_atlas_view);
+            for (what, a, b, limit) in [
+                ("image", &image, &expected, FLIPPED_IMAGE_PIXELS),
+                ("atlas", &atlas, &expected_atlas, FLIPPED_ATLAS_PIXELS),
+            ] {
+                let differing = differing_pixels(a, b);
+                eprintln!("device culling {device_culling}, step {step}, {what}: {differing} pixels differ");
+                assert!(
+                    differing <= limit,
+                    "device culling {device_culling}, step {step}, {what}: {differing} pixels differ"
+                );
+            }
+        }
+        assert!(scrolled > 0, "no cascade scrolled");
+        assert_no_validation_messages(&gpu);
+    }
 }
 
 /// Whatever changes a tile's depth redraws it: the hardware slope bias
