@@ -91,6 +91,9 @@ fn camera_moves_only_scroll_cascades(device_culling: bool) {
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
     let mut s = settings(256, 144, true);
     s.device_culling = device_culling;
+    // Street's cascades are light (under 3,000 triangles): by default they
+    // are drawn whole, which is cheaper on lavapipe than a scroll's copy.
+    s.shadows.scroll_min_triangles = 0;
     // A renderer without the cache follows the same cameras, so the atlas
     // planner's hysteresis (tile sizes) has the same history in both.
     let mut plain = Renderer::new(&gpu, &scene).unwrap();
@@ -194,6 +197,7 @@ fn scrolled_strips_keep_every_caster_that_reaches_them() {
         let mut plain = Renderer::new(&gpu, &scene).unwrap();
         let mut s = settings(192, 128, true);
         s.shadows.filter = ShadowFilter::Hard;
+        s.shadows.scroll_min_triangles = 0;
         s.device_culling = device_culling;
         let mut plain_settings = s.clone();
         plain_settings.shadows.cache_tiles = false;

@@ -1334,7 +1334,11 @@ impl Renderer {
                 shadows.atlas_size,
                 &mut self.slots[slot_index].retired,
             )?;
-            shadows.skip_cached_tiles(&mut self.shadow_atlas.tiles, &self.scene);
+            shadows.skip_cached_tiles(
+                &mut self.shadow_atlas.tiles,
+                &self.scene,
+                settings.shadows.scroll_min_triangles,
+            );
             self.shadow_stats = shadows.stats.clone();
         }
         Ok((shadow_frame, cache_tiles))

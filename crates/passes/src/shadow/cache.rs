@@ -120,6 +120,15 @@ impl Scroll {
     }
 }
 
+/// Caster triangles a tile draws.
+fn triangles(tile: &TileRender, draws: &[Draw]) -> u64 {
+    tile.draws
+        .iter()
+        .filter_map(|&d| draws.get(d))
+        .map(|d| u64::from(d.index_count / 3))
+        .sum()
+}
+
 /// How often the scene's draws have moved, all together: equal epochs
 /// mean no caster moved in between.
 pub fn scene_epoch(draws: &[Draw]) -> u64 {
@@ -197,14 +206,15 @@ impl TileCache {
     /// Decides what each of this frame's `tiles` (in an atlas of
     /// `atlas_size`, drawing the scene's `draws`) needs: reuse where the
     /// atlas already holds exactly that content, a scroll where it holds
-    /// the same view shifted by whole texels and no caster has moved since,
-    /// else a render. Records the drawn tiles as held, forgetting whatever
-    /// they overwrite.
+    /// the same view shifted by whole texels, no caster has moved since and
+    /// the tile draws at least `scroll_min_triangles`, else a render.
+    /// Records the drawn tiles as held, forgetting whatever they overwrite.
     pub fn plan(
         &mut self,
         atlas_size: u32,
         tiles: &[TileRender],
         draws: &[Draw],
+        scroll_min_triangles: u64,
     ) -> Vec<TileUpdate> {
         if atlas_size != self.atlas_size {
             self.held.clear();
@@ -223,7 +233,16 @@ impl TileCache {
             .collect();
         // Every source is what the atlas held when the frame began: the
         // copies run before any tile is drawn.
-        let updates: Vec<TileUpdate> = wanted.iter().map(|w| self.update_of(w)).collect();
+        let updates: Vec<TileUpdate> = wanted
+            .iter()
+            .zip(tiles)
+            .map(|(w, t)| match self.update_of(w) {
+                TileUpdate::Scroll(_) if triangles(t, draws) < scroll_min_triangles => {
+                    TileUpdate::Render
+                }
+                update => update,
+            })
+            .collect();
         for (w, _) in wanted
             .iter()
             .zip(&updates)
@@ -404,30 +423,30 @@ mod tests {
         let a = tile([0, 0, 64, 64], 0.0);
         let b = tile([64, 0, 64, 64], 1.0);
         assert_eq!(
-            cache.plan(128, &[a.clone(), b.clone()], &[]),
+            cache.plan(128, &[a.clone(), b.clone()], &[], 0),
             [Render, Render]
         );
         assert_eq!(
-            cache.plan(128, &[a.clone(), b.clone()], &[]),
+            cache.plan(128, &[a.clone(), b.clone()], &[], 0),
             [Reuse, Reuse]
         );
         // b's light moved: only b renders.
         let moved = tile([64, 0, 64, 64], 2.0);
         assert_eq!(
-            cache.plan(128, &[a.clone(), moved.clone()], &[]),
+            cache.plan(128, &[a.clone(), moved.clone()], &[], 0),
             [Reuse, Render]
         );
         // Other casters, other bias: new content.
         let mut fewer = a.clone();
         fewer.draws.pop();
         assert_eq!(
-            cache.plan(128, &[fewer, moved.clone()], &[]),
+            cache.plan(128, &[fewer, moved.clone()], &[], 0),
             [Render, Reuse]
         );
         let mut biased = a.clone();
         biased.depth_bias = (2.0, 1.5);
         assert_eq!(
-            cache.plan(128, &[biased, moved.clone()], &[]),
+            cache.plan(128, &[biased, moved.clone()], &[], 0),
             [Render, Reuse]
         );
     }
@@ -439,14 +458,14 @@ mod tests {
         let mut b = tile([64, 0, 64, 64], 1.0);
         b.draws = vec![2];
         let mut draws = vec![draw(); 3];
-        cache.plan(128, &[a.clone(), b.clone()], &draws);
+        cache.plan(128, &[a.clone(), b.clone()], &draws, 0);
         draws[1].version += 1;
         assert_eq!(
-            cache.plan(128, &[a.clone(), b.clone()], &draws),
+            cache.plan(128, &[a.clone(), b.clone()], &draws, 0),
             [Render, Reuse]
         );
         draws[2].version += 1;
-        assert_eq!(cache.plan(128, &[a, b], &draws), [Reuse, Render]);
+        assert_eq!(cache.plan(128, &[a, b], &draws, 0), [Reuse, Render]);
     }
 
     #[test]
@@ -454,20 +473,23 @@ mod tests {
         let mut cache = TileCache::default();
         let a = tile([0, 0, 64, 64], 0.0);
         let b = tile([64, 0, 64, 64], 1.0);
-        cache.plan(128, &[a.clone(), b.clone()], &[]);
+        cache.plan(128, &[a.clone(), b.clone()], &[], 0);
         // Another view takes part of a's rectangle: a is gone from the atlas.
         let c = tile([32, 32, 64, 64], 3.0);
-        assert_eq!(cache.plan(128, &[c], &[]), [Render]);
+        assert_eq!(cache.plan(128, &[c], &[], 0), [Render]);
         assert_eq!(
-            cache.plan(128, &[a.clone(), b.clone()], &[]),
+            cache.plan(128, &[a.clone(), b.clone()], &[], 0),
             [Render, Render]
         );
         // The same tile in a new place, or in an atlas of another size, renders.
         let a_moved = tile([0, 64, 64, 64], 0.0);
-        assert_eq!(cache.plan(128, &[a_moved, b.clone()], &[]), [Render, Reuse]);
-        assert_eq!(cache.plan(256, std::slice::from_ref(&b), &[]), [Render]);
+        assert_eq!(
+            cache.plan(128, &[a_moved, b.clone()], &[], 0),
+            [Render, Reuse]
+        );
+        assert_eq!(cache.plan(256, std::slice::from_ref(&b), &[], 0), [Render]);
         cache.clear();
-        assert_eq!(cache.plan(256, &[b], &[]), [Render]);
+        assert_eq!(cache.plan(256, &[b], &[], 0), [Render]);
     }
 
     #[test]
@@ -476,7 +498,10 @@ mod tests {
         let rect = [64, 0, 64, 32];
         let texel = (2.0 / 64.0, 2.0 / 32.0);
         let held = cascade(rect, 0.0, 0.0);
-        assert_eq!(cache.plan(128, std::slice::from_ref(&held), &[]), [Render]);
+        assert_eq!(
+            cache.plan(128, std::slice::from_ref(&held), &[], 0),
+            [Render]
+        );
         // 3 texels right, 2 up: the held texel (u, v) is now (u + 3, v - 2).
         let moved = held.clone().translated(3.0 * texel.0, -2.0 * texel.1);
         let scroll = Scroll {
@@ -484,12 +509,12 @@ mod tests {
             shift: [3, -2],
         };
         assert_eq!(
-            cache.plan(128, std::slice::from_ref(&moved), &[]),
+            cache.plan(128, std::slice::from_ref(&moved), &[], 0),
             [TileUpdate::Scroll(scroll)]
         );
         // Scrolled back: the scrolled content is what is held now.
         assert_eq!(
-            cache.plan(128, std::slice::from_ref(&held), &[]),
+            cache.plan(128, std::slice::from_ref(&held), &[], 0),
             [TileUpdate::Scroll(Scroll {
                 from: rect,
                 shift: [-3, 2],
@@ -499,13 +524,13 @@ mod tests {
         let draws = [draw()];
         let half = held.clone().translated(0.5 * texel.0, 0.0);
         assert_eq!(
-            cache.plan(128, std::slice::from_ref(&half), &draws),
+            cache.plan(128, std::slice::from_ref(&half), &draws, 0),
             [Render]
         );
         let mut scaled = held.clone();
         scaled.view_proj.x_axis.x *= 1.01;
         assert_eq!(
-            cache.plan(128, std::slice::from_ref(&scaled), &draws),
+            cache.plan(128, std::slice::from_ref(&scaled), &draws, 0),
             [Render]
         );
         let mut moved_caster = draws;
@@ -514,7 +539,8 @@ mod tests {
             cache.plan(
                 128,
                 std::slice::from_ref(&scaled.translated(texel.0, 0.0)),
-                &moved_caster
+                &moved_caster,
+                0
             ),
             [Render]
         );
@@ -527,6 +553,25 @@ mod tests {
             ),
             None
         );
+    }
+
+    #[test]
+    fn light_tiles_are_drawn_whole_rather_than_scrolled() {
+        let mut cache = TileCache::default();
+        let held = cascade([0, 0, 64, 64], 0.0, 0.0);
+        let draws = [draw(); 2];
+        cache.plan(128, std::slice::from_ref(&held), &draws, 2);
+        let moved = held.translated(2.0 / 64.0, 0.0);
+        // One triangle per draw, two draws: under 3 it is drawn whole.
+        assert_eq!(
+            cache.plan(128, std::slice::from_ref(&moved), &draws, 3),
+            [Render]
+        );
+        let back = moved.translated(-2.0 / 64.0, 0.0);
+        assert!(matches!(
+            cache.plan(128, std::slice::from_ref(&back), &draws, 2)[0],
+            TileUpdate::Scroll(_)
+        ));
     }
 
     #[test]

@@ -144,10 +144,22 @@ pub struct ShadowFrame {
 impl ShadowFrame {
     /// Keeps only the tiles that `cache` says must be drawn into the
     /// persistent atlas this frame (for `scene` as it is now), marking
-    /// those that scroll; the stats say which were reused or scrolled.
-    pub fn skip_cached_tiles(&mut self, cache: &mut cache::TileCache, scene: &GpuScene) {
+    /// those that scroll (tiles of at least `scroll_min_triangles`, see
+    /// [`ShadowSettings::scroll_min_triangles`]); the stats say which were
+    /// reused or scrolled.
+    pub fn skip_cached_tiles(
+        &mut self,
+        cache: &mut cache::TileCache,
+        scene: &GpuScene,
+        scroll_min_triangles: u64,
+    ) {
         use cache::TileUpdate;
-        let updates = cache.plan(self.atlas_size, &self.tiles, &scene.draws);
+        let updates = cache.plan(
+            self.atlas_size,
+            &self.tiles,
+            &scene.draws,
+            scroll_min_triangles,
+        );
         let tiles = std::mem::take(&mut self.tiles);
         for ((mut tile, stats), update) in tiles.into_iter().zip(&mut self.stats.tiles).zip(updates)
         {

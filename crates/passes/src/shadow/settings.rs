@@ -310,10 +310,23 @@ pub struct ShadowSettings {
     /// frame (the benchmark's way of timing them; floors imply it).
     #[serde(default = "cache_tiles_default")]
     pub cache_tiles: bool,
+    /// A cached tile that moved by whole texels scrolls (its held texels
+    /// are copied, only the exposed strips drawn) when it draws at least
+    /// this many caster triangles; lighter tiles are drawn whole, which is
+    /// cheaper there. 0 scrolls every such tile. The default is lavapipe's
+    /// break-even: a 2048² cascade is copied in about 35 ms, drawn in
+    /// 25–38 ms with 800–2,750 triangles (`street`) and 290 ms with 45,000
+    /// (`forest`). On a GPU, where copies are cheap, a lower value pays.
+    #[serde(default = "scroll_min_triangles_default")]
+    pub scroll_min_triangles: u64,
 }
 
 fn cache_tiles_default() -> bool {
     true
+}
+
+fn scroll_min_triangles_default() -> u64 {
+    10_000
 }
 
 impl Default for ShadowSettings {
@@ -329,6 +342,7 @@ impl Default for ShadowSettings {
             cascades: CascadeSettings::default(),
             bias: BiasSettings::default(),
             cache_tiles: true,
+            scroll_min_triangles: scroll_min_triangles_default(),
         }
     }
 }
