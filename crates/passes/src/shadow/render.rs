@@ -340,9 +340,8 @@ pub(crate) fn begin_depth_rendering(
     // calling pass, and the executor's barriers put `target`, a declared write of that pass, in
     // `ctx.layout(target)`; callers pass an `area` inside the image (a tile's rectangle handed
     // out by the allocator or a strip of it, or the whole image); `depth` outlives the call; the
-    // viewport and scissor are set before any draw; every depth-only
-    // pipeline has depth bias as dynamic state, set here before any draw; no other rendering is
-    // active in the command buffer.
+    // viewport and scissor are set before any draw; every depth-only pipeline has depth bias as
+    // dynamic state, set here before any draw; no other rendering is active in the command buffer.
     unsafe {
         ctx.device.cmd_begin_rendering(
             ctx.cmd,
