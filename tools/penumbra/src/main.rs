@@ -304,6 +304,12 @@ struct RenderArgs {
     /// the baseline the cache is measured against).
     #[arg(long)]
     no_shadow_cache: bool,
+    /// Cached tiles that moved by whole texels (cascades following the
+    /// camera) scroll, copying what the atlas holds and drawing only the
+    /// exposed strips, when they draw at least this many caster triangles;
+    /// lighter ones are drawn whole. 0 scrolls every one.
+    #[arg(long, value_name = "TRIANGLES", default_value_t = penumbra_passes::shadow::ShadowSettings::default().scroll_min_triangles)]
+    scroll_min_triangles: u64,
     #[command(flatten)]
     ao: AoArgs,
     /// Exposure (radiance multiplier before the tone curve).
@@ -336,7 +342,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 41] = [
+const RECIPE_CONFLICTS: [&str; 42] = [
     "scene",
     "camera",
     "strafe",
@@ -358,6 +364,7 @@ const RECIPE_CONFLICTS: [&str; 41] = [
     "no_occlusion_culling",
     "measure_floors",
     "no_shadow_cache",
+    "scroll_min_triangles",
     "ao",
     "ao_samples",
     "ao_slices",
@@ -545,6 +552,7 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
     };
     s.atlas_size = args.atlas_size;
     s.cache_tiles = !args.no_shadow_cache;
+    s.scroll_min_triangles = args.scroll_min_triangles;
     s
 }
 
