@@ -66,13 +66,30 @@ fn rendered_names(stats: &ShadowStats) -> Vec<&str> {
         .collect()
 }
 
+/// A horizontal unit vector across the scene's sun: moving along it moves
+/// the camera's slices across the cascades (moving along the light does
+/// not move them in the light's view).
+fn sun_across(scene: &Scene) -> Vec3 {
+    use penumbra_passes::scene::LightKind;
+    let sun = scene
+        .lights
+        .iter()
+        .find_map(|l| match l.kind {
+            LightKind::Directional { direction } => Some(direction),
+            _ => None,
+        })
+        .expect("a sun");
+    sun.cross(Vec3::Y).normalize()
+}
+
 /// `street` has 20 spot lamps and a sun with 4 cascades: frame 1 draws all
-/// 24 tiles, a second frame from the same camera draws none, and camera
-/// steps down the street and a turn draw no whole tile: the cascades that
-/// follow the camera scroll (their held texels are copied to where they
-/// now belong and only the exposed strips are drawn), and every frame
-/// looks as one drawn without the cache. A jump across the scene draws
-/// the nearest cascade whole again.
+/// 24 tiles, a second frame from the same camera draws none, camera steps
+/// down the street and a turn draw nothing either (the cascades keep their
+/// views while their slices stay inside), and steps across the sun draw no
+/// whole tile: the cascades fitted again scroll (their held texels are
+/// copied to where they now belong and only the exposed strips are drawn).
+/// Every frame looks as one drawn without the cache. A jump across the
+/// scene draws the nearest cascade whole again.
 #[test]
 fn static_frames_draw_nothing_and_camera_moves_only_scroll_cascades() {
     camera_moves_only_scroll_cascades(true);
@@ -122,15 +139,29 @@ fn camera_moves_only_scroll_cascades(device_culling: bool) {
     );
     assert_same_display(&still, &uncached(&camera), "static camera");
 
+    // Steps down the street and a turn: the cascades keep their views (the
+    // slices stay inside them), so nothing is drawn at all.
     let mut moved = camera.clone();
-    let mut scrolled = 0;
     for step in 0..4 {
         moved.position += Vec3::new(0.1, 0.0, 0.5);
         if step == 3 {
-            // A turn: stable cascades are fitted to a rotation-invariant
-            // sphere, so they shift but keep their scale.
             moved.rotation = glam::Quat::from_rotation_y(0.05) * moved.rotation;
         }
+        let (stepped, stats) = frame(&mut renderer, &moved, &s);
+        assert_eq!(
+            stats.tiles_reused,
+            views,
+            "step {step} drew {:?}",
+            rendered_names(&stats)
+        );
+        assert_same_display(&stepped, &uncached(&moved), &format!("camera step {step}"));
+    }
+    // Steps across the sun's direction: the slices leave their views, which
+    // are fitted again, a whole number of texels away, and scroll.
+    let across = sun_across(&scene);
+    let mut scrolled = 0;
+    for step in 0..6 {
+        moved.position += across * 2.0;
         let (stepped, stats) = frame(&mut renderer, &moved, &s);
         assert_eq!(
             stats.tiles_rendered,
@@ -142,12 +173,12 @@ fn camera_moves_only_scroll_cascades(device_culling: bool) {
         assert!(scrolling.iter().all(|t| t.name.contains("cascade")));
         let drawn: u64 = scrolling.iter().map(|t| t.texels_drawn).sum();
         assert!(
-            drawn * 4 < cascade_texels,
+            drawn * 2 < cascade_texels,
             "step {step}: {drawn} of {cascade_texels} cascade texels drawn"
         );
         assert_eq!(stats.tiles_reused, views - scrolling.len());
         scrolled += scrolling.len();
-        assert_same_display(&stepped, &uncached(&moved), &format!("camera step {step}"));
+        assert_same_display(&stepped, &uncached(&moved), &format!("step across {step}"));
     }
     assert!(scrolled > 0, "no cascade scrolled");
 
@@ -174,7 +205,8 @@ fn differing_pixels(a: &FrameCapture, b: &FrameCapture) -> usize {
 }
 
 /// `forest` (a sun over hundreds of trees, each its own clusters): while
-/// the camera strafes, each scrolling cascade draws its strips with only
+/// the camera steps across the sun (4 m a step, so that the slices leave
+/// their kept views), each scrolling cascade draws its strips with only
 /// the clusters that reach them (culled against the strip's own frustum).
 /// The strips lie at the cascades' far rims, out of view for a while, so
 /// the atlas itself is compared too (its debug view). Every frame matches
@@ -182,8 +214,8 @@ fn differing_pixels(a: &FrameCapture, b: &FrameCapture) -> usize {
 /// shadow-map texels: a scrolled texel was rasterized under a translation
 /// that differs from this frame's by float rounding, so a texel whose
 /// centre lies on an edge may flip (one covers a few pixels near the
-/// camera). Culling a strip against the wrong frustum loses casters: 37
-/// atlas pixels at the third step.
+/// camera). Culling a strip against the wrong frustum loses casters: 62
+/// atlas pixels at the second step.
 #[test]
 fn scrolled_strips_keep_every_caster_that_reaches_them() {
     // At most a few flipped texels' worth of pixels per frame: in the
@@ -203,8 +235,9 @@ fn scrolled_strips_keep_every_caster_that_reaches_them() {
         plain_settings.shadows.cache_tiles = false;
         let mut camera = scene.cameras[0].clone();
         let mut scrolled = 0;
+        let across = sun_across(&scene);
         for step in 0..4 {
-            camera.position += camera.rotation * Vec3::new(0.5, 0.0, 0.0);
+            camera.position += across * 4.0;
             let (image, stats) = frame(&mut cached, &camera, &s);
             let (expected, _) = frame(&mut plain, &camera, &plain_settings);
             // (A cascade whose depth span crosses a whole radius is drawn

@@ -13,13 +13,15 @@
 //! and rectangle match what the atlas holds. Spot and point light tiles stay
 //! until their light changes or the planner resizes or moves them.
 //!
-//! Cascades follow the camera, but a stable cascade moves by whole texels
-//! over a depth mapping fixed by the scene: when nothing in the scene has
-//! moved, what the atlas holds is this frame's cascade shifted. Such a tile
-//! *scrolls* ([`Scroll`], clipmap-style): the part both share is copied to
-//! its new place and only the exposed strips are drawn. So a camera-only
-//! move draws no whole tile. A new atlas size, a reset or a failed frame
-//! forgets everything.
+//! Cascades follow the camera. A stable cascade keeps its view while its
+//! slice stays inside it (the planner's `keep_cascade`), so most camera
+//! moves change nothing. When it is fitted again it has moved by whole
+//! texels over a depth mapping that rarely changes: when nothing in the
+//! scene has moved, what the atlas holds is this frame's cascade shifted.
+//! Such a tile *scrolls* ([`Scroll`], clipmap-style): the part both share
+//! is copied to its new place and only the exposed strips are drawn, where
+//! the tile is heavy enough for that to pay. A new atlas size, a reset or a
+//! failed frame forgets everything.
 
 use super::render::{AtlasTarget, TileRender, ATLAS_FORMAT};
 use crate::gpu_scene::Draw;

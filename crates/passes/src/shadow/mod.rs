@@ -197,6 +197,42 @@ pub struct ShadowPlanner {
     /// The visible surfaces' (nearest, farthest) view distance from a recent
     /// frame's depth reduction, used when cascades fit the depth range.
     pub visible_range: Option<(f32, f32)>,
+    /// Each stable cascade's view, by (light, cascade), kept while it
+    /// still covers its slice ([`keep_cascade`]).
+    kept_cascades: Vec<((usize, usize), ShadowView)>,
+}
+
+/// The view a stable cascade keeps from earlier frames: `kept` while it
+/// still covers the slice's `corners` with `margin` texels (plus half a
+/// texel of snapping) to spare and matches the `fresh` fit's light basis,
+/// texel size and resolution; else the fresh fit.
+///
+/// A fresh fit follows the camera by whole texels, which changes the view
+/// and so redraws (or scrolls) the tile every frame the camera moves; a
+/// kept view draws nothing until the slice leaves it. Its texels are the
+/// fresh fit's, only their phase differs, so the shadow is as sharp and as
+/// stable.
+fn keep_cascade(
+    kept: &ShadowView,
+    fresh: ShadowView,
+    corners: &[Vec3; 8],
+    margin: f32,
+) -> ShadowView {
+    let same_fit = kept.kind == ProjectionKind::Orthographic
+        && fresh.kind == ProjectionKind::Orthographic
+        && kept.view == fresh.view
+        && kept.resolution == fresh.resolution
+        && kept.texel_scale.to_bits() == fresh.texel_scale.to_bits();
+    let limit = 1.0 - 2.0 * (margin + 0.5) / fresh.resolution.max(1) as f32;
+    let covers = corners.iter().all(|&p| {
+        let clip = kept.view_proj * p.extend(1.0);
+        clip.x.abs() <= limit && clip.y.abs() <= limit
+    });
+    if same_fit && covers {
+        *kept
+    } else {
+        fresh
+    }
 }
 
 /// A planned view before it is fitted to its tile.
@@ -260,6 +296,7 @@ impl ShadowPlanner {
             budget,
             min_tile,
             visible_range: None,
+            kept_cascades: Vec::new(),
         })
     }
 
@@ -459,7 +496,7 @@ impl ShadowPlanner {
                         let Some(tile) = plan.tile(key(light, c)) else {
                             break;
                         };
-                        let view = if tile.inner().width == params.resolution {
+                        let mut view = if tile.inner().width == params.resolution {
                             cascade.view
                         } else {
                             let mut p = params;
@@ -468,6 +505,27 @@ impl ShadowPlanner {
                                 [c]
                                 .view
                         };
+                        if params.fit == views::FitMode::Stable {
+                            let fit_near = match c {
+                                0 => cascade.split_near,
+                                _ => cascades[c - 1].blend_start.min(cascade.split_near),
+                            };
+                            let corners = views::camera_frustum_corners(
+                                &cam.view,
+                                yfov,
+                                aspect,
+                                fit_near,
+                                cascade.split_far,
+                            );
+                            let id = (light, c);
+                            match self.kept_cascades.iter_mut().find(|(k, _)| *k == id) {
+                                Some((_, kept)) => {
+                                    view = keep_cascade(kept, view, &corners, params.margin_texels);
+                                    *kept = view;
+                                }
+                                None => self.kept_cascades.push((id, view)),
+                            }
+                        }
                         splits[c] = cascade.split_far;
                         blends[c] = cascade.blend_start;
                         placed.push((format!("shadow.light{light}.cascade{c}"), light, view, tile));
@@ -729,4 +787,55 @@ fn influence_pixels(
     }
     let angular_radius = (radius / distance).asin();
     (2.0 * angular_radius.tan() * pixels_per_tangent).min(screen)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use views::{camera_frustum_corners, cascade_views, CascadeCamera, CascadeParams};
+
+    fn camera(position: Vec3) -> CascadeCamera {
+        CascadeCamera {
+            view: glam::camera::rh::view::look_to_mat4(position, Vec3::NEG_Z, Vec3::Y),
+            yfov: 1.0,
+            aspect: 16.0 / 9.0,
+            near: 0.1,
+            far: 60.0,
+        }
+    }
+
+    /// The first cascade of `camera` and its slice's corners.
+    fn first_cascade(camera: &CascadeCamera, resolution: u32) -> (ShadowView, [Vec3; 8]) {
+        let params = CascadeParams {
+            resolution,
+            ..CascadeParams::default()
+        };
+        let sun = Vec3::new(0.3, -1.0, 0.2);
+        let (min, max) = (Vec3::splat(-100.0), Vec3::splat(100.0));
+        let c = cascade_views(camera, sun, min, max, &params)[0];
+        let corners = camera_frustum_corners(
+            &camera.view,
+            camera.yfov,
+            camera.aspect,
+            c.split_near,
+            c.split_far,
+        );
+        (c.view, corners)
+    }
+
+    /// A kept cascade stays while its slice fits inside it; the fresh fit
+    /// takes over once the slice leaves, or when the texel size changes.
+    #[test]
+    fn a_cascade_keeps_its_view_while_the_slice_fits() {
+        let (kept, _) = first_cascade(&camera(Vec3::ZERO), 1024);
+        let (fresh, corners) = first_cascade(&camera(Vec3::new(0.3, 0.0, -0.2)), 1024);
+        assert_ne!(fresh.view_proj, kept.view_proj, "the fresh fit moved");
+        assert_eq!(keep_cascade(&kept, fresh, &corners, 2.0), kept);
+
+        let (fresh, corners) = first_cascade(&camera(Vec3::new(40.0, 0.0, 0.0)), 1024);
+        assert_eq!(keep_cascade(&kept, fresh, &corners, 2.0), fresh);
+
+        let (fresh, corners) = first_cascade(&camera(Vec3::ZERO), 512);
+        assert_eq!(keep_cascade(&kept, fresh, &corners, 2.0), fresh);
+    }
 }
