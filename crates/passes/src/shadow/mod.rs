@@ -204,8 +204,9 @@ pub struct ShadowPlanner {
 
 /// The view a stable cascade keeps from earlier frames: `kept` while it
 /// still covers the slice's `corners` with `margin` texels (plus half a
-/// texel of snapping) to spare and matches the `fresh` fit's light basis,
-/// texel size and resolution; else the fresh fit.
+/// texel of snapping) to spare, its depth range still holds the scene's
+/// `scene` corners (the bounds grow when meshes move), and it matches the
+/// `fresh` fit's light basis, texel size and resolution; else the fresh fit.
 ///
 /// A fresh fit follows the camera by whole texels, which changes the view
 /// and so redraws (or scrolls) the tile every frame the camera moves; a
@@ -216,6 +217,7 @@ fn keep_cascade(
     kept: &ShadowView,
     fresh: ShadowView,
     corners: &[Vec3; 8],
+    scene: &[Vec3; 8],
     margin: f32,
 ) -> ShadowView {
     let same_fit = kept.kind == ProjectionKind::Orthographic
@@ -228,7 +230,11 @@ fn keep_cascade(
         let clip = kept.view_proj * p.extend(1.0);
         clip.x.abs() <= limit && clip.y.abs() <= limit
     });
-    if same_fit && covers {
+    let holds_scene = scene.iter().all(|&p| {
+        let depth = views::light_depth(&kept.view, p);
+        (kept.near..=kept.far).contains(&depth)
+    });
+    if same_fit && covers && holds_scene {
         *kept
     } else {
         fresh
@@ -520,7 +526,15 @@ impl ShadowPlanner {
                             let id = (light, c);
                             match self.kept_cascades.iter_mut().find(|(k, _)| *k == id) {
                                 Some((_, kept)) => {
-                                    view = keep_cascade(kept, view, &corners, params.margin_texels);
+                                    let bounds =
+                                        views::box_corners(scene.bounds.min, scene.bounds.max);
+                                    view = keep_cascade(
+                                        kept,
+                                        view,
+                                        &corners,
+                                        &bounds,
+                                        params.margin_texels,
+                                    );
                                     *kept = view;
                                 }
                                 None => self.kept_cascades.push((id, view)),
@@ -830,12 +844,16 @@ mod tests {
         let (kept, _) = first_cascade(&camera(Vec3::ZERO), 1024);
         let (fresh, corners) = first_cascade(&camera(Vec3::new(0.3, 0.0, -0.2)), 1024);
         assert_ne!(fresh.view_proj, kept.view_proj, "the fresh fit moved");
-        assert_eq!(keep_cascade(&kept, fresh, &corners, 2.0), kept);
+        let scene = views::box_corners(Vec3::splat(-100.0), Vec3::splat(100.0));
+        assert_eq!(keep_cascade(&kept, fresh, &corners, &scene, 2.0), kept);
+        // A scene grown past the kept depth range: fitted again.
+        let grown = views::box_corners(Vec3::splat(-100.0), Vec3::splat(300.0));
+        assert_eq!(keep_cascade(&kept, fresh, &corners, &grown, 2.0), fresh);
 
         let (fresh, corners) = first_cascade(&camera(Vec3::new(40.0, 0.0, 0.0)), 1024);
-        assert_eq!(keep_cascade(&kept, fresh, &corners, 2.0), fresh);
+        assert_eq!(keep_cascade(&kept, fresh, &corners, &scene, 2.0), fresh);
 
         let (fresh, corners) = first_cascade(&camera(Vec3::ZERO), 512);
-        assert_eq!(keep_cascade(&kept, fresh, &corners, 2.0), fresh);
+        assert_eq!(keep_cascade(&kept, fresh, &corners, &scene, 2.0), fresh);
     }
 }

@@ -209,7 +209,7 @@ pub fn camera_frustum_corners(
 }
 
 /// Light-space depth (distance along the light direction) of `p`.
-pub(super) fn light_depth(light_view: &Mat4, p: Vec3) -> f32 {
+pub(crate) fn light_depth(light_view: &Mat4, p: Vec3) -> f32 {
     -light_view.transform_point3(p).z
 }
 

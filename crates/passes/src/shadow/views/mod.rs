@@ -226,7 +226,7 @@ fn valid_box(min: Vec3, max: Vec3) -> bool {
 }
 
 /// The eight corners of a box; bit 0/1/2 of the index picks max for x/y/z.
-fn box_corners(min: Vec3, max: Vec3) -> [Vec3; 8] {
+pub(crate) fn box_corners(min: Vec3, max: Vec3) -> [Vec3; 8] {
     std::array::from_fn(|i| {
         Vec3::new(
             if i & 1 != 0 { max.x } else { min.x },
