@@ -117,7 +117,7 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
 
 /// The CPU path's layout for masked casters: set 0 the material's texture
 /// (the G-buffer's texture sets bind here), and the view-projection,
-/// factor and cutoff as push constants ([`MaskedPush`]).
+/// factor and cutoff as push constants (`MaskedPush`).
 pub fn masked_layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     let texture = [crate::pipelines::binding(
         0,
