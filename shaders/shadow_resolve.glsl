@@ -20,6 +20,8 @@
 //   LIGHT_LISTS  1: only the lights in the pixel's tiled light list are
 //                looked up (light_lists.glsl); the others cannot reach it
 //                and read 1
+//   CONTACT_STEPS samples of the screen-space contact-shadow march toward
+//                each light (0: none; see contact_visibility)
 //   OUTPUT_DIRECT 1: no mask; each pixel sums its lights' irradiance times
 //                their visibility (lighting.glsl's direct term without the
 //                albedo) into one RGBA16F image, looking up only the lights
@@ -76,6 +78,8 @@ layout(push_constant) uniform Push {
     uint layer_count;
     float atlas_size;
     float filter_radius; // texels, for poisson / jittered / adaptive
+    float contact_length; // meters, the contact-shadow march
+    float contact_thickness; // meters, how thick visible surfaces are assumed
 } pc;
 
 #define BIAS_CONSTANT 0
@@ -109,6 +113,9 @@ layout(push_constant) uniform Push {
 #endif
 #ifndef FLOOR
 #define FLOOR 0
+#endif
+#ifndef CONTACT_STEPS
+#define CONTACT_STEPS 0
 #endif
 // Widest PCSS kernel, in texels: bounds the cost and keeps taps in the tile
 // (set from shadow/resolve.rs, which widens cube faces by it).
@@ -477,6 +484,60 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     return vis;
 }
 
+// Screen-space contact shadow: visibility of the light along unit
+// direction l from surface point p (normal n), marched through the depth
+// buffer for pc.contact_length meters (at most `reach`, the distance to a
+// local light). A sample is hidden where the visible surface at its pixel
+// is nearer the camera than it, by less than pc.contact_thickness, and
+// lies off the receiver's own tangent plane (so a plane never shadows
+// itself, whatever the viewing angle). The march is linear in clip space
+// and view depth, so a step costs one normal fetch; the samples are offset
+// per pixel by noise so that they cover the march between pixels.
+float contact_visibility(vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
+    float len = min(pc.contact_length, reach);
+    vec4 clip_p = frame.view_proj * vec4(p, 1.0);
+    vec4 clip_l = frame.view_proj * vec4(l, 0.0);
+    float depth_p = -(frame.view * vec4(p, 1.0)).z;
+    float depth_l = -(frame.view * vec4(l, 0.0)).z;
+    float jitter = ign(pixel + vec2(37.0, 11.0));
+    for (int i = 0; i < CONTACT_STEPS; ++i) {
+        float t = len * (float(i) + jitter) / float(CONTACT_STEPS);
+        vec4 clip = clip_p + clip_l * t;
+        if (clip.w <= 0.0) {
+            break;
+        }
+        vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
+        if (any(lessThan(uv, vec2(0.0))) || any(greaterThanEqual(uv, vec2(1.0)))) {
+            break; // off screen: nothing known
+        }
+        ivec2 at = ivec2(uv * frame.viewport.xy);
+        float visible = -texelFetch(gbuffer_normal, at, 0).w; // 0 where no surface
+        float behind = depth_p + depth_l * t - visible;
+        if (visible > 0.0 && behind > 0.0 && behind < pc.contact_thickness) {
+            float d = texelFetch(gbuffer_depth, at, 0).r;
+            vec3 s = world_from_depth(frame.inv_view_proj, (vec2(at) + 0.5) * frame.viewport.zw, d);
+            // Off the tangent plane by more than rounding and a hundredth of the step.
+            if (dot(s - p, n) > 1e-4 * depth_p + 0.01 * t) {
+                return 0.0;
+            }
+        }
+    }
+    return 1.0;
+}
+
+// A map's visibility `vis` combined with the contact shadow toward the light.
+float with_contact(float vis, vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
+#if CONTACT_STEPS > 0
+    // Facing away, the light adds nothing: no march.
+    if (vis > 0.0 && dot(n, l) > 0.0) {
+        vis *= contact_visibility(p, n, l, reach, pixel);
+    }
+#endif
+    return vis;
+}
+
+// Visibility of shadowed light `index` at p: its map's, times the contact
+// shadow where contact shadows are on.
 float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
     uvec4 info = shadow_lights[index].info;
     uint kind = info.z;
@@ -508,29 +569,28 @@ float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
                 break;
             }
         }
-        if (cascade >= count) {
-            return 1.0; // beyond the shadow distance
+        float vis = 1.0; // beyond the shadow distance the map says nothing
+        if (cascade < count) {
+            vis = shadow_visibility(first + cascade, index, p, n, l, pixel);
+            // Blend into the next cascade over the end of this slice (both maps cover the band).
+            float band = split - blend;
+            if (cascade + 1u < count && band > 0.0 && view_depth > blend) {
+                float next = shadow_visibility(first + cascade + 1u, index, p, n, l, pixel);
+                vis = mix(vis, next, clamp((view_depth - blend) / band, 0.0, 1.0));
+            }
         }
-        float vis = shadow_visibility(first + cascade, index, p, n, l, pixel);
-        // Blend into the next cascade over the end of this slice (both maps cover the band).
-        float band = split - blend;
-        if (cascade + 1u < count && band > 0.0 && view_depth > blend) {
-            float next = shadow_visibility(first + cascade + 1u, index, p, n, l, pixel);
-            vis = mix(vis, next, clamp((view_depth - blend) / band, 0.0, 1.0));
-        }
-        return vis;
+        return with_contact(vis, p, n, l, 1e30, pixel);
     }
     vec3 to_point = p - shadow_lights[index].position.xyz;
     vec3 l = -normalize(to_point);
+    float reach = length(to_point);
     if (kind == SHADOW_SPOT) {
-        return shadow_visibility(first, index, p, n, l, pixel);
+        return with_contact(shadow_visibility(first, index, p, n, l, pixel), p, n, l, reach, pixel);
     }
     uint face = cube_face(to_point);
     int view_index = face < 4u ? shadow_lights[index].faces_lo[face] : shadow_lights[index].faces_hi[face - 4u];
-    if (view_index < 0) {
-        return 1.0;
-    }
-    return shadow_visibility(uint(view_index), index, p, n, l, pixel);
+    float vis = view_index < 0 ? 1.0 : shadow_visibility(uint(view_index), index, p, n, l, pixel);
+    return with_contact(vis, p, n, l, reach, pixel);
 }
 
 void main() {

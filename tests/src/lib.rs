@@ -50,6 +50,7 @@ pub mod sweeps {
 }
 
 pub mod accuracy;
+pub mod contact;
 pub mod golden;
 
 /// Tiny scenes built in code, for tests that need exact geometry.

@@ -382,14 +382,9 @@ fn shadow_passes<'a>(
         bias: settings.shadows.bias.mode,
         subgroups: phase.subgroups,
         light_lists: inputs.light_lists,
+        contact: settings.shadows.contact,
     };
-    let variant = shadow::resolve::variant(
-        resolve_inputs.filter,
-        resolve_inputs.bias,
-        resolve_inputs.subgroups,
-        resolve_inputs.light_lists.is_some(),
-        output,
-    );
+    let variant = shadow::resolve::variant(resolve_inputs.key(), output);
     match output {
         shadow::resolve::ResolveOutput::Mask => {
             inputs.shadow_mask = Some(shadow::resolve::resolve(
@@ -1417,14 +1412,14 @@ impl Renderer {
         }
         let shadows = &settings.shadows;
         if shadows.filter.enabled() {
-            shadow::resolve::ensure_pipeline(
-                &mut self.pipelines,
-                &self.gpu,
-                &self.resolve_layout,
-                shadows.filter,
-                shadows.bias.mode,
-                settings.uses_light_lists(self.lights.len() as u32),
-            )?;
+            let key = shadow::resolve::ResolveKey {
+                filter: shadows.filter,
+                bias: shadows.bias.mode,
+                subgroups: shadow::resolve::Subgroups::of(&self.gpu),
+                light_lists: settings.uses_light_lists(self.lights.len() as u32),
+                contact_steps: shadows.contact.shader_steps(),
+            };
+            shadow::resolve::ensure_pipeline(&mut self.pipelines, &self.resolve_layout, key)?;
         }
         Ok(())
     }

@@ -22,7 +22,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 use penumbra_device::{DeviceOptions, Gpu};
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::settings::{AmbientSource, AoMethod, AoSettings};
-use penumbra_passes::shadow::{BiasMode, CascadeFit, ShadowFilter, ShadowSettings};
+use penumbra_passes::shadow::{
+    BiasMode, CascadeFit, ContactShadowSettings, ShadowFilter, ShadowSettings,
+};
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
 use std::io::Write;
 use std::path::PathBuf;
@@ -310,6 +312,20 @@ struct RenderArgs {
     /// lighter ones are drawn whole. 0 scrolls every one.
     #[arg(long, value_name = "TRIANGLES", default_value_t = penumbra_passes::shadow::ShadowSettings::default().scroll_min_triangles)]
     scroll_min_triangles: u64,
+    /// Add screen-space contact shadows: a march toward each light through
+    /// the depth buffer restores the shadow at the base of casters that the
+    /// map's texels and bias detach.
+    #[arg(long)]
+    contact_shadows: bool,
+    /// Samples of the contact-shadow march.
+    #[arg(long, value_name = "N", default_value_t = ContactShadowSettings::default().steps)]
+    contact_steps: u32,
+    /// Length of the contact-shadow march toward the light, meters.
+    #[arg(long, value_name = "METERS", default_value_t = ContactShadowSettings::default().length)]
+    contact_length: f32,
+    /// How thick visible surfaces are assumed by the contact-shadow march, meters.
+    #[arg(long, value_name = "METERS", default_value_t = ContactShadowSettings::default().thickness)]
+    contact_thickness: f32,
     #[command(flatten)]
     ao: AoArgs,
     /// Exposure (radiance multiplier before the tone curve).
@@ -342,7 +358,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 42] = [
+const RECIPE_CONFLICTS: [&str; 46] = [
     "scene",
     "camera",
     "strafe",
@@ -365,6 +381,10 @@ const RECIPE_CONFLICTS: [&str; 42] = [
     "measure_floors",
     "no_shadow_cache",
     "scroll_min_triangles",
+    "contact_shadows",
+    "contact_steps",
+    "contact_length",
+    "contact_thickness",
     "ao",
     "ao_samples",
     "ao_slices",
@@ -553,6 +573,12 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
     s.atlas_size = args.atlas_size;
     s.cache_tiles = !args.no_shadow_cache;
     s.scroll_min_triangles = args.scroll_min_triangles;
+    s.contact = ContactShadowSettings {
+        enabled: args.contact_shadows,
+        steps: args.contact_steps,
+        length: args.contact_length,
+        thickness: args.contact_thickness,
+    };
     s
 }
 

@@ -27,7 +27,8 @@ use glam::{IVec4, Mat4, UVec4, Vec3, Vec4};
 use render::TileRender;
 use serde::Serialize;
 pub use settings::{
-    BiasMode, BiasSettings, CascadeFit, CascadeSettings, ShadowFilter, ShadowSettings,
+    BiasMode, BiasSettings, CascadeFit, CascadeSettings, ContactShadowSettings, ShadowFilter,
+    ShadowSettings,
 };
 use views::{CascadeCamera, CascadeParams, ProjectionKind, ShadowView};
 

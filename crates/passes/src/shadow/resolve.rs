@@ -5,7 +5,7 @@
 //! built when first needed (or all up front by the benchmark). The benchmark's floor variant reads the same G-buffer and writes the
 //! same mask with no lookup at all.
 
-use super::settings::{BiasMode, ShadowFilter, MAX_TAPS};
+use super::settings::{BiasMode, ContactShadowSettings, ShadowFilter, MAX_TAPS};
 use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
@@ -90,16 +90,30 @@ pub fn cube_face_guard_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
     }
 }
 
-/// The resolve variant for a filter and a bias mode with the subgroup
-/// operations the device has, reading tiled light lists
-/// ([`crate::light_lists`]) when `light_lists` is set, writing `output`.
-pub fn variant(
-    filter: ShadowFilter,
-    bias: BiasMode,
-    subgroups: Subgroups,
-    light_lists: bool,
-    output: ResolveOutput,
-) -> ShaderVariant {
+/// What selects a resolve variant besides its output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResolveKey {
+    /// The filter.
+    pub filter: ShadowFilter,
+    /// The bias mode.
+    pub bias: BiasMode,
+    /// The subgroup operations the device has.
+    pub subgroups: Subgroups,
+    /// Whether tiled light lists ([`crate::light_lists`]) are read.
+    pub light_lists: bool,
+    /// Samples of the contact-shadow march (0: none).
+    pub contact_steps: u32,
+}
+
+/// The resolve variant of `key` writing `output`.
+pub fn variant(key: ResolveKey, output: ResolveOutput) -> ShaderVariant {
+    let ResolveKey {
+        filter,
+        bias,
+        subgroups,
+        light_lists,
+        contact_steps,
+    } = key;
     let mut defines: Vec<(String, String)> = filter
         .defines()
         .into_iter()
@@ -119,6 +133,9 @@ pub fn variant(
         u32::from(subgroups.vote).to_string(),
     ));
     defines.push(("LIGHT_LISTS".into(), u32::from(light_lists).to_string()));
+    if contact_steps > 0 {
+        defines.push(("CONTACT_STEPS".into(), contact_steps.to_string()));
+    }
     if output == ResolveOutput::Direct {
         defines.push(("OUTPUT_DIRECT".into(), "1".into()));
     }
@@ -133,7 +150,10 @@ pub fn floor_variant() -> ShaderVariant {
     ShaderVariant::new("shadow_resolve.glsl", &[("FLOOR", "1")])
 }
 
-/// The resolve layout (see the shader's bindings) with 16 bytes of push constants.
+/// Bytes of the resolve's push constants (see the shader's `Push`).
+const PUSH_BYTES: u32 = 24;
+
+/// The resolve layout (see the shader's bindings) with [`PUSH_BYTES`] of push constants.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     let c = vk::ShaderStageFlags::COMPUTE;
     let sampler = vk::DescriptorType::COMBINED_IMAGE_SAMPLER;
@@ -156,24 +176,20 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
         gpu,
         "shadow_resolve.layout",
         &[&bindings],
-        16,
+        PUSH_BYTES,
     )?))
 }
 
-/// Builds the variants for (filter, bias, light lists) unless they exist,
-/// both outputs, and the floor.
+/// Builds the variants of `key` unless they exist, both outputs, and the
+/// floor.
 pub fn ensure_pipeline(
     set: &mut PipelineSet,
-    gpu: &Gpu,
     layout: &Arc<PipelineLayout>,
-    filter: ShadowFilter,
-    bias: BiasMode,
-    light_lists: bool,
+    key: ResolveKey,
 ) -> Result<(), PassesError> {
     set.add_compute(floor_variant(), layout)?;
     for output in [ResolveOutput::Mask, ResolveOutput::Direct] {
-        let v = variant(filter, bias, Subgroups::of(gpu), light_lists, output);
-        set.add_compute(v, layout)?;
+        set.add_compute(variant(key, output), layout)?;
     }
     Ok(())
 }
@@ -244,6 +260,21 @@ pub struct ResolveInputs {
     /// Tiled light lists ([`crate::light_lists`]): only listed lights are
     /// looked up.
     pub light_lists: Option<Handle<Buffer>>,
+    /// Contact shadows.
+    pub contact: ContactShadowSettings,
+}
+
+impl ResolveInputs {
+    /// The variant key of these inputs.
+    pub fn key(&self) -> ResolveKey {
+        ResolveKey {
+            filter: self.filter,
+            bias: self.bias,
+            subgroups: self.subgroups,
+            light_lists: self.light_lists.is_some(),
+            contact_steps: self.contact.shader_steps(),
+        }
+    }
 }
 
 /// Adds the resolve pass (and with `floor` its floor, `shadow.resolve.floor`,
@@ -296,8 +327,7 @@ fn resolve_pass<'a>(
 ) -> Handle<Image> {
     let (w, h) = frame.size;
     let floor = which == Pass::Floor;
-    let lists = inputs.light_lists.is_some();
-    let filtered = |output| variant(inputs.filter, inputs.bias, inputs.subgroups, lists, output);
+    let filtered = |output| variant(inputs.key(), output);
     let (name, variant, output, layers) = match which {
         Pass::Floor => (
             "shadow.resolve.floor",
@@ -399,6 +429,8 @@ fn resolve_pass<'a>(
             layers,
             (inputs.atlas_size as f32).to_bits(),
             inputs.filter_radius.to_bits(),
+            inputs.contact.length.to_bits(),
+            inputs.contact.thickness.to_bits(),
         ];
         pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
@@ -439,11 +471,19 @@ mod tests {
             },
         ];
         let mut variants = vec![floor_variant()];
+        let key = |filter, subgroups, light_lists, contact_steps| ResolveKey {
+            filter,
+            bias: BiasMode::Auto,
+            subgroups,
+            light_lists,
+            contact_steps,
+        };
         for filter in ShadowFilter::all_variants() {
             let mask = ResolveOutput::Mask;
-            variants.extend(support.map(|s| variant(filter, BiasMode::Auto, s, false, mask)));
+            variants.extend(support.map(|s| variant(key(filter, s, false, 0), mask)));
             for output in [ResolveOutput::Mask, ResolveOutput::Direct] {
-                variants.push(variant(filter, BiasMode::Auto, support[2], true, output));
+                variants.push(variant(key(filter, support[2], true, 0), output));
+                variants.push(variant(key(filter, support[2], true, 12), output));
             }
         }
         for v in variants {
@@ -456,15 +496,13 @@ mod tests {
                 .compile(v.file, ShaderStage::Compute, &defines)
                 .unwrap_or_else(|e| panic!("{:?}: {e}", v.defines));
         }
+        let adaptive_pcss = ShadowFilter::Pcss {
+            blocker_taps: 16,
+            filter_taps: 16,
+            adaptive: true,
+        };
         let no_votes = variant(
-            ShadowFilter::Pcss {
-                blocker_taps: 16,
-                filter_taps: 16,
-                adaptive: true,
-            },
-            BiasMode::Auto,
-            Subgroups::default(),
-            false,
+            key(adaptive_pcss, Subgroups::default(), false, 0),
             ResolveOutput::Mask,
         );
         assert!(no_votes

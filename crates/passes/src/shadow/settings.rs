@@ -319,6 +319,54 @@ pub struct ShadowSettings {
     /// (`forest`). On a GPU, where copies are cheap, a lower value pays.
     #[serde(default = "scroll_min_triangles_default")]
     pub scroll_min_triangles: u64,
+    /// Screen-space contact shadows, combined with every light's map.
+    #[serde(default)]
+    pub contact: ContactShadowSettings,
+}
+
+/// Screen-space contact shadows: from each pixel a short march toward each
+/// light through the depth buffer; a sample hidden behind a visible
+/// surface (closer to the camera than the sample by less than
+/// [`Self::thickness`], and off the receiver's own plane) shadows the
+/// pixel. They restore what a map cannot hold at the base of casters: the
+/// few centimetres its texels and its bias detach from the contact.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ContactShadowSettings {
+    /// Whether they are applied.
+    pub enabled: bool,
+    /// Samples along the march, 1..=[`MAX_CONTACT_STEPS`].
+    pub steps: u32,
+    /// March length toward the light, meters (at most the distance to a
+    /// local light).
+    pub length: f32,
+    /// How far behind a visible surface a sample may lie and still count
+    /// as hidden by it, meters: surfaces are assumed this thick.
+    pub thickness: f32,
+}
+
+/// Most samples of a contact-shadow march.
+pub const MAX_CONTACT_STEPS: u32 = 64;
+
+impl Default for ContactShadowSettings {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            steps: 12,
+            length: 0.25,
+            thickness: 0.1,
+        }
+    }
+}
+
+impl ContactShadowSettings {
+    /// Samples of the march the shader is built for: 0 when off.
+    pub fn shader_steps(&self) -> u32 {
+        if self.enabled {
+            self.steps
+        } else {
+            0
+        }
+    }
 }
 
 fn cache_tiles_default() -> bool {
@@ -343,6 +391,7 @@ impl Default for ShadowSettings {
             bias: BiasSettings::default(),
             cache_tiles: true,
             scroll_min_triangles: scroll_min_triangles_default(),
+            contact: ContactShadowSettings::default(),
         }
     }
 }
@@ -430,6 +479,21 @@ impl ShadowSettings {
                 "shadows.cascades.max_distance",
                 format!("{} must be positive", c.max_distance),
             );
+        }
+        let contact = &self.contact;
+        if !(1..=MAX_CONTACT_STEPS).contains(&contact.steps) {
+            return bad(
+                "shadows.contact.steps",
+                format!("{} must be 1..={MAX_CONTACT_STEPS}", contact.steps),
+            );
+        }
+        for (name, v) in [("length", contact.length), ("thickness", contact.thickness)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(
+                    &format!("shadows.contact.{name}"),
+                    format!("{v} must be a positive number of meters"),
+                );
+            }
         }
         let b = &self.bias;
         for (name, v) in [

@@ -1,0 +1,102 @@
+//! Screen-space contact shadows (issue 20), scored against the reference
+//! tracer in the contact zone (within 4 px of a caster–receiver crease,
+//! `penumbra_tests::contact`) and elsewhere, with the hard filter.
+//!
+//! - With the map switched off (a constant bias of a whole depth unit), the
+//!   march alone must put shadow where the truth has it at contacts, and
+//!   almost nowhere else.
+//! - The contact-gap sweep: the default bias and normal offsets of 2 and 4
+//!   texels (whose shadows detach from their casters), each without and
+//!   with contact shadows. Contact shadows must not shadow lit surfaces
+//!   away from contacts (a march that shadows its own receiver would), and
+//!   the measurements are printed for the record.
+
+use penumbra_passes::scene::Scene;
+use penumbra_passes::shadow::{BiasMode, ContactShadowSettings, ShadowFilter, ShadowSettings};
+use penumbra_tests::contact::{contact_reports, ContactReport};
+use penumbra_tests::validated_gpu;
+
+/// The scenes with caster–receiver contacts in view.
+const SCENES: [&str; 2] = ["bench", "crevices"];
+
+fn hard() -> ShadowSettings {
+    ShadowSettings::with_filter(ShadowFilter::Hard)
+}
+
+fn with_contact(mut s: ShadowSettings) -> ShadowSettings {
+    s.contact.enabled = true;
+    s
+}
+
+fn reports(configs: &[ShadowSettings]) -> Vec<ContactReport> {
+    let gpu = validated_gpu();
+    SCENES
+        .iter()
+        .flat_map(|name| contact_reports(&gpu, &Scene::builtin(name).unwrap(), configs))
+        .collect()
+}
+
+#[test]
+fn the_march_alone_shadows_contacts() {
+    let mut no_map = hard();
+    no_map.bias.mode = BiasMode::Constant;
+    no_map.bias.constant = 1.0;
+    let configs = [no_map, with_contact(no_map)];
+    for r in reports(&configs) {
+        println!("{}", r.line());
+        let (without, with) = (r.tallies[0], r.tallies[1]);
+        // Without a map nothing is shadowed: every shadowed contact pixel leaks.
+        assert_eq!(without.zone_leaks, r.zone_shadowed, "{}", r.view);
+        let caught = without.zone_leaks - with.zone_leaks;
+        // Measured: 13–31 % of the shadowed contact pixels (a 4 px zone at
+        // 320×180 reaches farther than the 25 cm march), 0–5 false ones.
+        assert!(
+            caught * 10 >= r.zone_shadowed,
+            "{}: the march caught {caught} of {} shadowed contact pixels",
+            r.view,
+            r.zone_shadowed
+        );
+        assert!(
+            with.zone_false * 5 <= caught,
+            "{}: {} contact pixels shadowed where the truth is lit, {caught} caught",
+            r.view,
+            with.zone_false
+        );
+    }
+}
+
+#[test]
+fn contact_gap_sweep() {
+    let mut configs = vec![hard(), with_contact(hard())];
+    for offset in [2.0, 4.0] {
+        let mut offset_bias = hard();
+        offset_bias.bias.mode = BiasMode::NormalOffset;
+        offset_bias.bias.normal_offset = offset;
+        configs.extend([offset_bias, with_contact(offset_bias)]);
+    }
+    let labels = [
+        "auto",
+        "auto+contact",
+        "offset2",
+        "offset2+contact",
+        "offset4",
+        "offset4+contact",
+    ];
+    println!("configurations: {}", labels.join(", "));
+    for r in reports(&configs) {
+        println!("{}", r.line());
+        for pair in (0..configs.len()).step_by(2) {
+            let (without, with) = (r.other_fraction(pair), r.other_fraction(pair + 1));
+            // Measured: at most +0.0007 (crevices camera 0).
+            assert!(
+                with <= without + 0.0015,
+                "{} {}: contact shadows misclassify {with:.4} of the pixels away from \
+                 contacts, {without:.4} without",
+                r.view,
+                labels[pair]
+            );
+        }
+    }
+    let default = ContactShadowSettings::default();
+    assert!(!default.enabled, "contact shadows are off by default");
+}
