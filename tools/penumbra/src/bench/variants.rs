@@ -7,14 +7,15 @@
 //!
 //! | family | variants | label |
 //! |---|---|---|
-//! | `shadows` | [`ShadowFilter::all_variants`] | [`ShadowFilter::label`], e.g. `pcss16x16-adaptive` |
+//! | `shadows` | [`ShadowFilter::all_variants`], and [`CONTACT_FILTERS`] with contact shadows | [`ShadowFilter::label`], e.g. `pcss16x16-adaptive`; `-contact` appended with contact shadows |
 //! | `bias` | [`BiasMode::ALL`] with the hard filter | `bias-<mode>`, e.g. `bias-receiver-plane` |
 //! | `cascades` | fit stable/tight × 1, 2, 4, 8 cascades, hw2x2 | `<fit>-c<count>`, e.g. `tight-c4` |
 //! | `atlas` | resolution scale 0.25, 0.5, 1, 2, hw2x2 | `res<scale>`, e.g. `res0.5` |
 //! | `ao` | [`AoMethod::ENABLED`] × 4/8/16/32/64 samples × full/half resolution | `<method><samples>[-half]`, e.g. `horizon16-half` |
 //!
 //! Beyond the listed ones, any shadow filter label (`poisson24`, `grid5`,
-//! `pcss8x32`) and any AO label (`disc12`) is accepted.
+//! `pcss8x32`, with or without `-contact`) and any AO label (`disc12`) is
+//! accepted.
 
 use anyhow::{bail, Result};
 use penumbra_passes::settings::{AoMethod, AoSettings};
@@ -176,6 +177,29 @@ pub fn filter_variant(filter: ShadowFilter, options: &Options) -> Variant {
     )
 }
 
+/// The filters the `shadows` family also lists with contact shadows.
+pub const CONTACT_FILTERS: [ShadowFilter; 2] = [
+    ShadowFilter::Hard,
+    ShadowFilter::Pcss {
+        blocker_taps: 16,
+        filter_taps: 16,
+        adaptive: false,
+    },
+];
+
+/// The variant of one shadow filter with contact shadows (default march),
+/// labelled `<filter>-contact`.
+pub fn contact_variant(filter: ShadowFilter, options: &Options) -> Variant {
+    let mut shadows = ShadowSettings::with_filter(filter);
+    shadows.contact.enabled = true;
+    shadow_variant(
+        Family::Shadows,
+        format!("{}-contact", filter.label()),
+        shadows,
+        options,
+    )
+}
+
 /// One AO configuration of the benchmark: the method, its samples,
 /// whether at half resolution, and the hemisphere's test points per ray
 /// (`None`: the default, [`AoSettings::ray_points`]).
@@ -254,6 +278,7 @@ pub fn family_variants(family: Family, options: &Options) -> Vec<Variant> {
         Family::Shadows => ShadowFilter::all_variants()
             .into_iter()
             .map(|f| filter_variant(f, options))
+            .chain(CONTACT_FILTERS.map(|f| contact_variant(f, options)))
             .collect(),
         Family::Bias => BiasMode::ALL
             .into_iter()
@@ -379,9 +404,11 @@ pub fn resolve(spec: &str, options: &Options) -> Result<Vec<Variant>> {
             .into_iter()
             .flat_map(|f| family_variants(f, options))
             .find(|v| v.label == item);
-        let variant = match listed {
-            Some(v) => v,
-            None => match (parse_filter(item), parse_ao(item)) {
+        let contact = item.strip_suffix("-contact").and_then(parse_filter);
+        let variant = match (listed, contact) {
+            (Some(v), _) => v,
+            (None, Some(filter)) if filter.enabled() => contact_variant(filter, options),
+            (None, _) => match (parse_filter(item), parse_ao(item)) {
                 (Some(ShadowFilter::Off), _) => {
                     bail!("variant `off` renders no shadows: there is nothing to measure")
                 }
