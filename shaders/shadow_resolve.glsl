@@ -430,9 +430,15 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
             k.gradient = vec2(d1.z * d2.y - d2.z * d1.y, d2.z * d1.x - d1.z * d2.x) / det;
         }
 #if FILTER_MODE == 0
-        // Hard compares read one texel: use the plane at that texel's centre.
+        // Hard compares read one texel: use the plane at that texel's centre
+        // where it lies nearer the light than the receiver. Where it lies
+        // farther, the receiver's own depth: a planar receiver's stored depth
+        // there is farther still (no acne), and anything stored between the
+        // two is behind the receiver, so it cannot shadow it. Extending the
+        // plane there shadowed receivers beside a concave crease through the
+        // other face's texels (a box's lit base, a wall's foot; issue 16).
         vec2 centre = (floor(k.uv * pc.atlas_size) + 0.5) / pc.atlas_size;
-        k.z += dot(k.gradient, centre - k.uv);
+        k.z += min(dot(k.gradient, centre - k.uv), 0.0);
         k.uv = centre;
         k.gradient = vec2(0.0);
 #endif

@@ -68,13 +68,9 @@ struct Gap {
 ///   shelf board seen edge-on), and in the border bands of `room`, where
 ///   the occluders of a wall seen edge-on lie behind the camera.
 const KNOWN_GAPS: &[Gap] = &[
-    gap("bench", 0, "sun", Metric::Hard, 0.007),
-    gap("street", 0, "lamp west 1", Metric::Hard, 0.009),
-    gap("street", 0, "lamp east 1", Metric::Hard, 0.009),
-    gap("street", 1, "lamp west 1", Metric::Hard, 0.008),
-    gap("street", 1, "lamp east 1", Metric::Hard, 0.008),
-    gap("street", 0, "low sun", Metric::Hard, 0.014),
-    gap("street", 1, "low sun", Metric::Hard, 0.015),
+    gap("bench", 0, "sun", Metric::Hard, 0.0065),
+    gap("street", 0, "low sun", Metric::Hard, 0.0125),
+    gap("street", 1, "low sun", Metric::Hard, 0.0135),
     gap("street", 0, "low sun", Metric::Pcss, 0.016),
     gap("street", 1, "low sun", Metric::Pcss, 0.016),
     gap("crevices", 0, "AO", Metric::AoSigned, 0.08),

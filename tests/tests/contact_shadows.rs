@@ -1,7 +1,11 @@
-//! Screen-space contact shadows (issue 20), scored against the reference
-//! tracer in the contact zone (within 4 px of a caster–receiver crease,
-//! `penumbra_tests::contact`) and elsewhere, with the hard filter.
+//! Shadows at contacts, scored against the reference tracer in the contact
+//! zone (within 4 px of a caster–receiver crease, `penumbra_tests::contact`)
+//! and elsewhere, with the hard filter.
 //!
+//! - The maps themselves (issue 16): at most [`CONTACT_ZONE_LIMIT`] of the
+//!   contact zone's receivers misclassified with the default bias.
+//!
+//! Screen-space contact shadows (issue 20):
 //! - With the map switched off (a constant bias of a whole depth unit), the
 //!   march alone must put shadow where the truth has it at contacts, and
 //!   almost nowhere else.
@@ -19,6 +23,12 @@ use penumbra_tests::validated_gpu;
 /// The scenes with caster–receiver contacts in view.
 const SCENES: [&str; 2] = ["bench", "crevices"];
 
+/// Hard shadows with the default bias: the largest misclassified fraction
+/// of contact-zone receivers. Measured 0.5–3.1 %; extending the receiver's
+/// plane past its own depth to the texel centre gave 1.3–4.0 % (bench
+/// camera 0 above this limit): false shadow beside concave creases.
+const CONTACT_ZONE_LIMIT: f64 = 0.035;
+
 fn hard() -> ShadowSettings {
     ShadowSettings::with_filter(ShadowFilter::Hard)
 }
@@ -34,6 +44,19 @@ fn reports(configs: &[ShadowSettings]) -> Vec<ContactReport> {
         .iter()
         .flat_map(|name| contact_reports(&gpu, &Scene::builtin(name).unwrap(), configs))
         .collect()
+}
+
+#[test]
+fn hard_shadows_reach_into_creases() {
+    for r in reports(&[hard()]) {
+        println!("{}", r.line());
+        assert!(
+            r.zone_fraction(0) <= CONTACT_ZONE_LIMIT,
+            "{}: {:.4} of the contact zone's receivers misclassified (limit {CONTACT_ZONE_LIMIT})",
+            r.view,
+            r.zone_fraction(0)
+        );
+    }
 }
 
 #[test]
