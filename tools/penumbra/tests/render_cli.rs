@@ -139,8 +139,22 @@ fn the_default_render_has_soft_shadows_and_occlusion() {
 
 #[test]
 fn bad_input_names_the_problem() {
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 6] = [
         (&["render", "no-such-scene"], "no-such-scene"),
+        (
+            &[
+                "render",
+                "demo",
+                "--contact-shadows",
+                "--contact-steps",
+                "0",
+            ],
+            "shadows.contact.steps",
+        ),
+        (
+            &["render", "demo", "--contact-shadows", "--contact-length=-1"],
+            "shadows.contact.length",
+        ),
         (&["render", "demo", "--size", "0x10"], "0x10"),
         (&["render", "demo", "--camera", "7"], "--camera 7"),
         (
