@@ -281,12 +281,16 @@ float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
     float d_receiver = linear_depth(params, k.z);
     float max_kernel = pcss_max_kernel(vi);
     // Search radius in texels: where an occluder between the source's edge
-    // and the receiver can project.
+    // and the receiver can project. The nearest caster bounds it: the cone
+    // from the receiver to the source is widest there, and nothing lies
+    // nearer (the near plane alone made the sun's search the widest kernel
+    // everywhere, its 16 taps spread over blockers that cannot matter).
+    float nearest = max(views[vi].light_axis.w, params.z);
     float search;
     if (params.y > 0.5) {
-        search = (d_receiver - params.z) * tan(source) / params.x;
+        search = (d_receiver - nearest) * tan(source) / params.x;
     } else {
-        search = source * (d_receiver - params.z) / (d_receiver * params.z * params.x);
+        search = source * (d_receiver - nearest) / (d_receiver * nearest * params.x);
     }
     search = clamp(search, 1.0, max_kernel);
     float blockers = 0.0, blocker_depth = 0.0;

@@ -8,7 +8,8 @@ struct ShadowView {
     vec4 params;       // x: world size of one texel at 1 m (perspective) or anywhere (ortho)
                        // y: 1 for orthographic, 0 for perspective
                        // z: near, w: far (light-space distances)
-    vec4 light_axis;   // xyz: view direction of the shadow camera (unit)
+    vec4 light_axis;   // xyz: view direction of the shadow camera (unit),
+                       // w: light-space distance of the nearest caster (>= near)
     vec4 tile;         // xy: inner rect size in texels, z: guard texels beyond the
                        // owned region (cube faces; 0: the view owns its tile),
                        // w: widest PCSS kernel radius the guard allows

@@ -58,6 +58,25 @@ pub struct GpuShadowLight {
     faces_hi: IVec4,
 }
 
+/// The light-space distance (along the view's -Z, as its near and far
+/// planes) of the nearest point of any of `casters`' boxes, at least the
+/// near plane; the far plane when there is none. Nothing nearer the light
+/// can block it, which bounds the PCSS blocker search.
+fn nearest_caster_distance<'a>(
+    view: &ShadowView,
+    casters: impl Iterator<Item = &'a crate::scene::Aabb>,
+) -> f32 {
+    let nearest = casters
+        .flat_map(|b| views::box_corners(b.min, b.max))
+        .map(|corner| -view.view.transform_point3(corner).z)
+        .fold(f32::INFINITY, f32::min);
+    if nearest.is_finite() {
+        nearest.clamp(view.near, view.far)
+    } else {
+        view.far
+    }
+}
+
 impl GpuShadowLight {
     fn none() -> Self {
         Self {
@@ -669,6 +688,8 @@ impl ShadowPlanner {
                         .normalize_or(Vec3::NEG_Y)
                 }
             };
+            let nearest_caster =
+                nearest_caster_distance(&view, draws.iter().map(|&i| &scene.draws[i].bounds));
             frame.views.push(GpuShadowView {
                 view_proj: view.view_proj,
                 atlas_rect: Vec4::from(tile.uv_rect(atlas_size)),
@@ -682,7 +703,7 @@ impl ShadowPlanner {
                     view.near,
                     view.far,
                 ),
-                light_axis: axis.extend(0.0),
+                light_axis: axis.extend(nearest_caster),
                 // z: texels beyond the owned region the taps may read (cube
                 // faces); w: the widest kernel the tile supports there.
                 tile: Vec4::new(
@@ -808,6 +829,25 @@ fn influence_pixels(
 mod tests {
     use super::*;
     use views::{camera_frustum_corners, cascade_views, CascadeCamera, CascadeParams};
+
+    #[test]
+    fn the_nearest_caster_bounds_the_blocker_search() {
+        // A spot 10 m above the ground looking down: distances along its axis.
+        let view = views::spot_view(Vec3::new(0.0, 10.0, 0.0), Vec3::NEG_Y, 0.5, 20.0, 256);
+        let boxed = |lo: [f32; 3], hi: [f32; 3]| crate::scene::Aabb {
+            min: Vec3::from(lo),
+            max: Vec3::from(hi),
+        };
+        let ground = boxed([-5.0, -0.1, -5.0], [5.0, 0.0, 5.0]);
+        let post = boxed([1.0, 0.0, 1.0], [1.2, 1.5, 1.2]);
+        let near = |boxes: &[crate::scene::Aabb]| nearest_caster_distance(&view, boxes.iter());
+        assert!((near(&[ground]) - 10.0).abs() < 1e-4);
+        assert!((near(&[ground, post]) - 8.5).abs() < 1e-4);
+        // Nothing nearer than the near plane, nothing at all: the far plane.
+        let lamp = boxed([-0.2, 9.9, -0.2], [0.2, 10.5, 0.2]);
+        assert_eq!(near(&[lamp, ground]), view.near);
+        assert_eq!(near(&[]), view.far);
+    }
 
     fn camera(position: Vec3) -> CascadeCamera {
         CascadeCamera {
