@@ -424,7 +424,7 @@ fn bias_errors(gpu: &penumbra_device::Gpu, mode: BiasMode, elevation: f32) -> Bi
         mode,
         ..BiasSettings::default()
     };
-    bias_errors_with(gpu, bias, elevation)
+    bias_errors_with(gpu, bias, false, elevation)
 }
 
 /// The unit box of the bias tests, resting on the ground.
@@ -454,8 +454,14 @@ fn box_on_ground(elevation: f32, camera: &Camera) -> (Scene, Vec3) {
     (scene, direction)
 }
 
-/// [`bias_errors`] with every bias parameter given.
-fn bias_errors_with(gpu: &penumbra_device::Gpu, bias: BiasSettings, elevation: f32) -> BiasErrors {
+/// [`bias_errors`] with every bias parameter given, and with contact
+/// shadows (the default march) when `contact` is set.
+fn bias_errors_with(
+    gpu: &penumbra_device::Gpu,
+    bias: BiasSettings,
+    contact: bool,
+    elevation: f32,
+) -> BiasErrors {
     let camera = Camera::looking_at(
         "view",
         Vec3::new(4.0, 3.0, 6.0),
@@ -468,6 +474,7 @@ fn bias_errors_with(gpu: &penumbra_device::Gpu, bias: BiasSettings, elevation: f
     let mut renderer = Renderer::new(gpu, &scene).unwrap();
     let mut s = settings(size, ShadowFilter::Hard);
     s.shadows.bias = bias;
+    s.shadows.contact.enabled = contact;
     let frame = depth_and_mask(&mut renderer, &camera, &s);
     let mask = &frame.shadow_visibility.as_ref().unwrap()[0];
     // Exact visibility of every ground pixel (the box's own faces are left out).
@@ -797,9 +804,78 @@ fn fixed_bias_curves_fail_and_hold_where_theory_says() {
         constant: 0.05,
         ..BiasSettings::default()
     };
-    let gap = bias_errors_with(&gpu, detached, 20.0).gap_pixels;
+    let gap = bias_errors_with(&gpu, detached, false, 20.0).gap_pixels;
     eprintln!("constant bias 0.05 at 20°: base gap {gap:.2} px");
     assert!(gap > 2.0, "an oversized bias shows a gap of only {gap} px");
+    assert_no_validation_messages(&gpu);
+}
+
+/// The contact-gap sweep (issue 20): the gap between the box's base and its
+/// shadow under biases that detach it, without and with contact shadows
+/// (the default march, 25 cm toward the sun).
+#[test]
+fn contact_shadows_close_the_base_gap() {
+    let gpu = validated_gpu();
+    let mut sweep = Sweep::new(
+        "contact-gap",
+        "Gap between a caster's base and its shadow, without and with contact shadows",
+        "sun elevation (degrees)",
+        "mean gap (pixels)",
+    )
+    .with_threshold(1.0);
+    let constant = |constant: f32| BiasSettings {
+        mode: BiasMode::Constant,
+        constant,
+        ..BiasSettings::default()
+    };
+    let biases = [
+        ("constant-0.02", constant(0.02)),
+        ("constant-0.05", constant(0.05)),
+        (
+            "slope-scaled",
+            BiasSettings {
+                mode: BiasMode::SlopeScaled,
+                ..BiasSettings::default()
+            },
+        ),
+    ];
+    for (name, bias) in biases {
+        for elevation in [10.0, 20.0, 35.0, 50.0, 70.0] {
+            let without = bias_errors_with(&gpu, bias, false, elevation);
+            let with = bias_errors_with(&gpu, bias, true, elevation);
+            eprintln!(
+                "{name} at {elevation}°: base gap {:.2} px, with contact shadows {:.2} px \
+                 (acne {:.3}% / {:.3}%)",
+                without.gap_pixels,
+                with.gap_pixels,
+                without.acne * 100.0,
+                with.acne * 100.0
+            );
+            sweep.push(name, elevation.into(), without.gap_pixels.into());
+            sweep.push(
+                &format!("{name} + contact"),
+                elevation.into(),
+                with.gap_pixels.into(),
+            );
+            // Measured: every gap (up to 13.5 px) closes to 0.
+            if without.gap_pixels > 1.0 {
+                assert!(
+                    with.gap_pixels <= 0.5,
+                    "{name} at {elevation}°: contact shadows leave a {:.2} px gap of {:.2}",
+                    with.gap_pixels,
+                    without.gap_pixels
+                );
+            }
+            // And they shadow no lit ground (a march that hits its own receiver would).
+            assert!(
+                with.acne <= without.acne + 0.005,
+                "{name} at {elevation}°: acne {:.3}% with contact shadows, {:.3}% without",
+                with.acne * 100.0,
+                without.acne * 100.0
+            );
+        }
+    }
+    sweeps::record(&sweep);
     assert_no_validation_messages(&gpu);
 }
 
