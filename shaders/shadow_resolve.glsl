@@ -537,7 +537,7 @@ float contact_visibility(vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
         if (visible > 0.0 && behind > 0.0 && behind < pc.contact_thickness) {
             float d = texelFetch(gbuffer_depth, at, 0).r;
             vec3 s = world_from_depth(frame.inv_view_proj, (vec2(at) + 0.5) * frame.viewport.zw, d);
-            // Off the tangent plane by more than rounding and a hundredth of the step.
+            // Off the tangent plane by more than rounding and a hundredth of the way marched.
             if (dot(s - p, n) > 1e-4 * depth_p + 0.01 * t) {
                 return 0.0;
             }
