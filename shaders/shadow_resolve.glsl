@@ -117,9 +117,6 @@ layout(push_constant) uniform Push {
 #ifndef CONTACT_STEPS
 #define CONTACT_STEPS 0
 #endif
-// Largest factor PCSS sharpens its result by (see pcss).
-const float MAX_PENUMBRA_STRETCH = 2.0;
-
 // Widest PCSS kernel, in texels: bounds the cost and keeps taps in the tile
 // (set from shadow/resolve.rs, which widens cube faces by it).
 #ifndef MAX_KERNEL_TEXELS
@@ -329,15 +326,7 @@ float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
         return 1.0;
     }
     float radius = penumbra_radius(params, source, d_receiver, blocker_depth / blockers, max_kernel);
-    // Each tap is a hardware 2x2 compare, whose one-texel ramp widens the
-    // kernel's 2 * radius texels of penumbra to about 2 * radius + 1: the
-    // real sun's penumbrae, narrower than a texel, came out several times
-    // too wide (issue 16). Stretching the result about one half takes the
-    // ramp back to 2 * radius, but never below half a texel (a stretch of
-    // at most 2), since the map holds an edge's position no closer than that.
-    float vis = poisson_taps(k, radius, 0u, uint(TAPS), rot) / float(TAPS);
-    float stretch = min((2.0 * radius + 1.0) / max(2.0 * radius, 1e-3), MAX_PENUMBRA_STRETCH);
-    return clamp((vis - 0.5) * stretch + 0.5, 0.0, 1.0);
+    return poisson_taps(k, radius, 0u, uint(TAPS), rot) / float(TAPS);
 }
 
 // Visibility of light `li` through view `vi` at world point p with normal n.
