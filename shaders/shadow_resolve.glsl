@@ -5,7 +5,8 @@
 // lighting pass reads, or (OUTPUT_DIRECT) the shadowed direct light itself.
 //
 // Variants (defines, see shadow/settings.rs):
-//   FILTER_MODE  0 hard, 1 hw2x2, 2 grid, 3 poisson, 4 jittered, 5 pcss
+//   FILTER_MODE  0 hard, 1 hw2x2, 2 grid, 3 poisson, 4 jittered, 5 pcss,
+//                6 filterable map (MOMENT_KIND, MOMENT_BITS: common/moments.glsl)
 //   TAPS         filter taps (poisson, jittered, pcss); GRID_SIZE for grid
 //   BLOCKER_TAPS pcss blocker-search taps
 //   ADAPTIVE     1: poisson: four probe taps first, the full kernel only where
@@ -41,9 +42,13 @@
 #extension GL_KHR_shader_subgroup_vote : require
 #endif
 #endif
+#ifndef FILTER_MODE
+#define FILTER_MODE 0
+#endif
 #include "common/frame.glsl"
 #include "common/shadows.glsl"
 #include "common/lights.glsl"
+#include "common/moments.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 
@@ -64,6 +69,9 @@ layout(set = 0, binding = 11) readonly buffer FrameLights { GpuLight lights[]; }
 layout(set = 0, binding = 7, rgba8) uniform writeonly image2DArray shadow_mask;
 #endif
 layout(set = 0, binding = 8) readonly buffer Poisson { vec2 poisson[]; };
+#if FILTER_MODE == 6
+layout(set = 0, binding = 12) uniform sampler2D moment_atlas;
+#endif
 layout(set = 0, binding = 9) buffer Counters { uint full_kernel; uint evaluations; } counters;
 #ifndef LIGHT_LISTS
 #define LIGHT_LISTS 0
@@ -80,6 +88,8 @@ layout(push_constant) uniform Push {
     float filter_radius; // texels, for poisson / jittered / adaptive
     float contact_length; // meters, the contact-shadow march
     float contact_thickness; // meters, how thick visible surfaces are assumed
+    vec2 moment_exponents; // EVSM warps (filterable maps)
+    float bleed_reduction; // filterable maps' light-bleeding reduction
 } pc;
 
 #define BIAS_CONSTANT 0
@@ -89,9 +99,6 @@ layout(push_constant) uniform Push {
 #define BIAS_AUTO 4
 #ifndef BIAS_MODE
 #define BIAS_MODE BIAS_AUTO
-#endif
-#ifndef FILTER_MODE
-#define FILTER_MODE 0
 #endif
 #ifndef TAPS
 #define TAPS 16
@@ -329,6 +336,17 @@ float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
     return poisson_taps(k, radius, 0u, uint(TAPS), rot) / float(TAPS);
 }
 
+#if FILTER_MODE == 6
+// A filterable map's visibility: one bilinear lookup of the prefiltered
+// moments around the receiver, bounded at its depth less the bias.
+float filterable_visibility(Lookup k, vec4 params) {
+    vec2 uv = clamp(k.uv, k.window.xy, k.window.zw);
+    vec4 m = textureLod(moment_atlas, uv, 0.0);
+    float d = moment_depth(params, k.z - k.bias);
+    return reduce_bleeding(moment_visibility(m, d, pc.moment_exponents, min_variance(params)), pc.bleed_reduction);
+}
+#endif
+
 // Visibility of light `li` through view `vi` at world point p with normal n.
 float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     // Outside the view's frustum the light does not reach p (beyond a spot's
@@ -399,7 +417,8 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     // and more of the offset than hard compares.
     offset_p = p + n * (light_params.y * texel * sin_theta * max(n_dot_l, 0.5));
     world_bias = texel * (0.5 * tan_theta + 0.1);
-    plane = FILTER_MODE >= 2;
+    // Filterable maps read one bilinear moment lookup: no plane to tilt.
+    plane = FILTER_MODE >= 2 && FILTER_MODE != 6;
 #endif
     vec4 offset_clip = view_proj * vec4(offset_p, 1.0);
     vec3 ndc = offset_clip.xyz / offset_clip.w;
@@ -484,8 +503,10 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     vis = filtered(k, pc.filter_radius, rot, full);
 #elif FILTER_MODE == 4
     vis = jittered_taps(k, pc.filter_radius, uvec2(pixel));
-#else
+#elif FILTER_MODE == 5
     vis = pcss(k, vi, li, rot, full);
+#else
+    vis = filterable_visibility(k, params);
 #endif
 #if ADAPTIVE
     invocation_evaluations += 1u;

@@ -20,7 +20,9 @@ use penumbra_device::{
     Buffer, DescriptorArena, DescriptorWriter, Gpu, Memory, PipelineLayout, Sampler,
 };
 use penumbra_frame::execute::{Executor, ExecutorOptions, Submission, SubmitSync};
-use penumbra_frame::{Access, BufferDesc, Graph, Handle, ImportedBuffer, ResourceState};
+use penumbra_frame::{
+    Access, BufferDesc, Graph, Handle, Image, ImageDesc, ImportedBuffer, ResourceState,
+};
 use std::cell::RefCell;
 use std::sync::Arc;
 
@@ -311,6 +313,9 @@ struct ShadowPhase<'a> {
     light_count: u32,
     /// The tiles' device-culled draws, when the device culls.
     tile_lists: Option<shadow::render::TileLists<'a>>,
+    /// The kept moment atlas of a filterable map (`None`: a transient one,
+    /// every tile's moments made this frame).
+    moment_atlas: Option<Handle<Image>>,
 }
 
 /// The shadow phase of a frame: the tiles that need drawing into `atlas`,
@@ -369,6 +374,24 @@ fn shadow_passes<'a>(
         floors,
         phase.tile_lists,
     );
+    let moments = shadow::moments::MomentKey::of(&settings.shadows).map(|key| {
+        let size = shadows.atlas_size;
+        let kept = phase.moment_atlas.is_some();
+        let target = phase.moment_atlas.unwrap_or_else(|| {
+            g.create_image("shadow.moments", ImageDesc::d2(key.format(), size, size))
+        });
+        let moments = shadow::moments::moment_passes(
+            g,
+            frame,
+            phase.pipelines,
+            atlas,
+            target,
+            &shadows.moment_tiles,
+            key,
+            kept,
+        );
+        (moments, settings.shadows.moments)
+    });
     let resolve_inputs = shadow::resolve::ResolveInputs {
         atlas,
         atlas_size: shadows.atlas_size,
@@ -383,6 +406,7 @@ fn shadow_passes<'a>(
         subgroups: phase.subgroups,
         light_lists: inputs.light_lists,
         contact: settings.shadows.contact,
+        moments,
     };
     let variant = shadow::resolve::variant(resolve_inputs.key(), output);
     match output {
@@ -585,6 +609,9 @@ pub struct Renderer {
     shadow_planner: Option<ShadowPlanner>,
     /// The atlas kept across frames, whose unchanged tiles are not redrawn.
     shadow_atlas: shadow::cache::PersistentAtlas,
+    /// The moment atlas kept beside it for filterable maps.
+    moment_atlas: shadow::moments::MomentAtlas,
+    moment_layout: Arc<PipelineLayout>,
     /// Meshes moved since the last frame, with their new vertex data.
     moved_meshes: Vec<(usize, crate::gpu_scene::MeshUpload)>,
     resolve_layout: Arc<PipelineLayout>,
@@ -640,6 +667,7 @@ impl Renderer {
         crate::light_lists::build_pipelines(&mut pipelines, gpu)?;
         ao::build_pipelines(&mut pipelines, gpu)?;
         let resolve_layout = shadow::resolve::layout(gpu)?;
+        let moment_layout = shadow::moments::layout(gpu)?;
         let poisson: Vec<f32> = shadow::resolve::poisson_disk()
             .into_iter()
             .flatten()
@@ -783,6 +811,8 @@ impl Renderer {
             scene_lights,
             shadow_planner: None,
             shadow_atlas: shadow::cache::PersistentAtlas::default(),
+            moment_atlas: Default::default(),
+            moment_layout,
             moved_meshes: Vec::new(),
             resolve_layout,
             visible_range: None,
@@ -883,6 +913,7 @@ impl Renderer {
             // Whether the failed frame drew its tiles (and stored the
             // camera's visibility) is unknown.
             self.shadow_atlas.invalidate();
+            self.moment_atlas.invalidate();
             self.occlusion_history.invalidate();
         }
         result
@@ -1051,6 +1082,9 @@ impl Renderer {
                 subgroups: shadow::resolve::Subgroups::of(&self.gpu),
                 light_count: self.lights.len() as u32,
                 tile_lists,
+                moment_atlas: (cache_tiles && settings.shadows.filter.moments().is_some())
+                    .then(|| self.moment_atlas.import(&mut g))
+                    .flatten(),
             };
             // The mask is kept for whoever reads it (captures, debug views,
             // the benchmark); otherwise the resolve sums the direct light
@@ -1336,6 +1370,19 @@ impl Renderer {
             );
             self.shadow_stats = shadows.stats.clone();
         }
+        let moment_key = shadow::moments::MomentKey::of(&settings.shadows);
+        if let (Some(shadows), Some(key)) = (shadow_frame.as_mut(), moment_key) {
+            // A kept moment atlas holds the moments of every tile not drawn
+            // this frame, unless it is new or was made with other settings.
+            let all = !cache_tiles
+                || self.moment_atlas.ensure(
+                    &self.gpu,
+                    shadows.atlas_size,
+                    key,
+                    &mut self.slots[slot_index].retired,
+                )?;
+            shadows.moment_tiles = shadows.moment_tiles(all);
+        }
         Ok((shadow_frame, cache_tiles))
     }
 
@@ -1420,6 +1467,14 @@ impl Renderer {
                 contact_steps: shadows.contact.shader_steps(),
             };
             shadow::resolve::ensure_pipeline(&mut self.pipelines, &self.resolve_layout, key)?;
+        }
+        if let Some(key) = shadow::moments::MomentKey::of(shadows) {
+            shadow::moments::ensure_pipelines(
+                &mut self.pipelines,
+                &self.moment_layout,
+                &self.gpu,
+                key,
+            )?;
         }
         Ok(())
     }
@@ -1538,6 +1593,7 @@ impl Renderer {
     pub fn reset_shadow_history(&mut self) {
         self.shadow_planner = None;
         self.shadow_atlas.invalidate();
+        self.moment_atlas.invalidate();
         self.occlusion_history.invalidate();
     }
 

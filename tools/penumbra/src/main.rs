@@ -23,7 +23,8 @@ use penumbra_device::{DeviceOptions, Gpu};
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::settings::{AmbientSource, AoMethod, AoSettings};
 use penumbra_passes::shadow::{
-    BiasMode, CascadeFit, ContactShadowSettings, ShadowFilter, ShadowSettings,
+    BiasMode, CascadeFit, ContactShadowSettings, MomentKind, MomentSettings, ShadowFilter,
+    ShadowSettings,
 };
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
 use std::io::Write;
@@ -95,6 +96,14 @@ enum ShadowArg {
     Pcss,
     /// PCSS that skips both kernels where a subgroup's blocker probes agree (lit or umbra).
     PcssAdaptive,
+    /// Variance shadow map (filterable; --moment-bits, --moment-blur, --bleed-reduction).
+    Vsm,
+    /// Exponential VSM with the positive warp (--evsm-exponents).
+    Evsm2,
+    /// Exponential VSM with both warps.
+    Evsm4,
+    /// Four-moment shadow map (Hamburger bound).
+    Msm,
 }
 
 /// Depth-bias modes.
@@ -326,6 +335,18 @@ struct RenderArgs {
     /// How thick visible surfaces are assumed by the contact-shadow march, meters.
     #[arg(long, value_name = "METERS", default_value_t = ContactShadowSettings::default().thickness)]
     contact_thickness: f32,
+    /// Bits per channel of a filterable map's moments (vsm, evsm2, evsm4, msm): 16 or 32.
+    #[arg(long, value_name = "BITS", default_value_t = 32)]
+    moment_bits: u32,
+    /// Side of a filterable map's box prefilter in texels (odd; 1: none).
+    #[arg(long, value_name = "TEXELS", default_value_t = MomentSettings::default().blur)]
+    moment_blur: u32,
+    /// Light-bleeding reduction of filterable maps, 0..0.95 (0: the plain bound).
+    #[arg(long, value_name = "AMOUNT", default_value_t = MomentSettings::default().bleed_reduction)]
+    bleed_reduction: f32,
+    /// EVSM exponents, positive and negative warp (clamped to what the moments' bits hold).
+    #[arg(long, value_name = "POS,NEG", value_delimiter = ',', num_args = 2, default_values_t = MomentSettings::default().exponents)]
+    evsm_exponents: Vec<f32>,
     #[command(flatten)]
     ao: AoArgs,
     /// Exposure (radiance multiplier before the tone curve).
@@ -358,7 +379,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 46] = [
+const RECIPE_CONFLICTS: [&str; 50] = [
     "scene",
     "camera",
     "strafe",
@@ -385,6 +406,10 @@ const RECIPE_CONFLICTS: [&str; 46] = [
     "contact_steps",
     "contact_length",
     "contact_thickness",
+    "moment_bits",
+    "moment_blur",
+    "bleed_reduction",
+    "evsm_exponents",
     "ao",
     "ao_samples",
     "ao_slices",
@@ -539,6 +564,10 @@ fn check_folder(option: &str, path: &std::path::Path) -> Result<()> {
 }
 
 fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
+    let moments = |kind| ShadowFilter::Moments {
+        kind,
+        bits: args.moment_bits,
+    };
     let mut s = ShadowSettings::with_filter(match args.shadows {
         ShadowArg::Off => ShadowFilter::Off,
         ShadowArg::Hard => ShadowFilter::Hard,
@@ -554,7 +583,16 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
             filter_taps: args.taps,
             adaptive: matches!(args.shadows, ShadowArg::PcssAdaptive),
         },
+        ShadowArg::Vsm => moments(MomentKind::Vsm),
+        ShadowArg::Evsm2 => moments(MomentKind::Evsm2),
+        ShadowArg::Evsm4 => moments(MomentKind::Evsm4),
+        ShadowArg::Msm => moments(MomentKind::Msm),
     });
+    s.moments = MomentSettings {
+        blur: args.moment_blur,
+        bleed_reduction: args.bleed_reduction,
+        exponents: [args.evsm_exponents[0], args.evsm_exponents[1]],
+    };
     s.filter_radius = args.filter_radius;
     s.light_radius_scale = args.light_radius_scale;
     s.bias.mode = match args.bias {

@@ -9,9 +9,9 @@
 //! - left drag: orbit around the target; right drag: look around (fly);
 //!   middle drag: pan; wheel: zoom; W A S D: move, Q / E: down / up
 //!   (Shift: faster);
-//! - 0: shadows off; 1-8: shadow filter families (hard, hw2x2, grid,
-//!   Poisson, jittered, adaptive, PCSS, adaptive PCSS), pressing the same
-//!   key again cycles the family's sizes;
+//! - 0: shadows off; 1-9: shadow filter families (hard, hw2x2, grid,
+//!   Poisson, jittered, adaptive, PCSS, adaptive PCSS, filterable maps),
+//!   pressing the same key again cycles the family's sizes (or kinds);
 //! - C: cascade count (1-4); F: cascade fit (stable / tight);
 //! - O: ambient-occlusion method; V: debug view (cascades, atlas,
 //!   visibility, AO, bent normals, lit); Y: vsync on/off;
@@ -140,7 +140,7 @@ pub struct ViewArgs {
 const HELP: &str = "\
 penumbra view: left drag orbit, right drag look, middle drag pan, wheel zoom,
   W/A/S/D move, Q/E down/up (Shift: faster)
-  0 shadows off, 1-8 filter families (again: next size), C cascades, F fit,
+  0 shadows off, 1-9 filter families (again: next size), C cascades, F fit,
   O occlusion method, V debug view, Y vsync, R save a recipe and the frame,
   H help, Esc quit";
 
@@ -231,7 +231,7 @@ impl CameraRig {
     }
 }
 
-/// Filter family of a shadow filter: the index of its key (1-8) minus one.
+/// Filter family of a shadow filter: the index of its key (1-9) minus one.
 fn family(filter: ShadowFilter) -> Option<usize> {
     Some(match filter {
         ShadowFilter::Off => return None,
@@ -245,10 +245,11 @@ fn family(filter: ShadowFilter) -> Option<usize> {
             adaptive: false, ..
         } => 6,
         ShadowFilter::Pcss { adaptive: true, .. } => 7,
+        ShadowFilter::Moments { .. } => 8,
     })
 }
 
-/// The filter key `n` (1-8) selects: the family's first variant, or the
+/// The filter key `n` (1-9) selects: the family's first variant, or the
 /// next one of the family when the current filter is already in it.
 fn filter_for_key(current: ShadowFilter, n: usize) -> Option<ShadowFilter> {
     let members: Vec<ShadowFilter> = ShadowFilter::all_variants()
@@ -705,7 +706,8 @@ impl App {
             | KeyCode::Digit5
             | KeyCode::Digit6
             | KeyCode::Digit7
-            | KeyCode::Digit8 => {
+            | KeyCode::Digit8
+            | KeyCode::Digit9 => {
                 let n = match code {
                     KeyCode::Digit1 => 1,
                     KeyCode::Digit2 => 2,
@@ -714,7 +716,8 @@ impl App {
                     KeyCode::Digit5 => 5,
                     KeyCode::Digit6 => 6,
                     KeyCode::Digit7 => 7,
-                    _ => 8,
+                    KeyCode::Digit8 => 8,
+                    _ => 9,
                 };
                 if let Some(f) = filter_for_key(s.shadows.filter, n) {
                     s.shadows.filter = f;

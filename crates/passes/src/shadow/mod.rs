@@ -15,6 +15,7 @@
 pub mod atlas;
 pub mod cache;
 pub mod depth_range;
+pub mod moments;
 pub mod render;
 pub mod resolve;
 pub mod settings;
@@ -27,8 +28,8 @@ use glam::{IVec4, Mat4, UVec4, Vec3, Vec4};
 use render::TileRender;
 use serde::Serialize;
 pub use settings::{
-    BiasMode, BiasSettings, CascadeFit, CascadeSettings, ContactShadowSettings, ShadowFilter,
-    ShadowSettings,
+    BiasMode, BiasSettings, CascadeFit, CascadeSettings, ContactShadowSettings, MomentKind,
+    MomentSettings, ShadowFilter, ShadowSettings, EVSM_MAX_EXPONENT_16, EVSM_MAX_EXPONENT_32,
 };
 use views::{CascadeCamera, CascadeParams, ProjectionKind, ShadowView};
 
@@ -159,9 +160,33 @@ pub struct ShadowFrame {
     pub lights: Vec<GpuShadowLight>,
     /// Stats.
     pub stats: ShadowStats,
+    /// Tiles whose moments a filterable map makes this frame (see
+    /// [`Self::moment_tiles`]); empty for the other filters.
+    pub moment_tiles: Vec<moments::MomentTile>,
 }
 
 impl ShadowFrame {
+    /// The tiles whose moments must be made this frame: with `all`, every
+    /// view's; otherwise those drawn or scrolled this frame (a kept moment
+    /// atlas holds the others' moments).
+    pub fn moment_tiles(&self, all: bool) -> Vec<moments::MomentTile> {
+        let size = self.atlas_size as f32;
+        self.views
+            .iter()
+            .zip(&self.stats.tiles)
+            .filter(|(_, stats)| all || stats.rendered || stats.scrolled)
+            .map(|(view, stats)| {
+                let r = view.atlas_rect * size;
+                let texels = |v: f32| v.round() as u32;
+                moments::MomentTile {
+                    name: stats.name.clone(),
+                    rect: [texels(r.x), texels(r.y), texels(r.z), texels(r.w)],
+                    params: view.params,
+                }
+            })
+            .collect()
+    }
+
     /// Keeps only the tiles that `cache` says must be drawn into the
     /// persistent atlas this frame (for `scene` as it is now), marking
     /// those that scroll (tiles of at least `scroll_min_triangles`, see

@@ -5,7 +5,7 @@
 //! built when first needed (or all up front by the benchmark). The benchmark's floor variant reads the same G-buffer and writes the
 //! same mask with no lookup at all.
 
-use super::settings::{BiasMode, ContactShadowSettings, ShadowFilter, MAX_TAPS};
+use super::settings::{BiasMode, ContactShadowSettings, MomentSettings, ShadowFilter, MAX_TAPS};
 use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
@@ -69,6 +69,8 @@ pub fn filter_reach_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
         | ShadowFilter::Jittered { .. }
         | ShadowFilter::Adaptive { .. } => filter_radius.max(0.0),
         ShadowFilter::Pcss { .. } => MAX_KERNEL_TEXELS,
+        // One bilinear lookup; the prefilter stays inside the tile.
+        ShadowFilter::Moments { .. } => 0.0,
     };
     radius + 1.5
 }
@@ -151,7 +153,7 @@ pub fn floor_variant() -> ShaderVariant {
 }
 
 /// Bytes of the resolve's push constants (see the shader's `Push`).
-const PUSH_BYTES: u32 = 24;
+const PUSH_BYTES: u32 = 36;
 
 /// The resolve layout (see the shader's bindings) with [`PUSH_BYTES`] of push constants.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
@@ -171,6 +173,7 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
         binding(9, storage, c),
         binding(10, storage, c),
         binding(11, storage, c),
+        binding(12, sampler, c),
     ];
     Ok(Arc::new(PipelineLayout::new(
         gpu,
@@ -262,6 +265,8 @@ pub struct ResolveInputs {
     pub light_lists: Option<Handle<Buffer>>,
     /// Contact shadows.
     pub contact: ContactShadowSettings,
+    /// The moment atlas a filterable map reads, with its settings.
+    pub moments: Option<(Handle<Image>, MomentSettings)>,
 }
 
 impl ResolveInputs {
@@ -362,6 +367,10 @@ fn resolve_pass<'a>(
     pass.read(gbuffer.depth, Access::ComputeSampled);
     pass.read(gbuffer.normal, Access::ComputeSampled);
     pass.read(inputs.atlas, Access::ComputeSampled);
+    let moments = inputs.moments.filter(|_| !floor);
+    if let Some((moment_atlas, _)) = moments {
+        pass.read(moment_atlas, Access::ComputeSampled);
+    }
     pass.read(frame.uniforms, Access::ComputeUniformBuffer);
     pass.read(inputs.views, Access::ComputeStorageRead);
     pass.read(inputs.lights, Access::ComputeStorageRead);
@@ -379,6 +388,7 @@ fn resolve_pass<'a>(
     let arena = frame.arena;
     let nearest = frame.samplers.nearest.raw();
     let compare = frame.samplers.compare.raw();
+    let linear = frame.samplers.linear.raw();
     let uniforms = frame.uniforms;
     let (depth, normal) = (gbuffer.depth, gbuffer.normal);
     pass.record(move |ctx| {
@@ -395,6 +405,10 @@ fn resolve_pass<'a>(
             if let Some(buffer) = buffer {
                 writer = writer.buffer(binding, storage, ctx.buffer(buffer)?, 0, vk::WHOLE_SIZE);
             }
+        }
+        if let Some((moment_atlas, _)) = moments {
+            let view = ctx.image_view(moment_atlas, None)?;
+            writer = writer.sampled(12, view, linear, ctx.layout(moment_atlas)?);
         }
         let target_view = match output {
             ResolveOutput::Mask => ctx.image_array_view(target)?,
@@ -424,6 +438,10 @@ fn resolve_pass<'a>(
             .write(d, set);
         pipeline.bind(d, ctx.cmd);
         pipeline.bind_sets(d, ctx.cmd, &[set]);
+        let (exponents, bleed_reduction) = match (moments, inputs.filter.moments()) {
+            (Some((_, m)), Some((_, bits))) => (m.clamped_exponents(bits), m.bleed_reduction),
+            _ => ([0.0; 2], 0.0),
+        };
         let push = [
             inputs.light_count,
             layers,
@@ -431,6 +449,9 @@ fn resolve_pass<'a>(
             inputs.filter_radius.to_bits(),
             inputs.contact.length.to_bits(),
             inputs.contact.thickness.to_bits(),
+            exponents[0].to_bits(),
+            exponents[1].to_bits(),
+            bleed_reduction.to_bits(),
         ];
         pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this

@@ -52,6 +52,103 @@ pub enum ShadowFilter {
         /// run everywhere, see `penumbra info`).
         adaptive: bool,
     },
+    /// A filterable map: moments of depth rendered from each tile, blurred
+    /// per tile ([`MomentSettings::blur`]) and read with one bilinear
+    /// lookup; visibility is bounded from the moments (see [`MomentKind`]).
+    Moments {
+        /// Which moments.
+        kind: MomentKind,
+        /// Bits per channel of the stored moments: 16 or 32.
+        bits: u32,
+    },
+}
+
+/// What a filterable shadow map stores, and how visibility is bounded from it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MomentKind {
+    /// Variance shadow maps: depth and its square; Chebyshev's inequality.
+    Vsm,
+    /// Exponential VSM, one warp: exp(c+ d) and its square.
+    Evsm2,
+    /// Exponential VSM, both warps: exp(c+ d), -exp(-c- d) and their squares;
+    /// the smaller of the two bounds.
+    Evsm4,
+    /// Four moments of depth (d, d², d³, d⁴) and the Hamburger bound
+    /// (moment shadow mapping); 16-bit maps store them through an
+    /// optimized linear quantization.
+    Msm,
+}
+
+impl MomentKind {
+    /// Every kind.
+    pub const ALL: [MomentKind; 4] = [
+        MomentKind::Vsm,
+        MomentKind::Evsm2,
+        MomentKind::Evsm4,
+        MomentKind::Msm,
+    ];
+
+    /// The label, e.g. `evsm4`.
+    pub fn name(self) -> &'static str {
+        match self {
+            MomentKind::Vsm => "vsm",
+            MomentKind::Evsm2 => "evsm2",
+            MomentKind::Evsm4 => "evsm4",
+            MomentKind::Msm => "msm",
+        }
+    }
+
+    /// The value of the shaders' `MOMENT_KIND` define.
+    pub fn define(self) -> u32 {
+        match self {
+            MomentKind::Vsm => 0,
+            MomentKind::Evsm2 => 1,
+            MomentKind::Evsm4 => 2,
+            MomentKind::Msm => 3,
+        }
+    }
+}
+
+/// Largest EVSM exponent whose warped square fits a 16-bit float (65504).
+pub const EVSM_MAX_EXPONENT_16: f32 = 5.54;
+/// Largest EVSM exponent whose warped square fits a 32-bit float.
+pub const EVSM_MAX_EXPONENT_32: f32 = 42.0;
+
+/// How filterable maps ([`ShadowFilter::Moments`]) are made and read.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MomentSettings {
+    /// Side of the box prefilter in texels (odd, 1..=15; 1: none), applied
+    /// separably within each tile.
+    pub blur: u32,
+    /// Light-bleeding reduction, 0..1: visibility below it reads 0 and the
+    /// rest is stretched to 0..1 (0: the plain bound).
+    pub bleed_reduction: f32,
+    /// EVSM exponents (positive warp, negative warp), each clamped to what
+    /// the map's format holds ([`EVSM_MAX_EXPONENT_16`], [`EVSM_MAX_EXPONENT_32`]).
+    pub exponents: [f32; 2],
+}
+
+impl Default for MomentSettings {
+    fn default() -> Self {
+        Self {
+            blur: 5,
+            bleed_reduction: 0.2,
+            exponents: [40.0, 5.0],
+        }
+    }
+}
+
+impl MomentSettings {
+    /// The exponents a map of `bits` per channel is built with.
+    pub fn clamped_exponents(&self, bits: u32) -> [f32; 2] {
+        let max = if bits == 16 {
+            EVSM_MAX_EXPONENT_16
+        } else {
+            EVSM_MAX_EXPONENT_32
+        };
+        self.exponents.map(|e| e.min(max))
+    }
 }
 
 /// Largest tap count of any kernel (the Poisson disk's size).
@@ -95,6 +192,19 @@ impl ShadowFilter {
                 ("BLOCKER_TAPS", blocker_taps.to_string()),
                 ("ADAPTIVE", u32::from(adaptive).to_string()),
             ],
+            ShadowFilter::Moments { kind, bits } => vec![
+                mode(6),
+                ("MOMENT_KIND", kind.define().to_string()),
+                ("MOMENT_BITS", bits.to_string()),
+            ],
+        }
+    }
+
+    /// The moments this filter reads, if it is a filterable map: kind and bits.
+    pub fn moments(self) -> Option<(MomentKind, u32)> {
+        match self {
+            ShadowFilter::Moments { kind, bits } => Some((kind, bits)),
+            _ => None,
         }
     }
 
@@ -118,6 +228,9 @@ impl ShadowFilter {
                     if adaptive { "-adaptive" } else { "" }
                 )
             }
+            ShadowFilter::Moments { kind, bits } => {
+                format!("{}{}", kind.name(), if bits == 16 { "-16" } else { "" })
+            }
         }
     }
 
@@ -138,6 +251,9 @@ impl ShadowFilter {
             filter_taps: 32,
             adaptive: false,
         });
+        for kind in MomentKind::ALL {
+            v.extend([32, 16].map(|bits| ShadowFilter::Moments { kind, bits }));
+        }
         v
     }
 
@@ -165,6 +281,9 @@ impl ShadowFilter {
             } if !taps_ok(blocker_taps) || !taps_ok(filter_taps) => Err(format!(
                 "{blocker_taps}/{filter_taps} taps must be 4..={MAX_TAPS}"
             )),
+            ShadowFilter::Moments { bits, .. } if bits != 16 && bits != 32 => {
+                Err(format!("moments of {bits} bits: 16 or 32"))
+            }
             _ => Ok(()),
         }
     }
@@ -322,6 +441,9 @@ pub struct ShadowSettings {
     /// Screen-space contact shadows, combined with every light's map.
     #[serde(default)]
     pub contact: ContactShadowSettings,
+    /// Filterable maps ([`ShadowFilter::Moments`]).
+    #[serde(default)]
+    pub moments: MomentSettings,
 }
 
 /// Screen-space contact shadows: from each pixel a short march toward each
@@ -392,6 +514,7 @@ impl Default for ShadowSettings {
             cache_tiles: true,
             scroll_min_triangles: scroll_min_triangles_default(),
             contact: ContactShadowSettings::default(),
+            moments: MomentSettings::default(),
         }
     }
 }
@@ -492,6 +615,27 @@ impl ShadowSettings {
                 return bad(
                     &format!("shadows.contact.{name}"),
                     format!("{v} must be a positive number of meters"),
+                );
+            }
+        }
+        let m = &self.moments;
+        if !(m.blur % 2 == 1 && (1..=15).contains(&m.blur)) {
+            return bad(
+                "shadows.moments.blur",
+                format!("{} must be odd, 1..=15 texels", m.blur),
+            );
+        }
+        if !(m.bleed_reduction.is_finite() && (0.0..0.95).contains(&m.bleed_reduction)) {
+            return bad(
+                "shadows.moments.bleed_reduction",
+                format!("{} must be in 0..0.95", m.bleed_reduction),
+            );
+        }
+        for (name, v) in [("positive", m.exponents[0]), ("negative", m.exponents[1])] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(
+                    &format!("shadows.moments.exponents.{name}"),
+                    format!("{v} must be a positive number"),
                 );
             }
         }

@@ -19,7 +19,7 @@
 
 use anyhow::{bail, Result};
 use penumbra_passes::settings::{AoMethod, AoSettings};
-use penumbra_passes::shadow::{BiasMode, CascadeFit, ShadowFilter, ShadowSettings};
+use penumbra_passes::shadow::{BiasMode, CascadeFit, MomentKind, ShadowFilter, ShadowSettings};
 use penumbra_passes::RenderSettings;
 use serde::Serialize;
 
@@ -357,7 +357,12 @@ pub fn parse_filter(label: &str) -> Option<ShadowFilter> {
                     adaptive,
                 }
             } else {
-                return None;
+                let (name, bits) = match label.strip_suffix("-16") {
+                    Some(name) => (name, 16),
+                    None => (label, 32),
+                };
+                let kind = MomentKind::ALL.into_iter().find(|k| k.name() == name)?;
+                ShadowFilter::Moments { kind, bits }
             }
         }
     })
