@@ -116,7 +116,7 @@ float hamburger_visibility(vec4 b, float z) {
 #if MOMENT_BITS == 16
     const float moment_bias = 3e-5;
 #else
-    const float moment_bias = 3e-7;
+    const float moment_bias = 3e-6;
 #endif
     b = mix(b, vec4(0.5), moment_bias);
     // Solve H c = (1, z, z^2), H the Hankel matrix of (1, b), by its

@@ -380,15 +380,18 @@ fn shadow_passes<'a>(
         let target = phase.moment_atlas.unwrap_or_else(|| {
             g.create_image("shadow.moments", ImageDesc::d2(key.format(), size, size))
         });
+        let targets = shadow::moments::MomentTargets {
+            depth_atlas: atlas,
+            moment_atlas: target,
+            kept,
+        };
         let moments = shadow::moments::moment_passes(
             g,
             frame,
             phase.pipelines,
-            atlas,
-            target,
+            targets,
             &shadows.moment_tiles,
             key,
-            kept,
         );
         (moments, settings.shadows.moments)
     });

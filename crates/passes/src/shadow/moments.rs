@@ -159,21 +159,35 @@ pub struct MomentTile {
     pub params: Vec4,
 }
 
-/// Adds the passes that make `tiles`' moments from `atlas` (the depth
-/// atlas) into `moments` (the moment atlas) and returns the moment atlas.
-/// Per tile: along x into a scratch image the size of the largest tile,
-/// then along y into the moment atlas. `kept`: the moment atlas holds other
-/// tiles' moments from earlier frames (otherwise it is a new transient).
+/// The images the moments pass reads and writes.
+#[derive(Debug, Clone, Copy)]
+pub struct MomentTargets {
+    /// The depth atlas, drawn this frame.
+    pub depth_atlas: Handle<penumbra_frame::Image>,
+    /// The moment atlas.
+    pub moment_atlas: Handle<penumbra_frame::Image>,
+    /// Whether the moment atlas holds other tiles' moments from earlier
+    /// frames (otherwise it is a new transient).
+    pub kept: bool,
+}
+
+/// Adds the passes that make `tiles`' moments from the depth atlas into
+/// the moment atlas and returns the moment atlas. Per tile: along x into a
+/// scratch image the size of the largest tile, then along y into the
+/// moment atlas.
 pub fn moment_passes<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
     pipelines: &'a PipelineSet,
-    atlas: Handle<penumbra_frame::Image>,
-    mut moments: Handle<penumbra_frame::Image>,
+    targets: MomentTargets,
     tiles: &[MomentTile],
     key: MomentKey,
-    kept: bool,
 ) -> Handle<penumbra_frame::Image> {
+    let MomentTargets {
+        depth_atlas: atlas,
+        moment_atlas: mut moments,
+        kept,
+    } = targets;
     let Some(width) = tiles.iter().map(|t| t.rect[2]).max() else {
         return moments;
     };
