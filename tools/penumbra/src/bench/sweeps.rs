@@ -12,7 +12,7 @@ use std::fmt::Write as _;
 use std::ops::Range;
 use std::path::Path;
 
-/// Line colours, cycled over a sweep's series.
+/// Line colours, cycled over a sweep's series (paler on each pass).
 const PALETTE: [RGBColor; 8] = [
     RGBColor(40, 90, 170),
     RGBColor(200, 40, 40),
@@ -129,7 +129,10 @@ where
         }
     }
     for (i, series) in sweep.series.iter().enumerate() {
-        let color = PALETTE[i % PALETTE.len()];
+        // Past the palette, the colours come again paler, so every series
+        // stays told apart in the legend.
+        let cycle = i / PALETTE.len();
+        let color = PALETTE[i % PALETTE.len()].mix(1.0 / (1.0 + cycle as f64));
         let points: Vec<(f64, f64)> = series.points.iter().map(|p| (p[0], p[1])).collect();
         let line = chart.draw_series(LineSeries::new(
             points.iter().copied(),
