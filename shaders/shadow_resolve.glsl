@@ -22,7 +22,7 @@
 //                looked up (light_lists.glsl); the others cannot reach it
 //                and read 1
 //   CONTACT_STEPS samples of the screen-space contact-shadow march toward
-//                each light (0: none; see contact_visibility)
+//                each light (0: none; see contact_march and with_contact)
 //   OUTPUT_DIRECT 1: no mask; each pixel sums its lights' irradiance times
 //                their visibility (lighting.glsl's direct term without the
 //                albedo) into one RGBA16F image, looking up only the lights
@@ -137,6 +137,11 @@ shared uint group_evaluations;
 // Per-invocation tallies, added to the group's once at the end.
 uint invocation_full = 0u;
 uint invocation_evaluations = 0u;
+
+// Hard compares with contact shadows: the distance toward the light of the
+// occluder the map found for the current light (1e30: none), the nearest
+// over the views looked up (shadow_visibility sets it, light_shadow resets it).
+float map_blocker = 1e30;
 
 // Where the lookup happens: atlas uv and depth of the receiver, the depth
 // slope of its plane per atlas uv (receiver-plane bias), the clamp window
@@ -489,6 +494,15 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     float vis;
 #if FILTER_MODE == 0
     vis = tap(k, vec2(0.0), false);
+#if CONTACT_STEPS > 0
+    if (vis < 0.5) {
+        // How far toward the light the occluder lies, for the march (with_contact).
+        float stored = texelFetch(atlas_depth, ivec2(k.uv * pc.atlas_size), 0).r;
+        float along_axis = params.y > 0.5 ? 1.0 : max(dot(l, -axis), 1e-3);
+        float blocker = (linear_depth(params, k.z) - linear_depth(params, stored)) / along_axis;
+        map_blocker = min(map_blocker, blocker);
+    }
+#endif
 #elif FILTER_MODE == 1
     vis = tap(k, vec2(0.0), true);
 #elif FILTER_MODE == 2
@@ -515,53 +529,84 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     return vis;
 }
 
-// Screen-space contact shadow: visibility of the light along unit
-// direction l from surface point p (normal n), marched through the depth
-// buffer for pc.contact_length meters (at most `reach`, the distance to a
-// local light). A sample is hidden where the visible surface at its pixel
-// is nearer the camera than it, by less than pc.contact_thickness, and
-// lies off the receiver's own tangent plane (so a plane never shadows
-// itself, whatever the viewing angle). The march is linear in clip space
-// and view depth, so a step costs one normal fetch; the samples are offset
-// per pixel by noise so that they cover the march between pixels.
-float contact_visibility(vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
-    float len = min(pc.contact_length, reach);
+// What a contact-shadow march found (contact_march).
+const int MARCH_UNKNOWN = 0; // nothing hid the light, but not every sample was seen free
+const int MARCH_HIT = 1;     // a visible surface hides the light
+const int MARCH_CLEAR = 2;   // every sample is visible to the camera: free space
+
+// Screen-space contact shadow: marches from surface point p (normal n)
+// along unit direction l toward the light through the depth buffer for
+// pc.contact_length meters (at most `reach`, the distance to a local
+// light). A sample is hidden where the visible surface at its pixel is
+// nearer the camera than it, by less than pc.contact_thickness, and lies
+// off the receiver's own tangent plane (so a plane never shadows itself,
+// whatever the viewing angle): MARCH_HIT. A sample no farther from the
+// camera than the visible surface at its pixel is itself visible, so no
+// surface is there; when every sample is, the march is MARCH_CLEAR. The
+// march is linear in clip space and view depth, so a step costs one normal
+// fetch; the samples are offset per pixel by noise so that they cover the
+// march between pixels.
+int contact_march(vec3 p, vec3 n, vec3 l, float len, vec2 pixel) {
     vec4 clip_p = frame.view_proj * vec4(p, 1.0);
     vec4 clip_l = frame.view_proj * vec4(l, 0.0);
     float depth_p = -(frame.view * vec4(p, 1.0)).z;
     float depth_l = -(frame.view * vec4(l, 0.0)).z;
     float jitter = ign(pixel + vec2(37.0, 11.0));
+    bool free = true;
     for (int i = 0; i < CONTACT_STEPS; ++i) {
         float t = len * (float(i) + jitter) / float(CONTACT_STEPS);
         vec4 clip = clip_p + clip_l * t;
         if (clip.w <= 0.0) {
-            break;
+            return MARCH_UNKNOWN;
         }
         vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
         if (any(lessThan(uv, vec2(0.0))) || any(greaterThanEqual(uv, vec2(1.0)))) {
-            break; // off screen: nothing known
+            return MARCH_UNKNOWN; // off screen: nothing known
         }
         ivec2 at = ivec2(uv * frame.viewport.xy);
         float visible = -texelFetch(gbuffer_normal, at, 0).w; // 0 where no surface
         float behind = depth_p + depth_l * t - visible;
-        if (visible > 0.0 && behind > 0.0 && behind < pc.contact_thickness) {
-            float d = texelFetch(gbuffer_depth, at, 0).r;
-            vec3 s = world_from_depth(frame.inv_view_proj, (vec2(at) + 0.5) * frame.viewport.zw, d);
-            // Off the tangent plane by more than rounding and a hundredth of the way marched.
-            if (dot(s - p, n) > 1e-4 * depth_p + 0.01 * t) {
-                return 0.0;
-            }
+        // Rounding and a hundredth of the way marched.
+        float tolerance = 1e-4 * depth_p + 0.01 * t;
+        if (visible <= 0.0 || behind <= tolerance) {
+            continue; // the sample is seen: free space
         }
+        float d = texelFetch(gbuffer_depth, at, 0).r;
+        vec3 s = world_from_depth(frame.inv_view_proj, (vec2(at) + 0.5) * frame.viewport.zw, d);
+        bool own_plane = dot(s - p, n) <= tolerance;
+        if (!own_plane && behind < pc.contact_thickness) {
+            return MARCH_HIT;
+        }
+        // Behind the receiver's own plane (rounding at grazing views) the
+        // sample is free; behind anything thicker, unknown.
+        free = free && own_plane;
     }
-    return 1.0;
+    return free ? MARCH_CLEAR : MARCH_UNKNOWN;
 }
 
-// A map's visibility `vis` combined with the contact shadow toward the light.
+// A map's visibility `vis` combined with the contact shadow toward the
+// light: a march that hits shadows the pixel. For hard compares the march
+// also overrules the map where the map's occluder lies within the march
+// and the march saw every sample free: the occluder is not there (beside
+// concave creases the map's texel holds the other face's depth, which
+// shadowed lit receivers; issue 20).
 float with_contact(float vis, vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
 #if CONTACT_STEPS > 0
     // Facing away, the light adds nothing: no march.
-    if (vis > 0.0 && dot(n, l) > 0.0) {
-        vis *= contact_visibility(p, n, l, reach, pixel);
+    if (dot(n, l) <= 0.0) {
+        return vis;
+    }
+    float len = min(pc.contact_length, reach);
+    // The samples certainly cover this much of the march, whatever the jitter.
+    bool blocker_in_reach = FILTER_MODE == 0 && map_blocker < len * float(CONTACT_STEPS - 1) / float(CONTACT_STEPS);
+    if (vis > 0.0 || blocker_in_reach) {
+        int march = contact_march(p, n, l, len, pixel);
+        if (march == MARCH_HIT) {
+            return 0.0;
+        }
+        if (march == MARCH_CLEAR && blocker_in_reach) {
+            return 1.0;
+        }
     }
 #endif
     return vis;
@@ -570,6 +615,7 @@ float with_contact(float vis, vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
 // Visibility of shadowed light `index` at p: its map's, times the contact
 // shadow where contact shadows are on.
 float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
+    map_blocker = 1e30;
     uvec4 info = shadow_lights[index].info;
     uint kind = info.z;
     if (kind == SHADOW_NONE || info.y == 0u) {

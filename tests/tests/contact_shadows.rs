@@ -11,9 +11,10 @@
 //!   almost nowhere else.
 //! - The contact-gap sweep: the default bias and normal offsets of 2 and 4
 //!   texels (whose shadows detach from their casters), each without and
-//!   with contact shadows. Contact shadows must not shadow lit surfaces
-//!   away from contacts (a march that shadows its own receiver would), and
-//!   the measurements are printed for the record.
+//!   with contact shadows. With the default bias they must cut the
+//!   contact-zone error by a tenth at least, and they must not shadow lit
+//!   surfaces away from contacts (a march that shadows its own receiver
+//!   would); the measurements are printed for the record.
 
 use penumbra_passes::scene::Scene;
 use penumbra_passes::shadow::{BiasMode, ContactShadowSettings, ShadowFilter, ShadowSettings};
@@ -67,6 +68,16 @@ fn the_march_alone_shadows_contacts() {
     let configs = [no_map, with_contact(no_map)];
     for r in reports(&configs) {
         println!("{}", r.line());
+        // With the default bias, contact shadows shadow what the map leaves
+        // lit at contacts and light what it shadows there falsely (its
+        // occluder within the march, every sample seen free). Measured: 15
+        // to 40 % less contact-zone error; adding shadow alone gave 0 to 21 %.
+        let (map, combined) = (r.zone_fraction(0), r.zone_fraction(1));
+        assert!(
+            combined <= 0.9 * map,
+            "{}: contact-zone error {combined:.4} with contact shadows, {map:.4} without",
+            r.view
+        );
         let (without, with) = (r.tallies[0], r.tallies[1]);
         // Without a map nothing is shadowed: every shadowed contact pixel leaks.
         assert_eq!(without.zone_leaks, r.zone_shadowed, "{}", r.view);
@@ -108,6 +119,16 @@ fn contact_gap_sweep() {
     println!("configurations: {}", labels.join(", "));
     for r in reports(&configs) {
         println!("{}", r.line());
+        // With the default bias, contact shadows shadow what the map leaves
+        // lit at contacts and light what it shadows there falsely (its
+        // occluder within the march, every sample seen free). Measured: 15
+        // to 40 % less contact-zone error; adding shadow alone gave 0 to 21 %.
+        let (map, combined) = (r.zone_fraction(0), r.zone_fraction(1));
+        assert!(
+            combined <= 0.9 * map,
+            "{}: contact-zone error {combined:.4} with contact shadows, {map:.4} without",
+            r.view
+        );
         for pair in (0..configs.len()).step_by(2) {
             let (without, with) = (r.other_fraction(pair), r.other_fraction(pair + 1));
             // Measured: at most +0.0007 (crevices camera 0).
