@@ -1453,6 +1453,27 @@ impl Renderer {
         Ok(Some(frame))
     }
 
+    /// Lights the ambient term from `image` (an equirectangular map, e.g.
+    /// [`crate::ao::environment::EnvironmentImage::read_hdr`]) instead of the
+    /// built-in sky, from the next frame on: its mips and irradiance are
+    /// prefiltered on the device now. `name` names it in errors.
+    pub fn set_environment(
+        &mut self,
+        name: &str,
+        image: &crate::ao::environment::EnvironmentImage,
+    ) -> Result<(), PassesError> {
+        let environment =
+            Environment::load(&self.gpu, &mut self.executor, &self.pipelines, name, image)?;
+        // Loading waited for every frame in flight: none reads the old map.
+        self.environment = environment;
+        Ok(())
+    }
+
+    /// The environment the ambient term is lit from (its name and size).
+    pub fn environment(&self) -> &Environment {
+        &self.environment
+    }
+
     /// Builds every pipeline `settings` needs that does not exist yet (done
     /// by [`Self::render`] too; call it up front to keep compile time out of
     /// timed frames).

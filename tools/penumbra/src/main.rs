@@ -20,6 +20,7 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use penumbra_device::{DeviceOptions, Gpu};
+use penumbra_passes::ao::environment::EnvironmentImage;
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::settings::{AmbientSource, AoMethod, AoSettings};
 use penumbra_passes::shadow::{
@@ -374,12 +375,26 @@ struct RenderArgs {
     recipe: Option<PathBuf>,
     /// After rendering, write the recipe of this command line (scene,
     /// --camera, --frames, size, every setting, --view) to FILE as JSON.
-    #[arg(long, value_name = "FILE")]
+    /// Recipes do not carry --sky.
+    #[arg(long, value_name = "FILE", conflicts_with = "sky")]
     save_recipe: Option<PathBuf>,
+    /// Light the ambient term (--ambient sky) from this equirectangular
+    /// Radiance HDR map (2:1) instead of the built-in sky.
+    #[arg(long, value_name = "FILE")]
+    sky: Option<PathBuf>,
+    /// Turn --sky about the vertical by this many degrees (from -Z toward +X).
+    #[arg(
+        long,
+        value_name = "DEGREES",
+        default_value_t = 0.0,
+        requires = "sky",
+        allow_negative_numbers = true
+    )]
+    sky_rotation: f32,
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 50] = [
+const RECIPE_CONFLICTS: [&str; 52] = [
     "scene",
     "camera",
     "strafe",
@@ -410,6 +425,8 @@ const RECIPE_CONFLICTS: [&str; 50] = [
     "moment_blur",
     "bleed_reduction",
     "evsm_exponents",
+    "sky",
+    "sky_rotation",
     "ao",
     "ao_samples",
     "ao_slices",
@@ -640,6 +657,12 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
     if !args.strafe.is_finite() {
         bail!("--strafe {}: give a finite distance in meters", args.strafe);
     }
+    if !args.sky_rotation.is_finite() {
+        bail!(
+            "--sky-rotation {}: give a finite angle in degrees",
+            args.sky_rotation
+        );
+    }
     check_png_path("--out", &args.out)?;
     if let Some(path) = &args.save_recipe {
         check_folder("--save-recipe", path)?;
@@ -660,6 +683,10 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
     let gpu = Gpu::new(options).context("creating the Vulkan device")?;
     let mut renderer = Renderer::new_with_progress(&gpu, &scene, progress.hook())
         .context("preparing the renderer")?;
+    if let Some(path) = &args.sky {
+        let map = EnvironmentImage::read_hdr(path)?.rotated(args.sky_rotation);
+        renderer.set_environment(&path.display().to_string(), &map)?;
+    }
     let settings = RenderSettings {
         width: args.size.0,
         height: args.size.1,

@@ -139,7 +139,7 @@ fn the_default_render_has_soft_shadows_and_occlusion() {
 
 #[test]
 fn bad_input_names_the_problem() {
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 9] = [
         (&["render", "no-such-scene"], "no-such-scene"),
         (
             &[
@@ -154,6 +154,18 @@ fn bad_input_names_the_problem() {
         (
             &["render", "demo", "--contact-shadows", "--contact-length=-1"],
             "shadows.contact.length",
+        ),
+        (
+            &["render", "demo", "--shadows", "vsm", "--moment-blur", "4"],
+            "shadows.moments.blur",
+        ),
+        (
+            &["render", "demo", "--shadows", "msm", "--moment-bits", "8"],
+            "moments of 8 bits",
+        ),
+        (
+            &["render", "demo", "--sky", "no-such-sky.hdr"],
+            "no-such-sky.hdr",
         ),
         (&["render", "demo", "--size", "0x10"], "0x10"),
         (&["render", "demo", "--camera", "7"], "--camera 7"),

@@ -1,9 +1,10 @@
-//! `penumbra-scenegen`: writes the project's own scenes (`.glb`) and sky map
-//! (`sky.hdr`) into `assets/`. Output is byte-identical from run to run, so the
-//! files in the repository can be checked against a fresh generation.
+//! `penumbra-scenegen`: writes the project's own scenes (`.glb`) and
+//! environment maps (`sky.hdr`, `studio.hdr`) into `assets/`. Output is
+//! byte-identical from run to run, so the files in the repository can be
+//! checked against a fresh generation.
 //!
 //! Usage: `cargo run -p penumbra-scenegen [-- [--out DIR] [NAME...]]`, where
-//! NAME is one of `bench room street crevices demo plaza foliage forest sky`
+//! NAME is one of `bench room street crevices demo plaza foliage forest sky studio`
 //! (default: all).
 
 // Every unsafe block says why it is sound (issue 15); keep it that way.
@@ -22,16 +23,16 @@ use clap::Parser;
 
 /// Everything this tool writes, by name.
 const OUTPUTS: &[&str] = &[
-    "bench", "room", "street", "crevices", "demo", "plaza", "foliage", "forest", "sky",
+    "bench", "room", "street", "crevices", "demo", "plaza", "foliage", "forest", "sky", "studio",
 ];
 
 #[derive(Parser)]
-#[command(about = "Writes Penumbra's generated scenes and sky map")]
+#[command(about = "Writes Penumbra's generated scenes and environment maps")]
 struct Args {
     /// Output directory (default: the workspace's assets/).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// What to write: bench, room, street, crevices, demo, plaza, foliage, forest, sky
+    /// What to write: bench, room, street, crevices, demo, plaza, foliage, forest, sky, studio
     /// (default: all).
     names: Vec<String>,
 }
@@ -49,6 +50,12 @@ fn generate(name: &str) -> anyhow::Result<(String, Vec<u8>)> {
         "sky" => {
             let toward_sun = -scenes::sun_travel(scenes::MAIN_SUN.0, scenes::MAIN_SUN.1);
             return Ok(("sky.hdr".to_owned(), sky::sky_hdr(toward_sun.to_array())?));
+        }
+        "studio" => {
+            // The light 40 degrees up, towards azimuth 120 (-X, +Z side).
+            let (e, a) = (40f32.to_radians(), 120f32.to_radians());
+            let light = [e.cos() * a.cos(), e.sin(), e.cos() * a.sin()];
+            return Ok(("studio.hdr".to_owned(), sky::studio_hdr(light)?));
         }
         other => bail!("unknown output {other:?}; known: {}", OUTPUTS.join(", ")),
     };

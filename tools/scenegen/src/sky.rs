@@ -50,9 +50,44 @@ fn radiance(d: [f64; 3], sun: [f64; 3]) -> [f64; 3] {
     [0, 1, 2].map(|k| base[k] + (glow + disk) * sun_colour[k])
 }
 
+/// Angular radius of the studio map's light (radians): about 6 degrees.
+pub const STUDIO_LIGHT_RADIUS: f64 = 0.1;
+
+/// Radiance of the studio map's light: a surface facing it receives about
+/// 1.9 from it (60 x pi x 0.1^2) against some 0.35 from the rest of the map.
+pub const STUDIO_LIGHT_RADIANCE: f64 = 60.0;
+
+/// Radiance of the studio map from direction `d` (unit): dim grey walls, a
+/// darker floor, and one small bright light towards `light` (unit), the
+/// high-contrast case where an environment's bright region should cast a
+/// shadow of its own.
+fn studio_radiance(d: [f64; 3], light: [f64; 3]) -> [f64; 3] {
+    let walls = [0.12, 0.12, 0.13];
+    let floor = [0.05, 0.045, 0.04];
+    let base = mix(walls, floor, smoothstep(-0.05, 0.05, -d[1]));
+    let cos_light = (d[0] * light[0] + d[1] * light[1] + d[2] * light[2]).clamp(-1.0, 1.0);
+    let lamp = if cos_light.acos() < STUDIO_LIGHT_RADIUS {
+        STUDIO_LIGHT_RADIANCE
+    } else {
+        0.0
+    };
+    [0, 1, 2].map(|k| base[k] + lamp)
+}
+
 /// The sky, with its sun towards `sun` (unit vector from the ground to the sun).
 pub fn sky_hdr(sun: [f32; 3]) -> anyhow::Result<Vec<u8>> {
     let sun = sun.map(f64::from);
+    equirectangular(|d| radiance(d, sun))
+}
+
+/// The studio map, its light towards `light` (unit vector).
+pub fn studio_hdr(light: [f32; 3]) -> anyhow::Result<Vec<u8>> {
+    let light = light.map(f64::from);
+    equirectangular(|d| studio_radiance(d, light))
+}
+
+/// A [`WIDTH`] x [`HEIGHT`] Radiance HDR image of `radiance` per direction.
+fn equirectangular(radiance: impl Fn([f64; 3]) -> [f64; 3]) -> anyhow::Result<Vec<u8>> {
     let mut pixels = Vec::with_capacity(WIDTH * HEIGHT);
     for j in 0..HEIGHT {
         let theta = PI * (j as f64 + 0.5) / HEIGHT as f64;
@@ -63,12 +98,12 @@ pub fn sky_hdr(sun: [f32; 3]) -> anyhow::Result<Vec<u8>> {
                 theta.cos(),
                 -theta.sin() * phi.cos(),
             ];
-            pixels.push(Rgb(radiance(d, sun).map(|c| c as f32)));
+            pixels.push(Rgb(radiance(d).map(|c| c as f32)));
         }
     }
     let mut out = Vec::new();
     HdrEncoder::new(&mut out)
         .encode(&pixels, WIDTH, HEIGHT)
-        .context("encoding the sky as Radiance HDR")?;
+        .context("encoding the map as Radiance HDR")?;
     Ok(out)
 }

@@ -14,6 +14,7 @@ const FILES: &[&str] = &[
     "foliage.glb",
     "forest.glb",
     "sky.hdr",
+    "studio.hdr",
 ];
 
 fn assets() -> PathBuf {

@@ -150,6 +150,44 @@ impl EnvironmentImage {
         })
     }
 
+    /// Reads a Radiance HDR file; errors name it.
+    pub fn read_hdr(path: &std::path::Path) -> Result<Self, PassesError> {
+        let name = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|e| PassesError::Environment {
+            name: name.clone(),
+            reason: format!("cannot be read: {e}"),
+        })?;
+        Self::decode_hdr(&name, &bytes)
+    }
+
+    /// The map turned about +Y by `degrees`: every direction's azimuth
+    /// grows by that much, from -Z toward +X (clockwise seen from above),
+    /// so a feature at texel-space `u` moves to `u + degrees / 360`.
+    /// Columns are resampled linearly, wrapping around; whole-texel turns
+    /// move them exactly.
+    pub fn rotated(&self, degrees: f32) -> Self {
+        let w = self.width as usize;
+        let shift = (f64::from(degrees) / 360.0 * w as f64).rem_euclid(w as f64);
+        let whole = shift.floor() as usize;
+        let fraction = (shift - shift.floor()) as f32;
+        let mut texels = Vec::with_capacity(self.texels.len());
+        for row in self.texels.chunks_exact(w) {
+            for i in 0..w {
+                // Output column i shows source column i - shift.
+                let a = row[(i + w - whole) % w];
+                let b = row[(i + 2 * w - whole - 1) % w];
+                texels.push(std::array::from_fn(|k| {
+                    a[k] * (1.0 - fraction) + b[k] * fraction
+                }));
+            }
+        }
+        Self {
+            width: self.width,
+            height: self.height,
+            texels,
+        }
+    }
+
     /// The built-in sky (`assets/sky.hdr`).
     pub fn builtin_sky() -> Result<Self, PassesError> {
         Self::decode_hdr("sky.hdr", crate::scene::builtin_sky_hdr())
@@ -635,6 +673,52 @@ mod tests {
             let (u2, v2) = uv(direction(u, v));
             assert!((u - u2).abs() < 1e-4 && (v - v2).abs() < 1e-4);
         }
+    }
+
+    #[test]
+    fn rotation_moves_columns_by_the_azimuth() {
+        let sky = EnvironmentImage::builtin_sky().unwrap();
+        let w = sky.width as usize;
+        // A whole-texel turn moves columns exactly.
+        let turned = sky.rotated(360.0 * 3.0 / w as f32);
+        for (j, (a, b)) in sky
+            .texels
+            .chunks_exact(w)
+            .zip(turned.texels.chunks_exact(w))
+            .enumerate()
+        {
+            for i in 0..w {
+                let moved = b[(i + 3) % w];
+                for k in 0..3 {
+                    assert!(
+                        (a[i][k] - moved[k]).abs() <= 1e-5 * a[i][k].max(1.0),
+                        "row {j}"
+                    );
+                }
+            }
+        }
+        // Half a texel is the mean of two neighbours; a full turn is the map.
+        let half = sky.rotated(180.0 / w as f32);
+        let expect = (sky.texels[0][0] + sky.texels[w - 1][0]) * 0.5;
+        assert!((half.texels[0][0] - expect).abs() < 1e-5);
+        assert_eq!(sky.rotated(360.0).texels, sky.texels);
+        // The sun's glow moves with it: the brightest texel's column shifts by a quarter.
+        let brightest = |m: &EnvironmentImage| {
+            (0..m.texels.len())
+                .max_by(|&a, &b| m.texels[a][0].total_cmp(&m.texels[b][0]))
+                .unwrap()
+                % w
+        };
+        assert_eq!(brightest(&sky.rotated(90.0)), (brightest(&sky) + w / 4) % w);
+    }
+
+    #[test]
+    fn a_missing_or_malformed_map_is_refused_by_name() {
+        let missing = EnvironmentImage::read_hdr(std::path::Path::new("no/such/sky.hdr"));
+        let message = missing.unwrap_err().to_string();
+        assert!(message.contains("no/such/sky.hdr"), "{message}");
+        let garbage = EnvironmentImage::decode_hdr("bad.hdr", b"not an image");
+        assert!(garbage.unwrap_err().to_string().contains("bad.hdr"));
     }
 
     #[test]
