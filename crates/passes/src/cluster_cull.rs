@@ -772,16 +772,11 @@ mod tests {
             penumbra_device::ShaderCompiler::new(crate::pipelines::shader_sources(), None).unwrap();
         for phase in 0..3 {
             let variant = variant(phase);
-            let defines: Vec<(&str, &str)> = variant
-                .defines
-                .iter()
-                .map(|(k, v)| (k.as_str(), v.as_str()))
-                .collect();
             compiler
                 .compile(
                     variant.file,
                     penumbra_device::ShaderStage::Compute,
-                    &defines,
+                    &variant.define_refs(),
                 )
                 .unwrap();
         }

@@ -48,7 +48,8 @@ impl ShaderVariant {
         }
     }
 
-    fn define_refs(&self) -> Vec<(&str, &str)> {
+    /// The defines as the shader compiler takes them.
+    pub(crate) fn define_refs(&self) -> Vec<(&str, &str)> {
         self.defines
             .iter()
             .map(|(k, v)| (k.as_str(), v.as_str()))

@@ -372,14 +372,9 @@ mod tests {
                     };
                     for pass in [0, 1] {
                         let v = key.variant(pass);
-                        let defines: Vec<(&str, &str)> = v
-                            .defines
-                            .iter()
-                            .map(|(k, v)| (k.as_str(), v.as_str()))
-                            .collect();
                         compiler
-                            .compile(v.file, ShaderStage::Compute, &defines)
-                            .unwrap_or_else(|e| panic!("{defines:?}: {e}"));
+                            .compile(v.file, ShaderStage::Compute, &v.define_refs())
+                            .unwrap_or_else(|e| panic!("{}: {e}", v.label()));
                     }
                 }
             }

@@ -508,14 +508,9 @@ mod tests {
             }
         }
         for v in variants {
-            let defines: Vec<(&str, &str)> = v
-                .defines
-                .iter()
-                .map(|(k, v)| (k.as_str(), v.as_str()))
-                .collect();
             compiler
-                .compile(v.file, ShaderStage::Compute, &defines)
-                .unwrap_or_else(|e| panic!("{:?}: {e}", v.defines));
+                .compile(v.file, ShaderStage::Compute, &v.define_refs())
+                .unwrap_or_else(|e| panic!("{}: {e}", v.label()));
         }
         let adaptive_pcss = ShadowFilter::Pcss {
             blocker_taps: 16,
