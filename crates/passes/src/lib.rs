@@ -93,6 +93,7 @@ pub mod capture;
 pub mod cluster_cull;
 pub mod debug_view;
 pub mod depth_pyramid;
+pub mod environment_lights;
 pub mod frame_inputs;
 pub mod gbuffer;
 pub mod gpu_scene;
