@@ -7,7 +7,7 @@ use penumbra_passes::ao::environment::EnvironmentImage;
 use penumbra_passes::scene::Camera;
 use penumbra_passes::shadow::{ShadowFilter, ShadowSettings};
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
-use penumbra_tests::scenes::{cuboid, ground, scene, sun_at};
+use penumbra_tests::scenes::{cuboid, ground, scene, sun_at, to_pixel};
 use penumbra_tests::{assert_no_validation_messages, validated_gpu};
 
 /// A 64×32 map of radiance `upper` above the horizon and `lower` below.
@@ -90,5 +90,113 @@ fn a_loaded_environment_lights_the_ambient_term() {
         (above - builtin).abs() > 5.0,
         "the map did not replace the sky"
     );
+    assert_no_validation_messages(&gpu);
+}
+
+/// A 64×32 map of radiance 0.1 with a lamp of radiance 200 and 0.15 rad
+/// radius toward `lamp`.
+fn lamp_map(lamp: Vec3) -> EnvironmentImage {
+    let (width, height) = (64u32, 32u32);
+    let texels = (0..width * height)
+        .map(|k| {
+            let (u, v) = (
+                ((k % width) as f32 + 0.5) / width as f32,
+                ((k / width) as f32 + 0.5) / height as f32,
+            );
+            let d = penumbra_passes::ao::environment::direction(u, v);
+            [if d.dot(lamp).acos() < 0.15 {
+                200.0
+            } else {
+                0.1
+            }; 3]
+        })
+        .collect();
+    EnvironmentImage {
+        width,
+        height,
+        texels,
+    }
+}
+
+/// An environment's bright region cast as a light: a box under a lamp 45
+/// degrees up toward +X shadows the ground on its -X side, where the same
+/// map as ambient light alone lights both sides alike.
+#[test]
+fn an_environments_bright_region_casts_a_shadow() {
+    let gpu = validated_gpu();
+    // A scene light of no intensity, so that no default sun is added.
+    let mut dark = sun_at(60.0, 0.0);
+    dark.intensity = 0.0;
+    let camera = Camera::looking_at(
+        "above",
+        Vec3::new(0.0, 6.0, 4.0),
+        Vec3::new(0.0, 0.0, 0.0),
+        0.9,
+    );
+    let s = scene(
+        vec![
+            ground(20.0, 0),
+            cuboid("box", Vec3::new(0.0, 0.5, 0.0), Vec3::splat(0.5), 1),
+        ],
+        vec![dark],
+        camera.clone(),
+    );
+    let lamp = Vec3::new(1.0, 1.0, 0.0).normalize();
+    let map = lamp_map(lamp);
+    let mut renderer = Renderer::new(&gpu, &s).unwrap();
+    let settings = RenderSettings {
+        width: 128,
+        height: 128,
+        shadows: ShadowSettings::with_filter(ShadowFilter::Pcss {
+            blocker_taps: 16,
+            filter_taps: 16,
+            adaptive: false,
+        }),
+        ..RenderSettings::default()
+    };
+    // Mean display value around ground points 1 m to either side of the box.
+    let sides = |renderer: &mut Renderer| {
+        let frame = renderer
+            .capture_frame(&camera, &settings, &[CaptureTarget::Display])
+            .unwrap();
+        let display = frame.display.as_ref().unwrap();
+        let at = |x: f32| {
+            let (px, py) = to_pixel(frame.view_proj, Vec3::new(x, 0.0, 0.0), 128, 128).unwrap();
+            let mut sum = 0.0;
+            for dy in -2i32..=2 {
+                for dx in -2i32..=2 {
+                    let i = (((py as i32 + dy) * 128 + px as i32 + dx) * 4) as usize;
+                    sum += f64::from(display[i])
+                        + f64::from(display[i + 1])
+                        + f64::from(display[i + 2]);
+                }
+            }
+            sum / 75.0
+        };
+        (at(-1.0), at(1.0))
+    };
+    renderer.set_environment("lamp", &map).unwrap();
+    let (shadow_side, lamp_side) = sides(&mut renderer);
+    eprintln!("ambient only: -X side {shadow_side:.1}, +X side {lamp_side:.1}");
+    assert!((shadow_side - lamp_side).abs() < 3.0);
+    let lights = renderer
+        .set_environment_with_lights("lamp", &map, 1, 1.0)
+        .unwrap();
+    assert_eq!(lights.len(), 1);
+    assert!(lights[0].toward.dot(lamp) > 0.999, "{:?}", lights[0].toward);
+    assert_eq!(renderer.light_count(), 2);
+    let (shadow_side, lamp_side) = sides(&mut renderer);
+    eprintln!("with the lamp as a light: -X side {shadow_side:.1}, +X side {lamp_side:.1}");
+    assert!(
+        shadow_side < 0.6 * lamp_side,
+        "the lamp's light casts no shadow: {shadow_side:.1} against {lamp_side:.1}"
+    );
+    // Back to no lights: the scene's own light again, and alike sides.
+    renderer
+        .set_environment_with_lights("lamp", &map, 0, 1.0)
+        .unwrap();
+    assert_eq!(renderer.light_count(), 1);
+    let (shadow_side, lamp_side) = sides(&mut renderer);
+    assert!((shadow_side - lamp_side).abs() < 3.0);
     assert_no_validation_messages(&gpu);
 }

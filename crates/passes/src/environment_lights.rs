@@ -137,10 +137,32 @@ fn cut(region: Region, table: &EnergyTable, h: u32) -> Option<(Region, Region)> 
     Some(halves(best))
 }
 
+/// The mean luminance of `map` over the sphere (texels weighted by their
+/// solid angle): a scale for thresholds that suits any map's exposure.
+pub fn mean_luminance(map: &EnvironmentImage) -> f32 {
+    let (w, h) = (map.width, map.height);
+    let total: f64 = (0..h)
+        .map(|j| {
+            let row: f64 = (0..w)
+                .map(|i| f64::from(luminance(map.texels[(j * w + i) as usize])))
+                .sum();
+            row * f64::from(texel_solid_angle(j, w, h))
+        })
+        .sum();
+    (total / (4.0 * std::f64::consts::PI)) as f32
+}
+
 /// Splits `map` into at most `count` lights and the residual: texels
 /// brighter than `threshold` (a luminance) give the part above it to the
-/// lights. Regions without energy give no light.
+/// lights. Regions without energy give no light; no light at all leaves
+/// the whole map as the residual.
 pub fn split_environment(map: &EnvironmentImage, count: usize, threshold: f32) -> EnvironmentSplit {
+    if count == 0 {
+        return EnvironmentSplit {
+            lights: Vec::new(),
+            residual: map.clone(),
+        };
+    }
     let (w, h) = (map.width, map.height);
     let mut residual = map.clone();
     // Per texel: the radiance above the threshold (scaled in colour, so
@@ -286,6 +308,12 @@ mod tests {
     }
 
     #[test]
+    fn a_uniform_map_has_its_radiance_as_mean() {
+        let map = map_with_spots(0.3, &[], 0.1, 1.0);
+        assert!((mean_luminance(&map) - 0.3).abs() < 1e-4);
+    }
+
+    #[test]
     fn texels_cover_the_sphere() {
         let total: f32 = (0..64).map(|j| texel_solid_angle(j, 128, 64) * 128.0).sum();
         assert!((total - 4.0 * PI).abs() < 1e-3, "{total}");
@@ -377,6 +405,14 @@ mod tests {
         let eight = split_environment(&map, 8, 1.0);
         assert_eq!(eight.lights.len(), 8);
         assert!(eight.lights.iter().all(|l| l.angular_radius < 0.1));
+    }
+
+    #[test]
+    fn no_lights_leave_the_whole_map() {
+        let map = map_with_spots(0.2, &[Vec3::Y], 0.1, 50.0);
+        let split = split_environment(&map, 0, 1.0);
+        assert!(split.lights.is_empty());
+        assert_eq!(split.residual.texels, map.texels);
     }
 
     #[test]

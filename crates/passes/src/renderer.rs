@@ -609,6 +609,9 @@ pub struct Renderer {
     scene: GpuScene,
     lights: Vec<GpuLight>,
     scene_lights: Vec<Light>,
+    /// How many of `scene_lights` (the last ones) were cut from the
+    /// environment map ([`Self::set_environment_with_lights`]).
+    environment_lights: usize,
     shadow_planner: Option<ShadowPlanner>,
     /// The atlas kept across frames, whose unchanged tiles are not redrawn.
     shadow_atlas: shadow::cache::PersistentAtlas,
@@ -812,6 +815,7 @@ impl Renderer {
             scene: gpu_scene,
             lights,
             scene_lights,
+            environment_lights: 0,
             shadow_planner: None,
             shadow_atlas: shadow::cache::PersistentAtlas::default(),
             moment_atlas: Default::default(),
@@ -1245,7 +1249,19 @@ impl Renderer {
         };
         let slot = &mut self.slots[slot_index];
         slot.uniforms.write(0, bytemuck::bytes_of(&data))?;
-        if !self.lights.is_empty() {
+        if self.environment_lights > 0 {
+            // Environment lights are scaled like the ambient term they came from.
+            let scale = match settings.ao.ambient {
+                crate::settings::AmbientSource::Sky => settings.ao.sky_intensity,
+                crate::settings::AmbientSource::Uniform => 0.0,
+            };
+            let own = self.lights.len() - self.environment_lights;
+            let mut lights = self.lights.clone();
+            for light in &mut lights[own..] {
+                light.color_intensity.w *= scale;
+            }
+            slot.lights.write(0, bytemuck::cast_slice(&lights))?;
+        } else if !self.lights.is_empty() {
             slot.lights.write(0, bytemuck::cast_slice(&self.lights))?;
         }
         Ok(view_proj)
@@ -1467,6 +1483,58 @@ impl Renderer {
         // Loading waited for every frame in flight: none reads the old map.
         self.environment = environment;
         Ok(())
+    }
+
+    /// Lights the ambient term from `image` like [`Self::set_environment`],
+    /// after cutting the part of it brighter than `threshold` (a luminance)
+    /// into at most `count` directional lights
+    /// ([`crate::environment_lights::split_environment`]). They come after
+    /// the scene's own lights and cast shadows like them, soft by their
+    /// angular radius; their intensity follows
+    /// [`crate::settings::AoSettings::sky_intensity`] as the ambient term
+    /// does, and they are dark when the ambient is uniform. The ambient
+    /// keeps the rest of the map. `count` 0 gives the whole map to the
+    /// ambient. Returns the lights.
+    pub fn set_environment_with_lights(
+        &mut self,
+        name: &str,
+        image: &crate::ao::environment::EnvironmentImage,
+        count: usize,
+        threshold: f32,
+    ) -> Result<Vec<crate::environment_lights::EnvironmentLight>, PassesError> {
+        let split = crate::environment_lights::split_environment(image, count, threshold);
+        // Waits for every frame in flight, so the light buffers can change.
+        self.set_environment(name, &split.residual)?;
+        let own = self.scene_lights.len() - self.environment_lights;
+        self.scene_lights.truncate(own);
+        self.scene_lights
+            .extend(split.lights.iter().enumerate().map(|(i, l)| {
+                let energy = l.irradiance.max_element().max(1e-12);
+                Light {
+                    name: format!("environment light {i}"),
+                    kind: LightKind::Directional {
+                        direction: -l.toward,
+                    },
+                    color: l.irradiance / energy,
+                    intensity: energy,
+                    source_radius: l.angular_radius,
+                }
+            }));
+        self.environment_lights = split.lights.len();
+        self.lights = gpu_lights(&self.scene_lights);
+        let bytes = (self.lights.len().max(1) * std::mem::size_of::<GpuLight>()) as u64;
+        for (i, slot) in self.slots.iter_mut().enumerate() {
+            slot.lights = Buffer::new(
+                &self.gpu,
+                &format!("frame.lights (slot {i})"),
+                bytes,
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                Memory::CpuToGpu,
+            )?;
+        }
+        // Tiles and cascades belong to light indices that now mean others.
+        self.reset_shadow_history();
+        Ok(split.lights)
     }
 
     /// The environment the ambient term is lit from (its name and size).

@@ -21,6 +21,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use penumbra_device::{DeviceOptions, Gpu};
 use penumbra_passes::ao::environment::EnvironmentImage;
+use penumbra_passes::environment_lights::mean_luminance;
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::settings::{AmbientSource, AoMethod, AoSettings};
 use penumbra_passes::shadow::{
@@ -376,7 +377,7 @@ struct RenderArgs {
     /// After rendering, write the recipe of this command line (scene,
     /// --camera, --frames, size, every setting, --view) to FILE as JSON.
     /// Recipes do not carry --sky.
-    #[arg(long, value_name = "FILE", conflicts_with = "sky")]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["sky", "sky_lights"])]
     save_recipe: Option<PathBuf>,
     /// Light the ambient term (--ambient sky) from this equirectangular
     /// Radiance HDR map (2:1) instead of the built-in sky.
@@ -391,10 +392,19 @@ struct RenderArgs {
         allow_negative_numbers = true
     )]
     sky_rotation: f32,
+    /// Cut the environment's bright part (the built-in sky's or --sky's)
+    /// into this many shadowed directional lights by median cut; the rest
+    /// stays ambient.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    sky_lights: usize,
+    /// What --sky-lights counts as bright: luminance above this many times
+    /// the map's mean.
+    #[arg(long, value_name = "FACTOR", default_value_t = 4.0)]
+    sky_light_threshold: f32,
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 52] = [
+const RECIPE_CONFLICTS: [&str; 54] = [
     "scene",
     "camera",
     "strafe",
@@ -427,6 +437,8 @@ const RECIPE_CONFLICTS: [&str; 52] = [
     "evsm_exponents",
     "sky",
     "sky_rotation",
+    "sky_lights",
+    "sky_light_threshold",
     "ao",
     "ao_samples",
     "ao_slices",
@@ -663,6 +675,15 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
             args.sky_rotation
         );
     }
+    if !(args.sky_light_threshold.is_finite() && args.sky_light_threshold >= 0.0) {
+        bail!(
+            "--sky-light-threshold {}: give a non-negative factor",
+            args.sky_light_threshold
+        );
+    }
+    if args.sky_lights > 64 {
+        bail!("--sky-lights {}: at most 64", args.sky_lights);
+    }
     check_png_path("--out", &args.out)?;
     if let Some(path) = &args.save_recipe {
         check_folder("--save-recipe", path)?;
@@ -683,9 +704,23 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
     let gpu = Gpu::new(options).context("creating the Vulkan device")?;
     let mut renderer = Renderer::new_with_progress(&gpu, &scene, progress.hook())
         .context("preparing the renderer")?;
-    if let Some(path) = &args.sky {
-        let map = EnvironmentImage::read_hdr(path)?.rotated(args.sky_rotation);
-        renderer.set_environment(&path.display().to_string(), &map)?;
+    if args.sky.is_some() || args.sky_lights > 0 {
+        let (name, map) = match &args.sky {
+            Some(path) => (
+                path.display().to_string(),
+                EnvironmentImage::read_hdr(path)?.rotated(args.sky_rotation),
+            ),
+            None => ("sky.hdr".to_string(), EnvironmentImage::builtin_sky()?),
+        };
+        let threshold = args.sky_light_threshold * mean_luminance(&map);
+        let lights =
+            renderer.set_environment_with_lights(&name, &map, args.sky_lights, threshold)?;
+        if args.sky_lights > 0 && progress.mode() != progress::Mode::Quiet {
+            eprintln!(
+                "penumbra: {} environment light(s) from {name} above luminance {threshold:.3}",
+                lights.len()
+            );
+        }
     }
     let settings = RenderSettings {
         width: args.size.0,
