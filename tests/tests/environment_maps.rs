@@ -187,10 +187,36 @@ fn an_environments_bright_region_casts_a_shadow() {
     assert_eq!(renderer.light_count(), 2);
     let (shadow_side, lamp_side) = sides(&mut renderer);
     eprintln!("with the lamp as a light: -X side {shadow_side:.1}, +X side {lamp_side:.1}");
+    // Measured: 45 against 225.
     assert!(
         shadow_side < 0.6 * lamp_side,
         "the lamp's light casts no shadow: {shadow_side:.1} against {lamp_side:.1}"
     );
+    // Up to sixteen lights (pieces of the lamp: as many as its dozen
+    // texels allow): two cascades each, and the scene's own light keeps
+    // its tiles.
+    let own_tiles = |renderer: &Renderer| -> Vec<u32> {
+        let stats = renderer.shadow_stats();
+        stats
+            .tiles
+            .iter()
+            .filter(|t| t.light == 0)
+            .map(|t| t.size)
+            .collect()
+    };
+    let before = own_tiles(&renderer);
+    let lights = renderer
+        .set_environment_with_lights("lamp", &map, 16, 1.0)
+        .unwrap();
+    assert!((4..=16).contains(&lights.len()), "{} lights", lights.len());
+    sides(&mut renderer);
+    let stats = renderer.shadow_stats();
+    assert_eq!(stats.dropped, 0);
+    assert_eq!(own_tiles(&renderer), before);
+    for light in 1..=lights.len() {
+        let tiles = stats.tiles.iter().filter(|t| t.light == light).count();
+        assert_eq!(tiles, 2, "environment light {light} has {tiles} tiles");
+    }
     // Back to no lights: the scene's own light again, and alike sides.
     renderer
         .set_environment_with_lights("lamp", &map, 0, 1.0)

@@ -593,6 +593,10 @@ fn upload_host(
     Ok(())
 }
 
+/// Cascades of each light cut from an environment map: their shadows are
+/// soft (they stand for regions of the sky), so a coarser far slice does.
+const ENVIRONMENT_LIGHT_CASCADES: u32 = 2;
+
 /// Renders one scene with any camera and settings.
 pub struct Renderer {
     // Field order is drop order: frame work first, then what it used.
@@ -612,6 +616,8 @@ pub struct Renderer {
     /// How many of `scene_lights` (the last ones) were cut from the
     /// environment map ([`Self::set_environment_with_lights`]).
     environment_lights: usize,
+    /// Per light, its share of the shadow atlas (empty: the settings' for all).
+    light_budgets: Vec<shadow::LightShadowBudget>,
     shadow_planner: Option<ShadowPlanner>,
     /// The atlas kept across frames, whose unchanged tiles are not redrawn.
     shadow_atlas: shadow::cache::PersistentAtlas,
@@ -816,6 +822,7 @@ impl Renderer {
             lights,
             scene_lights,
             environment_lights: 0,
+            light_budgets: Vec::new(),
             shadow_planner: None,
             shadow_atlas: shadow::cache::PersistentAtlas::default(),
             moment_atlas: Default::default(),
@@ -1438,6 +1445,7 @@ impl Renderer {
         }
         if let Some(planner) = self.shadow_planner.as_mut() {
             planner.visible_range = self.visible_range;
+            planner.light_budgets.clone_from(&self.light_budgets);
         }
         let Some(planner) = self.shadow_planner.as_mut() else {
             return Ok(None);
@@ -1521,6 +1529,30 @@ impl Renderer {
                 }
             }));
         self.environment_lights = split.lights.len();
+        // The scene's lights ask for what the settings give; environment
+        // lights for a few cascades, with tiles sized by their energy
+        // against the brightest of them, so that many of them leave the
+        // scene's own tiles as they were.
+        let brightest = split
+            .lights
+            .iter()
+            .map(|l| l.irradiance.max_element())
+            .fold(0.0f32, f32::max)
+            .max(1e-12);
+        self.light_budgets = (0..own)
+            .map(|_| shadow::LightShadowBudget {
+                cascades: u32::MAX,
+                importance: 1.0,
+            })
+            .chain(split.lights.iter().map(|l| {
+                shadow::LightShadowBudget {
+                    cascades: ENVIRONMENT_LIGHT_CASCADES,
+                    importance: (l.irradiance.max_element() / brightest)
+                        .sqrt()
+                        .clamp(0.125, 1.0),
+                }
+            }))
+            .collect();
         self.lights = gpu_lights(&self.scene_lights);
         let bytes = (self.lights.len().max(1) * std::mem::size_of::<GpuLight>()) as u64;
         for (i, slot) in self.slots.iter_mut().enumerate() {

@@ -233,6 +233,17 @@ impl ShadowFrame {
     }
 }
 
+/// How much of the atlas one light asks for, where it differs from the
+/// settings (lights cut from an environment map: a few cascades, tiles
+/// sized by their share of the energy).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LightShadowBudget {
+    /// Cascades of a directional light, clamped to 1 up to the settings' count.
+    pub cascades: u32,
+    /// Multiplies the importance (screen share) its tiles ask for.
+    pub importance: f32,
+}
+
 /// Plans shadow views and atlas tiles frame after frame (keeping the
 /// atlas planner's hysteresis state).
 pub struct ShadowPlanner {
@@ -242,6 +253,9 @@ pub struct ShadowPlanner {
     /// The visible surfaces' (nearest, farthest) view distance from a recent
     /// frame's depth reduction, used when cascades fit the depth range.
     pub visible_range: Option<(f32, f32)>,
+    /// Per light (by index), its budget; lights beyond the list ask for
+    /// what the settings give.
+    pub light_budgets: Vec<LightShadowBudget>,
     /// Each stable cascade's view, by (light, cascade), kept while it
     /// still covers its slice ([`keep_cascade`]).
     kept_cascades: Vec<((usize, usize), ShadowView)>,
@@ -291,6 +305,7 @@ enum Pending {
     Cascades {
         light: usize,
         dir: Vec3,
+        count: u32,
     },
     Spot {
         light: usize,
@@ -347,6 +362,7 @@ impl ShadowPlanner {
             budget,
             min_tile,
             visible_range: None,
+            light_budgets: Vec::new(),
             kept_cascades: Vec::new(),
         })
     }
@@ -394,10 +410,17 @@ impl ShadowPlanner {
         for (i, light) in lights.iter().enumerate() {
             match light.kind {
                 LightKind::Directional { direction } => {
-                    for c in 0..settings.cascades.count as usize {
+                    let (count, importance) = match self.light_budgets.get(i) {
+                        Some(b) => (
+                            b.cascades.clamp(1, settings.cascades.count),
+                            screen * b.importance,
+                        ),
+                        None => (settings.cascades.count, screen),
+                    };
+                    for c in 0..count as usize {
                         requests.push(ShadowRequest {
                             key: key(i, c),
-                            importance: screen,
+                            importance,
                             min_size: self.min_tile,
                             max_size,
                         });
@@ -405,6 +428,7 @@ impl ShadowPlanner {
                     pending.push(Pending::Cascades {
                         light: i,
                         dir: direction,
+                        count,
                     });
                 }
                 LightKind::Spot {
@@ -500,12 +524,12 @@ impl ShadowPlanner {
         let bias = &settings.bias;
         for p in pending {
             match p {
-                Pending::Cascades { light, dir } => {
+                Pending::Cascades { light, dir, count } => {
                     let Some(tile) = plan.tile(key(light, 0)) else {
                         continue;
                     };
                     let params = CascadeParams {
-                        count: settings.cascades.count,
+                        count,
                         lambda: settings.cascades.lambda,
                         fit: settings.cascades.fit,
                         resolution: tile.inner().width,
