@@ -22,7 +22,10 @@
 //!   - [`Reference::ambient`]: ambient visibility `1 − occlusion` with
 //!     cosine-weighted binary occlusion within a radius, and the bent normal;
 //!   - [`Reference::environment_irradiance`]: the occluded sky's irradiance
-//!     over π from the same rays.
+//!     over π from the same rays;
+//!   - [`Reference::environment_map_irradiance`]: a map's irradiance with
+//!     visibility to any distance, importance-sampled from the map and the
+//!     cosine lobe (the truth for environment lights and their ambient).
 //!
 //!   [`Reference::evaluate`] does several of these for a frame capture and
 //!   returns [`ReferenceMaps`] with background pixels set to NaN.
@@ -43,6 +46,7 @@
 
 mod cache;
 mod cutout;
+mod environment;
 pub mod metrics;
 mod points;
 mod reference;

@@ -60,7 +60,7 @@ use std::io::IsTerminal;
 /// Most samples per axis of a stratified set (64² = 4096 rays per point).
 pub const MAX_SAMPLES_PER_AXIS: u32 = 64;
 
-fn check_samples(name: &'static str, per_axis: u32) -> Result<()> {
+pub(crate) fn check_samples(name: &'static str, per_axis: u32) -> Result<()> {
     if (1..=MAX_SAMPLES_PER_AXIS).contains(&per_axis) {
         Ok(())
     } else {
@@ -747,7 +747,7 @@ impl Reference {
 
     /// `f(index, point)` for every point in parallel, in order; background
     /// entries get NaNs (as many as the first computed entry has values).
-    fn per_point<F>(&self, points: &SurfacePoints, label: &str, f: F) -> Vec<Vec<f32>>
+    pub(crate) fn per_point<F>(&self, points: &SurfacePoints, label: &str, f: F) -> Vec<Vec<f32>>
     where
         F: Fn(u32, &SurfacePoint) -> Vec<f32> + Sync,
     {
