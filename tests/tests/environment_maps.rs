@@ -256,27 +256,33 @@ fn rendered_environment_irradiance(
         .collect()
 }
 
-/// Environment lighting against the truth (issue 22): the studio map's
-/// irradiance with visibility, importance-sampled by the reference at the
+/// Environment lighting against the truth (issue 22): a map's irradiance
+/// with visibility, importance-sampled by the reference at the
 /// rasterizer's surface points, against the renderer's with the whole map
 /// as ambient light (SH times hemisphere AO) and with N = 1..16 of its
-/// lights cut out as shadowed lights (the rest ambient, times AO). Recorded
-/// as the `environment-lights` sweep (relative mean absolute error).
+/// lights cut out as shadowed lights (the rest ambient, times AO), for the
+/// high-contrast studio map and the built-in sky. Recorded as the
+/// `environment-lights` sweep (relative mean absolute error).
 #[test]
 fn environment_lights_approach_the_truth() {
     let gpu = validated_gpu();
-    let map = EnvironmentImage::read_hdr(
+    let studio = EnvironmentImage::read_hdr(
         &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/studio.hdr"),
     )
     .unwrap();
-    let threshold = 4.0 * penumbra_passes::environment_lights::mean_luminance(&map);
+    let sky = EnvironmentImage::builtin_sky().unwrap();
     let mut sweep = penumbra_tests::sweeps::Sweep::new(
         "environment-lights",
         "Environment lighting against the truth: the studio map as N shadowed lights plus ambient",
         "environment lights N (0: all ambient)",
         "relative mean absolute error of the irradiance",
     );
-    for name in ["demo", "crevices"] {
+    for (name, environment, map) in [
+        ("demo", "studio", &studio),
+        ("crevices", "studio", &studio),
+        ("demo", "sky", &sky),
+    ] {
+        let threshold = 4.0 * penumbra_passes::environment_lights::mean_luminance(map);
         let scene = penumbra_passes::scene::Scene::builtin(name).unwrap();
         let mut renderer = Renderer::new(&gpu, &scene).unwrap();
         let settings = RenderSettings {
@@ -304,7 +310,7 @@ fn environment_lights_approach_the_truth() {
         let mut errors = Vec::new();
         for count in [0usize, 1, 2, 4, 8, 16] {
             let lights = renderer
-                .set_environment_with_lights("studio.hdr", &map, count, threshold)
+                .set_environment_with_lights(environment, map, count, threshold)
                 .unwrap();
             let frame = renderer
                 .capture_frame(&scene.cameras[0], &settings, &targets)
@@ -312,7 +318,7 @@ fn environment_lights_approach_the_truth() {
             let truth = truth.get_or_insert_with(|| {
                 let points = reference.surface_points(&frame).unwrap();
                 reference
-                    .environment_map_irradiance(&points, &map, 16)
+                    .environment_map_irradiance(&points, map, 16)
                     .unwrap()
             });
             let sh = renderer.environment().read_sh(&gpu).unwrap();
@@ -326,16 +332,21 @@ fn environment_lights_approach_the_truth() {
             }
             let relative = error / total.max(1e-9);
             eprintln!(
-                "{name}: {} environment lights: relative MAE {relative:.4}",
+                "{name}, {environment}: {} environment lights: relative MAE {relative:.4}",
                 lights.len()
             );
-            sweep.push(name, count as f64, relative);
+            sweep.push(&format!("{name}, {environment}"), count as f64, relative);
             errors.push(relative);
         }
         // Measured: demo 0.066 all ambient, 0.022 with 1 to 16 lights;
+        // with the built-in sky 0.068 and 0.071 (its sun disk is a few
+        // texels; the error is the broad sky that AO within 0.5 m misses);
         // crevices 0.099 and 0.038 (4 lights) to 0.046 (8): the studio has
         // one small lamp, so the curve is flat from one light on.
         let best = errors[1..].iter().copied().fold(f64::INFINITY, f64::min);
+        if environment != "studio" {
+            continue; // recorded; the target is the high-contrast map's
+        }
         assert!(
             best <= 0.5 * errors[0],
             "{name}: the best of N = 1..16 lights has {best:.4}, ambient alone {:.4}",
