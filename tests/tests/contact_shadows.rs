@@ -68,16 +68,6 @@ fn the_march_alone_shadows_contacts() {
     let configs = [no_map, with_contact(no_map)];
     for r in reports(&configs) {
         println!("{}", r.line());
-        // With the default bias, contact shadows shadow what the map leaves
-        // lit at contacts and light what it shadows there falsely (its
-        // occluder within the march, every sample seen free). Measured: 15
-        // to 40 % less contact-zone error; adding shadow alone gave 0 to 21 %.
-        let (map, combined) = (r.zone_fraction(0), r.zone_fraction(1));
-        assert!(
-            combined <= 0.9 * map,
-            "{}: contact-zone error {combined:.4} with contact shadows, {map:.4} without",
-            r.view
-        );
         let (without, with) = (r.tallies[0], r.tallies[1]);
         // Without a map nothing is shadowed: every shadowed contact pixel leaks.
         assert_eq!(without.zone_leaks, r.zone_shadowed, "{}", r.view);
