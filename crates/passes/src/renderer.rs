@@ -1263,11 +1263,15 @@ impl Renderer {
                 crate::settings::AmbientSource::Uniform => 0.0,
             };
             let own = self.lights.len() - self.environment_lights;
-            let mut lights = self.lights.clone();
-            for light in &mut lights[own..] {
-                light.color_intensity.w *= scale;
+            slot.lights
+                .write(0, bytemuck::cast_slice(&self.lights[..own]))?;
+            let size = std::mem::size_of::<GpuLight>();
+            for (k, light) in self.lights[own..].iter().enumerate() {
+                let mut scaled = *light;
+                scaled.color_intensity.w *= scale;
+                slot.lights
+                    .write(((own + k) * size) as u64, bytemuck::bytes_of(&scaled))?;
             }
-            slot.lights.write(0, bytemuck::cast_slice(&lights))?;
         } else if !self.lights.is_empty() {
             slot.lights.write(0, bytemuck::cast_slice(&self.lights))?;
         }
@@ -1480,17 +1484,15 @@ impl Renderer {
     /// Lights the ambient term from `image` (an equirectangular map, e.g.
     /// [`crate::ao::environment::EnvironmentImage::read_hdr`]) instead of the
     /// built-in sky, from the next frame on: its mips and irradiance are
-    /// prefiltered on the device now. `name` names it in errors.
+    /// prefiltered on the device now. `name` names it in errors. Lights cut
+    /// from an earlier map ([`Self::set_environment_with_lights`]) go.
     pub fn set_environment(
         &mut self,
         name: &str,
         image: &crate::ao::environment::EnvironmentImage,
     ) -> Result<(), PassesError> {
-        let environment =
-            Environment::load(&self.gpu, &mut self.executor, &self.pipelines, name, image)?;
-        // Loading waited for every frame in flight: none reads the old map.
-        self.environment = environment;
-        Ok(())
+        self.set_environment_with_lights(name, image, 0, 0.0)
+            .map(|_| ())
     }
 
     /// Lights the ambient term from `image` like [`Self::set_environment`],
@@ -1511,8 +1513,16 @@ impl Renderer {
         threshold: f32,
     ) -> Result<Vec<crate::environment_lights::EnvironmentLight>, PassesError> {
         let split = crate::environment_lights::split_environment(image, count, threshold);
-        // Waits for every frame in flight, so the light buffers can change.
-        self.set_environment(name, &split.residual)?;
+        let environment = Environment::load(
+            &self.gpu,
+            &mut self.executor,
+            &self.pipelines,
+            name,
+            &split.residual,
+        )?;
+        // Loading waited for every frame in flight: none reads the old map
+        // or the light buffers any more.
+        self.environment = environment;
         let own = self.scene_lights.len() - self.environment_lights;
         self.scene_lights.truncate(own);
         self.scene_lights
