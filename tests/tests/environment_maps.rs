@@ -5,6 +5,7 @@
 use glam::Vec3;
 use penumbra_passes::ao::environment::EnvironmentImage;
 use penumbra_passes::scene::Camera;
+use penumbra_passes::settings::{AoMethod, AoSettings};
 use penumbra_passes::shadow::{ShadowFilter, ShadowSettings};
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
 use penumbra_tests::scenes::{cuboid, ground, scene, sun_at, to_pixel};
@@ -227,42 +228,16 @@ fn an_environments_bright_region_casts_a_shadow() {
     assert_no_validation_messages(&gpu);
 }
 
-/// The environment's irradiance as the renderer lights a pixel with it
-/// (without albedo or the sky intensity, which scale both alike): the
-/// ambient term's SH irradiance at the normal times the ambient visibility,
-/// plus each environment light's irradiance times its cosine and shadow.
-fn rendered_environment_irradiance(
-    frame: &penumbra_passes::FrameCapture,
-    sh: &[Vec3; 9],
-    lights: &[penumbra_passes::environment_lights::EnvironmentLight],
-    first_light: usize,
-) -> Vec<Option<Vec3>> {
-    let normals = frame.normal.as_ref().unwrap();
-    let depth = frame.depth.as_ref().unwrap();
-    let ao = frame.ambient_visibility.as_ref().unwrap();
-    let masks = frame.shadow_visibility.as_ref().unwrap();
-    (0..normals.len())
-        .map(|i| {
-            (depth[i] < 1.0).then(|| {
-                let n = normals[i].normalize_or_zero();
-                let mut e =
-                    penumbra_passes::ao::environment::eval_sh(sh, n).max(Vec3::ZERO) * ao[i];
-                for (k, l) in lights.iter().enumerate() {
-                    e += l.irradiance * n.dot(l.toward).max(0.0) * masks[first_light + k][i];
-                }
-                e
-            })
-        })
-        .collect()
-}
-
 /// Environment lighting against the truth (issue 22): a map's irradiance
 /// with visibility, importance-sampled by the reference at the
 /// rasterizer's surface points, against the renderer's with the whole map
-/// as ambient light (SH times hemisphere AO) and with N = 1..16 of its
-/// lights cut out as shadowed lights (the rest ambient, times AO), for the
-/// high-contrast studio map and the built-in sky. Recorded as the
-/// `environment-lights` sweep (relative mean absolute error).
+/// as ambient light and with N = 1..16 of its lights cut out as shadowed
+/// lights (the rest ambient), the ambient term either SH times hemisphere
+/// AO or SSDO (without its bounce: the truth has no interreflection), for
+/// the high-contrast studio map and the built-in sky. Recorded as the
+/// `environment-lights` sweep (relative mean absolute error); `penumbra
+/// bench --scaling environment` charts the same against cost on every
+/// scene up to 64 lights.
 #[test]
 fn environment_lights_approach_the_truth() {
     let gpu = validated_gpu();
@@ -273,10 +248,25 @@ fn environment_lights_approach_the_truth() {
     let sky = EnvironmentImage::builtin_sky().unwrap();
     let mut sweep = penumbra_tests::sweeps::Sweep::new(
         "environment-lights",
-        "Environment lighting against the truth: the studio map as N shadowed lights plus ambient",
+        "Environment lighting against the truth: the map as N shadowed lights plus ambient",
         "environment lights N (0: all ambient)",
         "relative mean absolute error of the irradiance",
     );
+    let shadows = ShadowSettings::with_filter(ShadowFilter::Pcss {
+        blocker_taps: 16,
+        filter_taps: 16,
+        adaptive: false,
+    });
+    let ambient_methods = [
+        ("SH x AO", AoSettings::with_method(AoMethod::Hemisphere)),
+        (
+            "SSDO",
+            AoSettings {
+                bounce: 0.0,
+                ..AoSettings::with_method(AoMethod::Ssdo)
+            },
+        ),
+    ];
     for (name, environment, map) in [
         ("demo", "studio", &studio),
         ("crevices", "studio", &studio),
@@ -285,73 +275,71 @@ fn environment_lights_approach_the_truth() {
         let threshold = 4.0 * penumbra_passes::environment_lights::mean_luminance(map);
         let scene = penumbra_passes::scene::Scene::builtin(name).unwrap();
         let mut renderer = Renderer::new(&gpu, &scene).unwrap();
-        let settings = RenderSettings {
-            width: 160,
-            height: 90,
-            shadows: ShadowSettings::with_filter(ShadowFilter::Pcss {
-                blocker_taps: 16,
-                filter_taps: 16,
-                adaptive: false,
-            }),
-            ao: penumbra_passes::settings::AoSettings::with_method(
-                penumbra_passes::settings::AoMethod::Hemisphere,
-            ),
-            ..RenderSettings::default()
-        };
-        let targets = [
-            CaptureTarget::Depth,
-            CaptureTarget::Normal,
-            CaptureTarget::ShadowMask,
-            CaptureTarget::AmbientVisibility,
-        ];
         let own = renderer.light_count() as usize;
         let reference = penumbra_reference::Reference::new(&scene).unwrap();
         let mut truth: Option<Vec<Vec3>> = None;
-        let mut errors = Vec::new();
+        let mut errors = vec![Vec::new(); ambient_methods.len()];
         for count in [0usize, 1, 2, 4, 8, 16] {
             let lights = renderer
                 .set_environment_with_lights(environment, map, count, threshold)
                 .unwrap();
-            let frame = renderer
-                .capture_frame(&scene.cameras[0], &settings, &targets)
-                .unwrap();
-            let truth = truth.get_or_insert_with(|| {
-                let points = reference.surface_points(&frame).unwrap();
-                reference
-                    .environment_map_irradiance(&points, map, 16)
-                    .unwrap()
-            });
             let sh = renderer.environment().read_sh(&gpu).unwrap();
-            let rendered = rendered_environment_irradiance(&frame, &sh, &lights, own);
-            let (mut error, mut total) = (0.0f64, 0.0f64);
-            for (r, t) in rendered.iter().zip(truth.iter()) {
-                if let (Some(r), false) = (r, t.is_nan()) {
-                    error += f64::from((*r - *t).abs().element_sum());
-                    total += f64::from(t.element_sum());
-                }
+            for ((method, ao), errors) in ambient_methods.iter().zip(&mut errors) {
+                let settings = RenderSettings {
+                    width: 160,
+                    height: 90,
+                    shadows,
+                    ao: ao.clone(),
+                    ..RenderSettings::default()
+                };
+                let targets = [
+                    CaptureTarget::Depth,
+                    CaptureTarget::Normal,
+                    CaptureTarget::ShadowMask,
+                    CaptureTarget::AmbientVisibility,
+                    CaptureTarget::SsdoIrradiance,
+                ];
+                let frame = renderer
+                    .capture_frame(&scene.cameras[0], &settings, &targets)
+                    .unwrap();
+                let truth = truth.get_or_insert_with(|| {
+                    let points = reference.surface_points(&frame).unwrap();
+                    reference
+                        .environment_map_irradiance(&points, map, 16)
+                        .unwrap()
+                });
+                let rendered = penumbra_passes::environment_lights::rendered_irradiance(
+                    &frame,
+                    &sh,
+                    &lights,
+                    own,
+                    ao.sky_intensity,
+                );
+                let relative =
+                    penumbra_passes::environment_lights::relative_error(&rendered, truth);
+                eprintln!(
+                    "{name}, {environment}, {method}: {} environment lights: relative MAE {relative:.4}",
+                    lights.len()
+                );
+                sweep.push(
+                    &format!("{name}, {environment}, {method}"),
+                    count as f64,
+                    relative,
+                );
+                errors.push(relative);
             }
-            let relative = error / total.max(1e-9);
-            eprintln!(
-                "{name}, {environment}: {} environment lights: relative MAE {relative:.4}",
-                lights.len()
-            );
-            sweep.push(&format!("{name}, {environment}"), count as f64, relative);
-            errors.push(relative);
         }
-        // Measured: demo 0.066 all ambient, 0.022 with 1 to 16 lights;
-        // with the built-in sky 0.068 and 0.071 (its sun disk is a few
-        // texels; the error is the broad sky that AO within 0.5 m misses);
-        // crevices 0.099 and 0.038 (4 lights) to 0.046 (8): the studio has
-        // one small lamp, so the curve is flat from one light on.
-        let best = errors[1..].iter().copied().fold(f64::INFINITY, f64::min);
         if environment != "studio" {
             continue; // recorded; the target is the high-contrast map's
         }
-        assert!(
-            best <= 0.5 * errors[0],
-            "{name}: the best of N = 1..16 lights has {best:.4}, ambient alone {:.4}",
-            errors[0]
-        );
+        for ((method, _), errors) in ambient_methods.iter().zip(&errors) {
+            let best = errors[1..].iter().copied().fold(f64::INFINITY, f64::min);
+            assert!(
+                best <= 0.5 * errors[0],
+                "{name}, {method}: the best of N = 1..16 lights has {best:.4}, ambient alone {:.4}",
+                errors[0]
+            );
+        }
     }
     penumbra_tests::sweeps::record(&sweep);
     assert_no_validation_messages(&gpu);

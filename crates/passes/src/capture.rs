@@ -21,6 +21,9 @@ pub enum CaptureTarget {
     ShadowMask,
     /// Ambient visibility (1 − occlusion).
     AmbientVisibility,
+    /// SSDO's irradiance (the environment through open directions plus the
+    /// bounce), which replaces the ambient term; only frames that run SSDO.
+    SsdoIrradiance,
 }
 
 /// Copies all layers of mip 0 of `image` into `buffer` (tightly packed,
@@ -136,6 +139,8 @@ pub struct FrameCapture {
     pub shadow_visibility: Option<Vec<Vec<f32>>>,
     /// Ambient visibility per pixel (0..1).
     pub ambient_visibility: Option<Vec<f32>>,
+    /// SSDO's irradiance per pixel (renderer units, before albedo).
+    pub ssdo_irradiance: Option<Vec<Vec3>>,
 }
 
 impl FrameCapture {
@@ -184,6 +189,15 @@ pub(crate) fn f16_to_f32(bits: u16) -> f32 {
     }
 }
 
+/// The rgb of every texel of an RGBA16F image.
+fn decode_rgba16f_rgb(bytes: &[u8]) -> Vec<Vec3> {
+    let half = |c: &[u8], i: usize| f16_to_f32(u16::from_le_bytes([c[2 * i], c[2 * i + 1]]));
+    bytes
+        .chunks_exact(8)
+        .map(|c| Vec3::new(half(c, 0), half(c, 1), half(c, 2)))
+        .collect()
+}
+
 /// Decodes a raw capture buffer into `out`.
 pub(crate) fn decode(
     target: CaptureTarget,
@@ -202,16 +216,8 @@ pub(crate) fn decode(
                     .collect(),
             );
         }
-        CaptureTarget::Normal => {
-            let half =
-                |c: &[u8], i: usize| f16_to_f32(u16::from_le_bytes([c[2 * i], c[2 * i + 1]]));
-            out.normal = Some(
-                bytes
-                    .chunks_exact(8)
-                    .map(|c| Vec3::new(half(c, 0), half(c, 1), half(c, 2)))
-                    .collect(),
-            );
-        }
+        CaptureTarget::Normal => out.normal = Some(decode_rgba16f_rgb(bytes)),
+        CaptureTarget::SsdoIrradiance => out.ssdo_irradiance = Some(decode_rgba16f_rgb(bytes)),
         CaptureTarget::ShadowMask => {
             let layers = bytes.len() / (pixels * 4).max(1);
             let mut lights = Vec::with_capacity(layers * 4);

@@ -17,6 +17,14 @@ use crate::ao::environment::{direction, EnvironmentImage};
 use glam::Vec3;
 use std::f32::consts::PI;
 
+/// The default of what counts as bright: luminance above this many times
+/// the map's mean ([`mean_luminance`]).
+pub const DEFAULT_THRESHOLD_FACTOR: f32 = 4.0;
+
+/// The most environment lights a map is cut into by the command line and
+/// the benchmark (each is a shadowed light with its own tiles).
+pub const MAX_LIGHTS: usize = 64;
+
 /// One light cut from an environment map.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EnvironmentLight {
@@ -270,6 +278,66 @@ fn region_light(
         irradiance,
         angular_radius: (spread / total).sqrt(),
     })
+}
+
+/// The environment's irradiance at every pixel of `frame` as the renderer
+/// lit it, without albedo or the sky intensity (which scale it and the
+/// truth alike): the ambient term plus each environment light's
+/// irradiance times its cosine and its shadow. The ambient term is SSDO's
+/// irradiance divided by `sky_intensity` when the frame captured it (run
+/// SSDO without its bounce to compare with a truth that has none), else
+/// the SH irradiance `sh` at the normal times the ambient visibility.
+/// `first_light` is the index of the first of `lights` in the frame's
+/// shadow mask. Needs depth, normals, the shadow mask when `lights` is
+/// not empty and the ambient visibility or SSDO irradiance; `None` for
+/// background pixels (and for every pixel when a capture is missing).
+pub fn rendered_irradiance(
+    frame: &crate::FrameCapture,
+    sh: &[Vec3; crate::ao::environment::SH_COEFFICIENTS],
+    lights: &[EnvironmentLight],
+    first_light: usize,
+    sky_intensity: f32,
+) -> Vec<Option<Vec3>> {
+    let pixels = (frame.width * frame.height) as usize;
+    let (Some(normals), Some(depth)) = (&frame.normal, &frame.depth) else {
+        return vec![None; pixels];
+    };
+    let masks = frame.shadow_visibility.as_deref().unwrap_or(&[]);
+    if masks.len() < first_light + lights.len() {
+        return vec![None; pixels];
+    }
+    let ambient = |i: usize, n: Vec3| match (&frame.ssdo_irradiance, &frame.ambient_visibility) {
+        (Some(ssdo), _) => Some(ssdo[i] / sky_intensity.max(1e-12)),
+        (None, Some(ao)) => Some(crate::ao::environment::eval_sh(sh, n).max(Vec3::ZERO) * ao[i]),
+        (None, None) => None,
+    };
+    (0..pixels)
+        .map(|i| {
+            if depth[i] >= 1.0 {
+                return None;
+            }
+            let n = normals[i].normalize_or_zero();
+            let mut e = ambient(i, n)?;
+            for (k, l) in lights.iter().enumerate() {
+                e += l.irradiance * n.dot(l.toward).max(0.0) * masks[first_light + k][i];
+            }
+            Some(e)
+        })
+        .collect()
+}
+
+/// Relative mean absolute error of `rendered` against `truth` (summed over
+/// colour channels and the pixels both have; NaN in `truth` marks pixels
+/// the reference skipped): sum |rendered - truth| / sum truth.
+pub fn relative_error(rendered: &[Option<Vec3>], truth: &[Vec3]) -> f64 {
+    let (mut error, mut total) = (0.0f64, 0.0f64);
+    for (r, t) in rendered.iter().zip(truth) {
+        if let (Some(r), false) = (r, t.is_nan()) {
+            error += f64::from((*r - *t).abs().element_sum());
+            total += f64::from(t.element_sum());
+        }
+    }
+    error / total.max(1e-9)
 }
 
 #[cfg(test)]

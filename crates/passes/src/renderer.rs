@@ -479,6 +479,7 @@ struct CaptureSources {
     normal: Handle<penumbra_frame::Image>,
     shadow_mask: Option<Handle<penumbra_frame::Image>>,
     ambient_visibility: Option<Handle<penumbra_frame::Image>>,
+    ssdo_irradiance: Option<Handle<penumbra_frame::Image>>,
 }
 
 /// Adds a copy into `slot`'s readback buffer per requested capture the
@@ -497,6 +498,7 @@ fn add_captures(
             CaptureTarget::Normal => Some(sources.normal),
             CaptureTarget::ShadowMask => sources.shadow_mask,
             CaptureTarget::AmbientVisibility => sources.ambient_visibility,
+            CaptureTarget::SsdoIrradiance => sources.ssdo_irradiance,
         };
         if let Some(image) = image {
             if !targets.iter().any(|(t, _)| *t == target) {
@@ -1183,6 +1185,7 @@ impl Renderer {
             normal: gbuf.normal,
             shadow_mask: inputs.shadow_mask,
             ambient_visibility: inputs.ambient_visibility,
+            ssdo_irradiance: inputs.ssdo_irradiance,
         };
         let captured = add_captures(&mut g, captures, sources, &self.slots[slot_index]);
         self.slot_captures[slot_index] = FrameCapture {
@@ -1764,6 +1767,7 @@ impl Renderer {
                 CaptureTarget::Normal => (gbuffer::NORMAL_FORMAT, 1),
                 CaptureTarget::ShadowMask => (shadow::resolve::MASK_FORMAT, layers),
                 CaptureTarget::AmbientVisibility => (ambient_format, 1),
+                CaptureTarget::SsdoIrradiance => (crate::ao::IRRADIANCE_FORMAT, 1),
             };
             let bytes = capture_bytes(format, w, h, layers);
             if slot

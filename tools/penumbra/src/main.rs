@@ -399,7 +399,7 @@ struct RenderArgs {
     sky_lights: usize,
     /// What --sky-lights counts as bright: luminance above this many times
     /// the map's mean.
-    #[arg(long, value_name = "FACTOR", default_value_t = 4.0)]
+    #[arg(long, value_name = "FACTOR", default_value_t = penumbra_passes::environment_lights::DEFAULT_THRESHOLD_FACTOR)]
     sky_light_threshold: f32,
 }
 
@@ -681,8 +681,9 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
             args.sky_light_threshold
         );
     }
-    if args.sky_lights > 64 {
-        bail!("--sky-lights {}: at most 64", args.sky_lights);
+    let most = penumbra_passes::environment_lights::MAX_LIGHTS;
+    if args.sky_lights > most {
+        bail!("--sky-lights {}: at most {most}", args.sky_lights);
     }
     check_png_path("--out", &args.out)?;
     if let Some(path) = &args.save_recipe {

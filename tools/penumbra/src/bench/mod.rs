@@ -25,6 +25,7 @@ pub mod images;
 pub mod measure;
 pub mod report;
 pub mod scaling;
+pub mod scaling_environment;
 pub mod scaling_geometry;
 pub mod sweeps;
 pub mod variants;
@@ -93,12 +94,20 @@ pub struct BenchArgs {
     /// --out as scaling-lights.{csv,md,png}; `geometry` times the one scene
     /// of --scenes (its --camera) instanced --copies times, in view and out
     /// of view, with device and CPU culling (--size, --frames, --rounds),
-    /// into --out as scaling-geometry.{csv,md,png}.
+    /// into --out as scaling-geometry.{csv,md,png}; `environment` lights
+    /// every scene of --scenes with every map of --environments cut into
+    /// 0..64 shadowed lights, SH x AO or SSDO for the rest, and charts GPU
+    /// time against the error of the irradiance, into --out as
+    /// scaling-environment.{csv,md} and one PNG per scene and map.
     #[arg(long, value_enum)]
     pub scaling: Option<Scaling>,
     /// Copy counts of `--scaling geometry`, comma-separated (1 is always measured).
     #[arg(long, value_delimiter = ',', default_values_t = scaling_geometry::DEFAULT_COPIES)]
     pub copies: Vec<usize>,
+    /// Maps of `--scaling environment`, comma-separated: `sky` (the built-in
+    /// sky) or Radiance HDR files.
+    #[arg(long, value_delimiter = ',', default_value = "sky,assets/studio.hdr")]
+    pub environments: Vec<String>,
 }
 
 /// The scaling studies of `--scaling`.
@@ -108,6 +117,9 @@ pub enum Scaling {
     Lights,
     /// Cost against the number of triangles ([`scaling_geometry::geometry`]).
     Geometry,
+    /// Environment lighting's error against its cost as the map becomes
+    /// shadowed lights ([`scaling_environment::environment`]).
+    Environment,
 }
 
 fn check(args: &BenchArgs) -> Result<()> {
@@ -158,6 +170,15 @@ fn command_line() -> String {
         .join(" ")
 }
 
+/// The scene names of `--scenes`, trimmed, empty ones left out.
+fn scene_names(args: &BenchArgs) -> Vec<&str> {
+    args.scenes
+        .iter()
+        .map(|s| s.trim())
+        .filter(|s| !s.is_empty())
+        .collect()
+}
+
 fn camera_of(scene: &Scene, name: &str, index: usize) -> Result<Camera> {
     match scene.cameras.get(index) {
         Some(c) => Ok(c.clone()),
@@ -193,6 +214,29 @@ pub fn run(
         let quiet = progress.mode() == crate::progress::Mode::Quiet;
         return scaling_geometry_run(options, args, quiet);
     }
+    if let Some(Scaling::Environment) = args.scaling {
+        let environments = scaling_environment::environments(&args.environments)?;
+        let scenes = scene_names(args);
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("creating {}", args.out.display()))?;
+        let gpu = Gpu::new(options).context("creating the Vulkan device")?;
+        let study = scaling_environment::Study {
+            scenes: &scenes,
+            camera: args.camera,
+            environments: &environments,
+            size: args.size,
+            frames: args.frames,
+            reference_samples: args.reference_samples,
+        };
+        scaling_environment::environment(&gpu, &args.out, &study)?;
+        if progress.mode() != crate::progress::Mode::Quiet {
+            eprintln!(
+                "penumbra: wrote {}",
+                args.out.join("scaling-environment.md").display()
+            );
+        }
+        return Ok(());
+    }
     let variant_options = variants::Options {
         size: args.size,
         light_radius_scale: args.light_radius_scale,
@@ -205,12 +249,7 @@ pub fn run(
     } else {
         variants::resolve(&args.variants, &variant_options)?
     };
-    let scenes: Vec<&str> = args
-        .scenes
-        .iter()
-        .map(|s| s.trim())
-        .filter(|s| !s.is_empty())
-        .collect();
+    let scenes = scene_names(args);
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let gpu = Gpu::new(options).context("creating the Vulkan device")?;
@@ -409,12 +448,7 @@ pub fn run(
 /// `--scaling geometry`: the one scene of `--scenes`, its `--camera`, the `--copies`.
 fn scaling_geometry_run(options: &DeviceOptions, args: &BenchArgs, quiet: bool) -> Result<()> {
     let copies = scaling_geometry::copy_counts(&args.copies)?;
-    let names: Vec<&str> = args
-        .scenes
-        .iter()
-        .map(|s| s.trim())
-        .filter(|s| !s.is_empty())
-        .collect();
+    let names = scene_names(args);
     let [name] = names[..] else {
         bail!(
             "--scaling geometry instances one scene; --scenes names {}",
