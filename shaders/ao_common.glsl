@@ -108,6 +108,16 @@ float ao_bayer4(ivec2 p) {
     return (float(b2_lo * 4 + b2_hi) + 0.5) / 16.0;
 }
 
+// The sampling pattern's offset in time: frame.counts.y counts the frames
+// of temporal accumulation (0 without it, which leaves every pattern as it
+// is), and the pattern's two per-pixel values move along the R2 sequence,
+// so the samples a pixel accumulates over frames stay evenly spread.
+// Shifting a whole 4x4 block's values by one amount keeps them one
+// stratified set, which the blur still averages out.
+vec2 ao_time_offset() {
+    return fract(float(frame.counts.y) * vec2(0.7548776662, 0.5698402910));
+}
+
 // Van der Corput radical inverse in base 2 (the second Hammersley coordinate).
 float ao_radical_inverse(uint i) {
     i = (i << 16u) | (i >> 16u);

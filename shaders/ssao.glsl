@@ -45,9 +45,10 @@ vec3 view_vector(vec3 p) {
 float hemisphere(vec3 p, vec3 n, ivec2 pixel, out vec3 bent) {
     vec3 t, b;
     ao_basis(n, t, b);
-    float rotation = ao_block_rotation(pixel);
+    vec2 time = ao_time_offset();
+    float rotation = fract(ao_block_rotation(pixel) + time.x);
     vec2 group = vec2(1.0, 0.0);
-    float jitter = ao_bayer4(pixel);
+    float jitter = fract(ao_bayer4(pixel) + time.y);
     float distance_noise = ao_ign(vec2(pixel) + vec2(37.0, 11.0));
     uint k = pc.samples;
     float occluded = 0.0;
@@ -113,8 +114,9 @@ const float DISC_SCALE = 8.0;
 
 float disc(vec3 p, vec3 n, ivec2 pixel) {
     float r_px = kernel_pixels(p);
-    float rotation = 2.0 * AO_PI * ao_ign(vec2(pixel));
-    float jitter = ao_bayer4(pixel);
+    vec2 time = ao_time_offset();
+    float rotation = 2.0 * AO_PI * fract(ao_ign(vec2(pixel)) + time.x);
+    float jitter = fract(ao_bayer4(pixel) + time.y);
     float r2 = pc.radius * pc.radius;
     uint k = pc.samples;
     float sum = 0.0;
@@ -160,8 +162,9 @@ float horizon(vec3 p, vec3 n, ivec2 pixel, out vec3 bent) {
     uint slices = max(pc.aux, 1u);
     uint steps = max(pc.samples / (2u * slices), 1u);
     float r_px = kernel_pixels(p);
-    float slice_noise = ao_ign(vec2(pixel));
-    float step_noise = ao_bayer4(pixel);
+    vec2 time = ao_time_offset();
+    float slice_noise = fract(ao_ign(vec2(pixel)) + time.x);
+    float step_noise = fract(ao_bayer4(pixel) + time.y);
     float visibility = 0.0;
     float open_sum = 0.0;
     vec3 bent_sum = vec3(0.0);

@@ -53,9 +53,10 @@ void main() {
     vec3 n = ao_view_normal(surface.xyz);
     vec3 t, b;
     ao_basis(n, t, b);
-    float rotation = ao_block_rotation(pixel);
+    vec2 time = ao_time_offset();
+    float rotation = fract(ao_block_rotation(pixel) + time.x);
     vec2 group = vec2(1.0, 0.0);
-    float jitter = ao_bayer4(pixel);
+    float jitter = fract(ao_bayer4(pixel) + time.y);
     float distance_noise = ao_ign(vec2(pixel) + vec2(37.0, 11.0));
     uint count = pc.samples;
     float solid_angle = 2.0 * AO_PI / float(count);

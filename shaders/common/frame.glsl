@@ -11,7 +11,9 @@ struct FrameData {
     vec4 viewport;        // xy: size in pixels, zw: 1 / size
     vec4 ambient;         // rgb: ambient radiance, a: exposure
     vec4 background;      // rgb: radiance where no surface is
-    uvec4 counts;         // x: light count
+    uvec4 counts;         // x: light count, y: frames of temporal accumulation (0: none)
+    mat4 prev_view;       // the previous frame's camera (this frame's without one)
+    mat4 prev_proj;
 };
 
 // World position of the surface seen at uv (0..1) with depth d (0..1).

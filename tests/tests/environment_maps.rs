@@ -235,7 +235,8 @@ fn an_environments_bright_region_casts_a_shadow() {
 /// lights (the rest ambient), the ambient term either SH times hemisphere
 /// AO or SSDO (without its bounce: the truth has no interreflection), for
 /// the high-contrast studio map and the built-in sky. Recorded as the
-/// `environment-lights` sweep (relative mean absolute error); `penumbra
+/// `environment-lights` sweep (mean absolute error relative to the
+/// unshadowed irradiance); `penumbra
 /// bench --scaling environment` charts the same against cost on every
 /// scene up to 64 lights.
 #[test]
@@ -250,7 +251,7 @@ fn environment_lights_approach_the_truth() {
         "environment-lights",
         "Environment lighting against the truth: the map as N shadowed lights plus ambient",
         "environment lights N (0: all ambient)",
-        "relative mean absolute error of the irradiance",
+        "mean absolute error of the irradiance / the unshadowed irradiance",
     );
     let shadows = ShadowSettings::with_filter(ShadowFilter::Pcss {
         blocker_taps: 16,
@@ -278,6 +279,7 @@ fn environment_lights_approach_the_truth() {
         let own = renderer.light_count() as usize;
         let reference = penumbra_reference::Reference::new(&scene).unwrap();
         let mut truth: Option<Vec<Vec3>> = None;
+        let mut scale: Option<Vec<Option<Vec3>>> = None;
         let mut errors = vec![Vec::new(); ambient_methods.len()];
         for count in [0usize, 1, 2, 4, 8, 16] {
             let lights = renderer
@@ -315,8 +317,12 @@ fn environment_lights_approach_the_truth() {
                     own,
                     ao.sky_intensity,
                 );
+                // N = 0 comes first: its SH is the whole map's.
+                let scale = scale.get_or_insert_with(|| {
+                    penumbra_passes::environment_lights::unshadowed_irradiance(&frame, &sh)
+                });
                 let relative =
-                    penumbra_passes::environment_lights::relative_error(&rendered, truth);
+                    penumbra_passes::environment_lights::relative_error(&rendered, truth, scale);
                 eprintln!(
                     "{name}, {environment}, {method}: {} environment lights: relative MAE {relative:.4}",
                     lights.len()

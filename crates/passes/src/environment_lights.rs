@@ -326,15 +326,40 @@ pub fn rendered_irradiance(
         .collect()
 }
 
-/// Relative mean absolute error of `rendered` against `truth` (summed over
-/// colour channels and the pixels both have; NaN in `truth` marks pixels
-/// the reference skipped): sum |rendered - truth| / sum truth.
-pub fn relative_error(rendered: &[Option<Vec3>], truth: &[Vec3]) -> f64 {
+/// The whole map's irradiance at every surface pixel of `frame` without
+/// any shadow: the SH irradiance `sh` at the normal (`None` for
+/// background). With the SH of the whole map (no lights cut out), the
+/// scale that [`relative_error`] divides by.
+pub fn unshadowed_irradiance(
+    frame: &crate::FrameCapture,
+    sh: &[Vec3; crate::ao::environment::SH_COEFFICIENTS],
+) -> Vec<Option<Vec3>> {
+    let pixels = (frame.width * frame.height) as usize;
+    let (Some(normals), Some(depth)) = (&frame.normal, &frame.depth) else {
+        return vec![None; pixels];
+    };
+    (0..pixels)
+        .map(|i| {
+            (depth[i] < 1.0).then(|| {
+                crate::ao::environment::eval_sh(sh, normals[i].normalize_or_zero()).max(Vec3::ZERO)
+            })
+        })
+        .collect()
+}
+
+/// Mean absolute error of `rendered` against `truth`, relative to the
+/// unshadowed irradiance `scale` ([`unshadowed_irradiance`]): sum |rendered
+/// - truth| / sum scale over colour channels and the pixels all three have
+/// (NaN in `truth` marks pixels the reference skipped). Dividing by what
+/// the map would give without shadows rather than by the truth keeps the
+/// figure finite where little light gets in (inside a room, the truth is
+/// nearly dark): 0.1 is an error of a tenth of the open sky's light.
+pub fn relative_error(rendered: &[Option<Vec3>], truth: &[Vec3], scale: &[Option<Vec3>]) -> f64 {
     let (mut error, mut total) = (0.0f64, 0.0f64);
-    for (r, t) in rendered.iter().zip(truth) {
-        if let (Some(r), false) = (r, t.is_nan()) {
+    for ((r, t), s) in rendered.iter().zip(truth).zip(scale) {
+        if let (Some(r), false, Some(s)) = (r, t.is_nan(), s) {
             error += f64::from((*r - *t).abs().element_sum());
-            total += f64::from(t.element_sum());
+            total += f64::from(s.element_sum());
         }
     }
     error / total.max(1e-9)

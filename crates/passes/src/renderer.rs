@@ -39,6 +39,8 @@ struct FrameData {
     ambient: Vec4,
     background: Vec4,
     counts: [u32; 4],
+    prev_view: Mat4,
+    prev_proj: Mat4,
 }
 
 /// `GpuLight` of shaders/common/lights.glsl.
@@ -643,6 +645,10 @@ pub struct Renderer {
     /// The camera's cluster visibility of the latest frame, for occlusion
     /// culling's first phase.
     occlusion_history: crate::cluster_cull::OcclusionHistory,
+    /// The ambient visibility accumulated over frames (`ao.temporal`).
+    ao_history: ao::temporal::AoHistory,
+    /// The latest frame's camera (view, projection), for reprojection.
+    previous_camera: Option<(Mat4, Mat4)>,
     /// The clusters as the culling shader reads them, until a mesh moves.
     cluster_table: Option<crate::cluster_cull::ClusterTable>,
     /// The shadow resolve variant the latest frame bound, if it resolved.
@@ -838,6 +844,8 @@ impl Renderer {
             geometry_stats: GeometryStats::default(),
             latest_cull_slot: None,
             occlusion_history: Default::default(),
+            ao_history: Default::default(),
+            previous_camera: None,
             cluster_table: None,
             resolve_variant: None,
             slot_captures: vec![FrameCapture::default(); slots_len],
@@ -931,6 +939,7 @@ impl Renderer {
             self.shadow_atlas.invalidate();
             self.moment_atlas.invalidate();
             self.occlusion_history.invalidate();
+            self.ao_history.invalidate_layouts();
         }
         result
     }
@@ -954,7 +963,8 @@ impl Renderer {
         self.prepare(settings)?;
         let (w, h) = (settings.width, settings.height);
         let (slot_index, geometry_copies, reduce_depth) = self.begin_slot(settings)?;
-        let view_proj = self.upload_frame_data(slot_index, camera, settings)?;
+        let temporal_frame = self.prepare_ao_history(slot_index, settings)?;
+        let view_proj = self.upload_frame_data(slot_index, camera, settings, temporal_frame)?;
         let (shadow_frame, cache_tiles) = self.plan_frame_shadows(camera, settings, slot_index)?;
         // The ambient visibility a capture reads: the override's or this
         // frame's AO value.
@@ -1130,6 +1140,11 @@ impl Renderer {
                 }
             }
         }
+        let ao_history = settings
+            .ao
+            .accumulates()
+            .then(|| self.ao_history.import(&mut g))
+            .flatten();
         ao::ambient(
             &mut g,
             &frame,
@@ -1139,6 +1154,7 @@ impl Renderer {
             &mut inputs,
             &self.pipelines,
             settings.measure_floors,
+            ao_history,
         );
         if let Some(o) = self
             .visibility_override
@@ -1234,18 +1250,51 @@ impl Renderer {
         Ok((slot_index, geometry_copies, reduce_depth))
     }
 
-    /// Writes the frame's camera data and lights into the slot's buffers;
-    /// returns the camera's view-projection.
+    /// Readies the AO history of a frame that accumulates AO over frames;
+    /// returns the frame's index in the history (0 otherwise), which moves
+    /// the AO sampling pattern.
+    fn prepare_ao_history(
+        &mut self,
+        slot_index: usize,
+        settings: &RenderSettings,
+    ) -> Result<u32, PassesError> {
+        if !settings.ao.accumulates() {
+            return Ok(0);
+        }
+        let size = (settings.width, settings.height);
+        let work_size = if settings.ao.half_resolution {
+            ao::blur::half_size(size)
+        } else {
+            size
+        };
+        self.ao_history.ensure(
+            &self.gpu,
+            work_size,
+            ao::AoValue::for_device(&settings.ao, &self.gpu),
+            &settings.ao,
+            &mut self.slots[slot_index].retired,
+        )?;
+        Ok(self.ao_history.frame_index())
+    }
+
+    /// Writes the frame's camera data and lights into the slot's buffers,
+    /// with `temporal_frame` (the AO history's frame index); returns the
+    /// camera's view-projection.
     fn upload_frame_data(
         &mut self,
         slot_index: usize,
         camera: &Camera,
         settings: &RenderSettings,
+        temporal_frame: u32,
     ) -> Result<Mat4, PassesError> {
         let (w, h) = (settings.width, settings.height);
         let view = camera.view_matrix();
         let proj = camera.projection_matrix(w as f32 / h as f32);
         let view_proj = proj * view;
+        let (prev_view, prev_proj) = self
+            .previous_camera
+            .replace((view, proj))
+            .unwrap_or((view, proj));
         let data = FrameData {
             view,
             proj,
@@ -1255,7 +1304,9 @@ impl Renderer {
             viewport: Vec4::new(w as f32, h as f32, 1.0 / w as f32, 1.0 / h as f32),
             ambient: glam::Vec3::from_array(settings.ambient).extend(settings.exposure),
             background: glam::Vec3::from_array(settings.background).extend(1.0),
-            counts: [self.lights.len() as u32, 0, 0, 0],
+            counts: [self.lights.len() as u32, temporal_frame, 0, 0],
+            prev_view,
+            prev_proj,
         };
         let slot = &mut self.slots[slot_index];
         slot.uniforms.write(0, bytemuck::bytes_of(&data))?;
@@ -1732,6 +1783,14 @@ impl Renderer {
         self.shadow_atlas.invalidate();
         self.moment_atlas.invalidate();
         self.occlusion_history.invalidate();
+    }
+
+    /// Forgets the ambient visibility accumulated over frames
+    /// ([`crate::settings::AoSettings::temporal`]): the next frame starts
+    /// afresh, as after a camera cut the application knows of. (Pixels
+    /// whose surface the previous frame did not see start afresh anyway.)
+    pub fn reset_temporal_history(&mut self) {
+        self.ao_history.invalidate();
     }
 
     /// What the shadow planner decided for the last frame.

@@ -184,6 +184,11 @@ struct AoArgs {
     /// Skip the depth-aware blur.
     #[arg(long)]
     ao_no_blur: bool,
+    /// Accumulate the occlusion over frames (hemisphere, disc, horizon):
+    /// the sampling pattern moves every frame and a history that follows
+    /// the camera averages them (see --frames).
+    #[arg(long)]
+    ao_temporal: bool,
     /// Also darken the direct light by the ambient visibility.
     #[arg(long)]
     ao_diffuse: bool,
@@ -228,6 +233,7 @@ fn ao_settings(args: &AoArgs) -> AoSettings {
             AmbientArg::Uniform => AmbientSource::Uniform,
         },
         sky_intensity: args.sky_intensity,
+        temporal: args.ao_temporal,
     }
 }
 
@@ -404,7 +410,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 54] = [
+const RECIPE_CONFLICTS: [&str; 55] = [
     "scene",
     "camera",
     "strafe",
@@ -445,6 +451,7 @@ const RECIPE_CONFLICTS: [&str; 54] = [
     "ao_radius",
     "ao_ray_jitter",
     "ao_ray_points",
+    "ao_temporal",
     "ao_half_res",
     "ao_no_blur",
     "ao_diffuse",

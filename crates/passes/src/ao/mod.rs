@@ -80,6 +80,7 @@ pub mod blur;
 pub mod environment;
 pub mod ssao;
 pub mod ssdo;
+pub mod temporal;
 
 pub use environment::Environment;
 
@@ -210,6 +211,10 @@ pub struct AoSettings {
     pub ambient: AmbientSource,
     /// Scale of the environment's radiance.
     pub sky_intensity: f32,
+    /// Accumulate the visibility over frames ([`temporal`]): the sampling
+    /// pattern moves every frame and each frame's estimate is blended into
+    /// a history that follows the camera. Hemisphere, disc and horizon.
+    pub temporal: bool,
 }
 
 impl Default for AoSettings {
@@ -228,6 +233,7 @@ impl Default for AoSettings {
             bounce: 1.0,
             ambient: AmbientSource::Sky,
             sky_intensity: DEFAULT_SKY_INTENSITY,
+            temporal: false,
         }
     }
 }
@@ -286,7 +292,18 @@ impl AoSettings {
                 format!("{} must be a non-negative number", self.sky_intensity),
             );
         }
+        if self.temporal && self.method == AoMethod::Ssdo {
+            return bad(
+                "temporal",
+                "SSDO's irradiance is not accumulated over frames yet: use hemisphere, disc or horizon".into(),
+            );
+        }
         Ok(())
+    }
+
+    /// Whether the frame's AO is accumulated over frames.
+    pub fn accumulates(&self) -> bool {
+        self.temporal && self.method != AoMethod::Off
     }
 
     /// The lighting pass's ambient parameters for these settings.
@@ -359,6 +376,7 @@ pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesErr
             .into_iter()
             .chain([ssdo::variant(value)])
             .chain(blur::variants(value))
+            .chain([temporal::variant(value)])
         {
             // The downsample does not depend on the value.
             if !variants.contains(&variant) {
@@ -490,6 +508,7 @@ pub fn ambient<'a>(
     inputs: &mut LightingInputs,
     pipelines: &'a PipelineSet,
     floor: bool,
+    history: Option<temporal::TemporalFrame>,
 ) -> Option<AoOutput> {
     inputs.environment_sh = Some(environment.import_sh(g));
     inputs.ambient = settings.ambient_params();
@@ -502,6 +521,7 @@ pub fn ambient<'a>(
         *inputs,
         pipelines,
         floor,
+        history,
     )?;
     inputs.ambient_visibility = Some(output.visibility);
     inputs.ssdo_irradiance = output.irradiance;
@@ -510,7 +530,9 @@ pub fn ambient<'a>(
 
 /// Adds the passes of `settings.method` (none for [`AoMethod::Off`]).
 /// `inputs` gives SSDO's direct-light pass its shadow mask. With `floor`,
-/// also the AO floor ([`ssao::floor`]).
+/// also the AO floor ([`ssao::floor`]). With `history` (settings that
+/// [`AoSettings::accumulates`]), the estimate is blended into it before
+/// the blur ([`temporal::accumulate`]).
 #[allow(clippy::too_many_arguments)]
 pub fn occlusion<'a>(
     g: &mut Graph<'a>,
@@ -521,6 +543,7 @@ pub fn occlusion<'a>(
     inputs: LightingInputs,
     pipelines: &'a PipelineSet,
     floor: bool,
+    history: Option<temporal::TemporalFrame>,
 ) -> Option<AoOutput> {
     if settings.method == AoMethod::Off {
         return None;
@@ -571,6 +594,19 @@ pub fn occlusion<'a>(
             None,
         ),
     };
+    if let Some(history) = history {
+        visibility = temporal::accumulate(
+            g,
+            frame,
+            work.surface,
+            work_size,
+            visibility,
+            history,
+            work.value,
+            settings,
+            pipelines,
+        );
+    }
     if settings.blur {
         for axis in 0..2 {
             (visibility, irradiance) = blur::blur(

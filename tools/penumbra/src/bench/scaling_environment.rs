@@ -9,10 +9,12 @@
 //! Per configuration: the median GPU frame with the shadow tiles cached
 //! (the steady state of a still camera), the first frame after the map
 //! changed (every tile drawn), the median of each pass group, the shadow
-//! atlas's tiles, and the relative mean absolute error of the irradiance
-//! the renderer lit each pixel with against the reference tracer's (the
-//! map importance-sampled with visibility at the rasterizer's surface
-//! points, on a grid of about [`TRUTH_COLUMNS`] pixels across).
+//! atlas's tiles, and the mean absolute error of the irradiance the
+//! renderer lit each pixel with against the reference tracer's (the map
+//! importance-sampled with visibility at the rasterizer's surface points,
+//! on a grid of about [`TRUTH_COLUMNS`] pixels across), relative to the
+//! map's unshadowed irradiance there
+//! ([`penumbra_passes::environment_lights::relative_error`]).
 //!
 //! Written into `--out` as `scaling-environment.csv`,
 //! `scaling-environment.md` and one chart per scene and map,
@@ -27,7 +29,8 @@ use glam::Vec3;
 use penumbra_device::Gpu;
 use penumbra_passes::ao::environment::EnvironmentImage;
 use penumbra_passes::environment_lights::{
-    mean_luminance, relative_error, rendered_irradiance, DEFAULT_THRESHOLD_FACTOR, MAX_LIGHTS,
+    mean_luminance, relative_error, rendered_irradiance, unshadowed_irradiance,
+    DEFAULT_THRESHOLD_FACTOR, MAX_LIGHTS,
 };
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::settings::{AoMethod, AoSettings};
@@ -196,6 +199,7 @@ fn scene_rows(gpu: &Gpu, study: &Study, name: &str) -> Result<Vec<Row>> {
     for environment in study.environments {
         let threshold = DEFAULT_THRESHOLD_FACTOR * mean_luminance(&environment.map);
         let mut exact: Option<Vec<Vec3>> = None;
+        let mut scale: Option<Vec<Option<Vec3>>> = None;
         let mut previous: Option<usize> = None;
         'counts: for requested in LIGHT_COUNTS {
             for (first, (method, ao)) in ambient_methods().into_iter().enumerate() {
@@ -243,6 +247,8 @@ fn scene_rows(gpu: &Gpu, study: &Study, name: &str) -> Result<Vec<Row>> {
                     ),
                 };
                 let sh = renderer.environment().read_sh(gpu)?;
+                // N = 0 comes first: its SH is the whole map's.
+                let scale = scale.get_or_insert_with(|| unshadowed_irradiance(&frame, &sh));
                 let rendered =
                     rendered_irradiance(&frame, &sh, &lights, own, settings.ao.sky_intensity);
                 let timed = medians(&warm, &GROUPS);
@@ -255,7 +261,7 @@ fn scene_rows(gpu: &Gpu, study: &Study, name: &str) -> Result<Vec<Row>> {
                     frame_ms: timed.frame_ms,
                     cold_frame_ms: medians(&cold, &[]).frame_ms,
                     groups: timed.groups,
-                    error: relative_error(&rendered, exact),
+                    error: relative_error(&rendered, exact, scale),
                     scene_light_texels: scene_light_texels(&stats, own),
                     dropped: stats.dropped,
                     scaled_down: stats.scaled_down,
@@ -305,7 +311,7 @@ pub fn environment(gpu: &Gpu, out: &Path, study: &Study) -> Result<Vec<Row>> {
         charts::draw(
             &out.join(chart_name(&scene, &environment)),
             &format!("`{scene}` under `{environment}`: GPU frame time against error"),
-            "relative MAE of the environment irradiance",
+            "MAE of the environment irradiance / its unshadowed value",
             &points,
             text,
         )?;
@@ -394,7 +400,7 @@ pub fn markdown(rows: &[Row], study: &Study) -> String {
     for (name, _) in GROUPS {
         let _ = write!(text, " {name} ms |");
     }
-    text.push_str(" relative error | scene tiles (texels) | scaled down / dropped views |\n|---|---|---|---|---|---|");
+    text.push_str(" error ÷ unshadowed | scene tiles (texels) | scaled down / dropped views |\n|---|---|---|---|---|---|");
     text.push_str(&"---|".repeat(GROUPS.len() + 3));
     text.push('\n');
     for r in rows {

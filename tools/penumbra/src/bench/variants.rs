@@ -11,7 +11,7 @@
 //! | `bias` | [`BiasMode::ALL`] with the hard filter | `bias-<mode>`, e.g. `bias-receiver-plane` |
 //! | `cascades` | fit stable/tight × 1, 2, 4, 8 cascades, hw2x2 | `<fit>-c<count>`, e.g. `tight-c4` |
 //! | `atlas` | resolution scale 0.25, 0.5, 1, 2, hw2x2 | `res<scale>`, e.g. `res0.5` |
-//! | `ao` | [`AoMethod::ENABLED`] × 4/8/16/32/64 samples × full/half resolution | `<method><samples>[-half]`, e.g. `horizon16-half` |
+//! | `ao` | [`AoMethod::ENABLED`] × 4/8/16/32/64 samples × full/half resolution, and hemisphere, disc and horizon × 4/8 samples accumulated over frames | `<method><samples>[-half][-temporal]`, e.g. `horizon16-half`, `hemisphere4-temporal` |
 //!
 //! Beyond the listed ones, any shadow filter label (`poisson24`, `grid5`,
 //! `pcss8x32`, with or without `-contact`) and any AO label (`disc12`) is
@@ -135,6 +135,9 @@ pub struct Options {
 
 /// AO sample counts of the `ao` family.
 pub const AO_SAMPLES: [u32; 5] = [4, 8, 16, 32, 64];
+/// Sample counts of the `ao` family's variants accumulated over frames
+/// (hemisphere, disc and horizon, full resolution).
+pub const TEMPORAL_AO_SAMPLES: [u32; 2] = [4, 8];
 /// Cascade counts of the `cascades` family.
 pub const CASCADE_COUNTS: [u32; 4] = [1, 2, 4, 8];
 /// Resolution scales of the `atlas` family.
@@ -213,19 +216,22 @@ pub struct AoConfig {
     pub half: bool,
     /// Test points per ray, when not the default.
     pub ray_points: Option<u32>,
+    /// Accumulated over frames ([`AoSettings::temporal`]).
+    pub temporal: bool,
 }
 
 /// The label of an AO configuration: `hemisphere16`, `horizon8-half`,
-/// `hemisphere16-points1`.
+/// `hemisphere16-points1`, `hemisphere4-temporal`.
 pub fn ao_label(c: AoConfig) -> String {
     format!(
-        "{}{}{}{}",
+        "{}{}{}{}{}",
         c.method.name(),
         c.samples,
         c.ray_points
             .map(|p| format!("-points{p}"))
             .unwrap_or_default(),
-        if c.half { "-half" } else { "" }
+        if c.half { "-half" } else { "" },
+        if c.temporal { "-temporal" } else { "" }
     )
 }
 
@@ -246,6 +252,7 @@ pub fn ao_variant(c: AoConfig, options: &Options) -> Variant {
                 slices: defaults.slices.min(c.samples / 2).max(1),
                 half_resolution: c.half,
                 ray_points: c.ray_points.unwrap_or(defaults.ray_points),
+                temporal: c.temporal,
                 bent_normals: false,
                 ..defaults
             },
@@ -321,10 +328,27 @@ pub fn family_variants(family: Family, options: &Options) -> Vec<Variant> {
                         samples,
                         half,
                         ray_points: None,
+                        temporal: false,
                     };
                     ao_variant(c, options)
                 })
             })
+            .chain(
+                AoMethod::ENABLED
+                    .into_iter()
+                    .filter(|&m| m != AoMethod::Ssdo)
+                    .flat_map(|m| TEMPORAL_AO_SAMPLES.map(|s| (m, s)))
+                    .map(|(method, samples)| {
+                        let c = AoConfig {
+                            method,
+                            samples,
+                            half: false,
+                            ray_points: None,
+                            temporal: true,
+                        };
+                        ao_variant(c, options)
+                    }),
+            )
             .collect(),
     }
 }
@@ -370,6 +394,10 @@ pub fn parse_filter(label: &str) -> Option<ShadowFilter> {
 
 /// Parses an AO label as [`ao_label`] writes it.
 pub fn parse_ao(label: &str) -> Option<AoConfig> {
+    let (label, temporal) = match label.strip_suffix("-temporal") {
+        Some(r) => (r, true),
+        None => (label, false),
+    };
     let (rest, half) = match label.strip_suffix("-half") {
         Some(r) => (r, true),
         None => (label, false),
@@ -385,6 +413,7 @@ pub fn parse_ao(label: &str) -> Option<AoConfig> {
             samples,
             half,
             ray_points,
+            temporal,
         })
     })
 }

@@ -1,0 +1,260 @@
+//! Temporal accumulation of the ambient visibility (issue 19,
+//! shaders/ao_temporal.glsl): with [`super::AoSettings::temporal`] the AO
+//! estimate of each frame, whose sampling pattern moves every frame
+//! (`ao_time_offset` in shaders/ao_common.glsl), is blended into a history
+//! kept across frames, so that a few samples per frame add up to many.
+//!
+//! The history is two pairs of images at the AO's working resolution, read
+//! and written in turn: the accumulated value (the AO value format) and the
+//! surface it belongs to (world normal, view-space z and the number of
+//! frames accumulated, RGBA16F). Each pixel follows the camera's motion
+//! into the previous frame and keeps the history only where the same
+//! surface was seen there; a clamp to this frame's neighbourhood bounds
+//! what the test cannot see. The history starts afresh when the working
+//! size, the value format or the AO settings change, after
+//! [`AoHistory::invalidate`] (the renderer's reset, a failed frame), and
+//! per pixel wherever the surface test fails (disocclusions, camera cuts).
+
+use super::{compute_pass, AoPush, AoSettings, AoValue};
+use crate::frame_inputs::FrameInputs;
+use crate::pipelines::{PipelineSet, ShaderVariant};
+use crate::PassesError;
+use penumbra_device::ash::vk;
+use penumbra_device::{Gpu, Image, ImageInfo};
+use penumbra_frame::{Access, Graph, Handle, ImageDesc, ImportedImage, ResourceState};
+
+/// Most frames the running mean averages; beyond them each frame weighs
+/// 1 / this (an exponential average), so the history keeps following
+/// slow changes.
+pub const MAX_FRAMES: u32 = 16;
+
+/// Format of the history surface: oct-encoded world normal, view-space z,
+/// frames accumulated.
+const SURFACE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
+
+/// The state the history images are left in, and found in, between frames.
+const HISTORY_STATE: Access = Access::ComputeSampled;
+
+/// The temporal pass's variant for `value`.
+pub fn variant(value: AoValue) -> ShaderVariant {
+    ShaderVariant::new("ao_temporal.glsl", &value.defines())
+}
+
+/// What the history was accumulated with: a change starts it afresh.
+#[derive(Debug, Clone, PartialEq)]
+struct HistoryKey {
+    size: (u32, u32),
+    value: AoValue,
+    settings: AoSettings,
+}
+
+/// One pair of history images (value and surface).
+struct HistoryImages {
+    value: Image,
+    surface: Image,
+}
+
+/// The accumulated ambient visibility kept across frames.
+#[derive(Default)]
+pub struct AoHistory {
+    /// The two pairs; the frame reads `images[read]` and writes the other.
+    images: Option<[HistoryImages; 2]>,
+    read: usize,
+    key: Option<HistoryKey>,
+    /// Whether the read pair holds a finished frame's history.
+    valid: bool,
+    /// Per pair, whether its layouts are undefined (new, or after a failed
+    /// frame).
+    undefined: [bool; 2],
+    /// Frames accumulated since the history started, for the sampling
+    /// pattern's offset in time.
+    frame: u32,
+}
+
+/// The history images of one frame, imported into its graph.
+#[derive(Debug, Clone, Copy)]
+pub struct TemporalFrame {
+    /// The accumulated value and its surface to read, when there is a history.
+    history: Option<(Handle<penumbra_frame::Image>, Handle<penumbra_frame::Image>)>,
+    /// Where this frame's accumulated value goes.
+    out_value: Handle<penumbra_frame::Image>,
+    /// Where this frame's surface goes.
+    out_surface: Handle<penumbra_frame::Image>,
+}
+
+impl AoHistory {
+    /// Makes the history `size` pixels for `value` and `settings`,
+    /// replacing images of another size or format (the old ones go to
+    /// `retired`), and forgets it when anything changed. Call once per
+    /// frame that accumulates, before [`Self::import`].
+    pub fn ensure(
+        &mut self,
+        gpu: &Gpu,
+        size: (u32, u32),
+        value: AoValue,
+        settings: &AoSettings,
+        retired: &mut Vec<Image>,
+    ) -> Result<(), PassesError> {
+        let key = HistoryKey {
+            size,
+            value,
+            settings: settings.clone(),
+        };
+        let fits = self
+            .key
+            .as_ref()
+            .is_some_and(|k| k.size == size && k.value == value);
+        if !fits || self.images.is_none() {
+            // The accumulated value is the frame's AO (without the blur),
+            // which captures copy out.
+            let usage = vk::ImageUsageFlags::STORAGE
+                | vk::ImageUsageFlags::SAMPLED
+                | vk::ImageUsageFlags::TRANSFER_SRC;
+            let pair = |i: usize| -> Result<HistoryImages, PassesError> {
+                let image = |name: &str, format| {
+                    Image::new(
+                        gpu,
+                        &format!("ao.history.{name}.{i}"),
+                        ImageInfo::d2(format, size.0, size.1, usage),
+                    )
+                };
+                Ok(HistoryImages {
+                    value: image("value", value.format())?,
+                    surface: image("surface", SURFACE_FORMAT)?,
+                })
+            };
+            let images = [pair(0)?, pair(1)?];
+            if let Some(old) = self.images.replace(images) {
+                for p in old {
+                    retired.push(p.value);
+                    retired.push(p.surface);
+                }
+            }
+            self.undefined = [true; 2];
+            self.valid = false;
+        }
+        if self.key.as_ref() != Some(&key) {
+            self.valid = false;
+        }
+        if !self.valid {
+            self.frame = 0;
+        }
+        self.key = Some(key);
+        Ok(())
+    }
+
+    /// The sampling pattern's frame index for this frame (0 for the first
+    /// frame of a history), to be put in the frame's uniforms.
+    pub fn frame_index(&self) -> u32 {
+        if self.valid {
+            self.frame
+        } else {
+            0
+        }
+    }
+
+    /// Imports this frame's history images; `None` before [`Self::ensure`].
+    /// The frame then counts as accumulated: call [`Self::invalidate`] if
+    /// it fails.
+    pub fn import(&mut self, g: &mut Graph<'_>) -> Option<TemporalFrame> {
+        let images = self.images.as_ref()?;
+        let mut import = |name: &str, image: &Image, undefined: bool| {
+            let info = image.info();
+            g.import_image(
+                name,
+                ImageDesc::d2(info.format, info.extent.width, info.extent.height),
+                ImportedImage {
+                    raw: image.raw(),
+                    initial: if undefined {
+                        ResourceState::Undefined
+                    } else {
+                        ResourceState::Access(HISTORY_STATE)
+                    },
+                    final_state: Some(ResourceState::Access(HISTORY_STATE)),
+                },
+            )
+        };
+        let (read, write) = (self.read, 1 - self.read);
+        // A pair is read only when it holds the previous frame's history
+        // (so its layout is known); the other is written whole.
+        let history = (self.valid && !self.undefined[read]).then(|| {
+            (
+                import("ao.history.value", &images[read].value, false),
+                import("ao.history.surface", &images[read].surface, false),
+            )
+        });
+        let frame = TemporalFrame {
+            history,
+            out_value: import(
+                "ao.history.value.next",
+                &images[write].value,
+                self.undefined[write],
+            ),
+            out_surface: import(
+                "ao.history.surface.next",
+                &images[write].surface,
+                self.undefined[write],
+            ),
+        };
+        self.undefined[write] = false;
+        self.read = write;
+        self.valid = true;
+        self.frame = self.frame.wrapping_add(1);
+        Some(frame)
+    }
+
+    /// Forgets the history: the next frame starts afresh.
+    pub fn invalidate(&mut self) {
+        self.valid = false;
+        self.frame = 0;
+    }
+
+    /// Forgets the history and its images' layouts (after a failed frame).
+    pub fn invalidate_layouts(&mut self) {
+        self.invalidate();
+        self.undefined = [true; 2];
+    }
+}
+
+/// Adds the temporal pass: blends `current` (this frame's estimate at the
+/// working resolution `size`, over the working surface `surface`) into the
+/// history of `temporal`; returns the accumulated value, which the
+/// history keeps for the next frame.
+#[allow(clippy::too_many_arguments)]
+pub fn accumulate<'a>(
+    g: &mut Graph<'a>,
+    frame: &FrameInputs<'a>,
+    surface: Handle<penumbra_frame::Image>,
+    size: (u32, u32),
+    current: Handle<penumbra_frame::Image>,
+    temporal: TemporalFrame,
+    value: AoValue,
+    settings: &AoSettings,
+    pipelines: &'a PipelineSet,
+) -> Handle<penumbra_frame::Image> {
+    let nearest = frame.samplers.nearest.raw();
+    // Without a history the pass reads this frame's images in its place
+    // (the shader ignores them): a never-written image has no layout to read.
+    let (history_value, history_surface) = temporal.history.unwrap_or((current, surface));
+    let push = AoPush {
+        samples: MAX_FRAMES,
+        aux: u32::from(temporal.history.is_some()),
+        ..AoPush::new(size, settings)
+    };
+    let out = compute_pass(
+        g,
+        frame,
+        pipelines,
+        "ao.temporal",
+        variant(value),
+        &[
+            (1, surface, nearest),
+            (3, current, nearest),
+            (4, history_value, nearest),
+            (5, history_surface, nearest),
+        ],
+        &[(6, temporal.out_value), (7, temporal.out_surface)],
+        push,
+    );
+    out[0]
+}

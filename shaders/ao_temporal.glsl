@@ -1,0 +1,150 @@
+// Temporal accumulation of the ambient visibility (crates/passes/src/ao/temporal.rs).
+//
+// Each pixel's surface point is carried into the previous frame by the
+// camera's motion (its world position from the depth, through the previous
+// view and projection); the history there is read bilinearly, each of the
+// four texels only where it saw the same surface: its point lies on this
+// point's tangent plane (within 1% of the view distance) and its normal
+// agrees (cos > 0.9). Disocclusions, camera cuts and objects that moved
+// into or out of a pixel fail the test and start afresh. The history is
+// then clamped to this frame's 3x3 neighbourhood (mean +- AO_CLAMP_SIGMA
+// standard deviations, over neighbours on the same surface), which bounds
+// how long a change that the test cannot see (an occluder moving beside a
+// static surface) lingers. The result is the running mean of the last
+// frames, up to pc.samples of them: weight 1 / n for the n-th.
+//
+// Bindings: 3 this frame's value, 4 the history value, 5 the history
+// surface (oct-encoded world normal in xy, view-space z in z, frames
+// accumulated in w), 6 the new value, 7 the new history surface.
+// pc.aux bit 0: the history is valid (else every pixel starts afresh).
+#version 460
+#include "ao_common.glsl"
+
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(set = 0, binding = 3) uniform sampler2D current_ao;
+layout(set = 0, binding = 4) uniform sampler2D history_ao;
+layout(set = 0, binding = 5) uniform sampler2D history_surface;
+layout(set = 0, binding = 6, AO_VALUE_FORMAT) uniform writeonly image2D out_ao;
+layout(set = 0, binding = 7, rgba16f) uniform writeonly image2D out_surface;
+
+const uint TEMPORAL_HISTORY_VALID = 1u;
+const float AO_CLAMP_SIGMA = 1.0;
+
+// Octahedral encoding of a unit vector into [-1, 1]^2.
+vec2 oct_encode(vec3 n) {
+    n /= abs(n.x) + abs(n.y) + abs(n.z);
+    vec2 e = n.xy;
+    if (n.z < 0.0) {
+        e = (1.0 - abs(n.yx)) * vec2(n.x >= 0.0 ? 1.0 : -1.0, n.y >= 0.0 ? 1.0 : -1.0);
+    }
+    return e;
+}
+
+vec3 oct_decode(vec2 e) {
+    vec3 n = vec3(e, 1.0 - abs(e.x) - abs(e.y));
+    if (n.z < 0.0) {
+        n.xy = (1.0 - abs(n.yx)) * vec2(n.x >= 0.0 ? 1.0 : -1.0, n.y >= 0.0 ? 1.0 : -1.0);
+    }
+    return normalize(n);
+}
+
+// View-space position at uv and view-space z under projection P
+// (ao_view_position with the previous frame's projection).
+vec3 view_position_with(mat4 P, vec2 uv, float z) {
+    float w = P[2][3] * z + P[3][3];
+    vec2 ndc = uv * 2.0 - 1.0;
+    float x = (ndc.x * w - P[2][0] * z - P[3][0]) / P[0][0];
+    float y = (ndc.y * w - P[2][1] * z - P[3][1]) / P[1][1];
+    return vec3(x, y, z);
+}
+
+void main() {
+    ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
+    if (any(greaterThanEqual(uvec2(pixel), pc.size))) {
+        return;
+    }
+    vec4 surface = texelFetch(work_surface, pixel, 0);
+    if (!ao_is_surface(surface)) {
+        imageStore(out_ao, pixel, AO_BACKGROUND);
+        imageStore(out_surface, pixel, vec4(0.0));
+        return;
+    }
+    AO_VALUE current = AO_VALUE_OF(texelFetch(current_ao, pixel, 0));
+    ivec2 last = ivec2(pc.size) - 1;
+
+    // This frame's neighbourhood on the same surface.
+    float m1 = 0.0, m2 = 0.0, count = 0.0;
+    for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+            ivec2 q = clamp(pixel + ivec2(dx, dy), ivec2(0), last);
+            vec4 s = texelFetch(work_surface, q, 0);
+            if (ao_is_surface(s) && abs(s.w - surface.w) <= 0.05 * abs(surface.w)) {
+                float v = texelFetch(current_ao, q, 0).r;
+                m1 += v;
+                m2 += v * v;
+                count += 1.0;
+            }
+        }
+    }
+    float mean = m1 / count;
+    float sigma = sqrt(max(m2 / count - mean * mean, 0.0));
+
+    vec3 n_world = surface.xyz;
+    AO_VALUE history = current;
+    float frames = 0.0;
+    if ((pc.aux & TEMPORAL_HISTORY_VALID) != 0u) {
+        // The point in world space, then in the previous frame's view.
+        vec3 p_view = ao_view_position((vec2(pixel) + 0.5) / vec2(pc.size), surface.w);
+        vec3 world = transpose(mat3(frame.view)) * (p_view - frame.view[3].xyz);
+        vec3 p_prev = (frame.prev_view * vec4(world, 1.0)).xyz;
+        vec4 clip = frame.prev_proj * vec4(p_prev, 1.0);
+        vec3 n_prev = mat3(frame.prev_view) * n_world;
+        if (clip.w > 0.0) {
+            vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
+            vec2 texel = uv * vec2(pc.size) - 0.5;
+            ivec2 base = ivec2(floor(texel));
+            vec2 f = texel - vec2(base);
+            AO_VALUE sum = AO_VALUE(0.0);
+            float weight = 0.0, frames_sum = 0.0;
+            for (int k = 0; k < 4; ++k) {
+                ivec2 q = base + ivec2(k & 1, k >> 1);
+                if (any(lessThan(q, ivec2(0))) || any(greaterThan(q, last))) {
+                    continue;
+                }
+                vec4 h = texelFetch(history_surface, q, 0);
+                if (h.w < 1.0) {
+                    continue; // background or nothing accumulated
+                }
+                vec3 point = view_position_with(frame.prev_proj, (vec2(q) + 0.5) / vec2(pc.size), h.z);
+                bool same_plane = abs(dot(point - p_prev, n_prev)) <= 0.01 * abs(p_prev.z);
+                bool same_normal = dot(oct_decode(h.xy), n_world) > 0.9;
+                if (!(same_plane && same_normal)) {
+                    continue;
+                }
+                float w = ((k & 1) != 0 ? f.x : 1.0 - f.x) * ((k >> 1) != 0 ? f.y : 1.0 - f.y);
+                sum += AO_VALUE_OF(texelFetch(history_ao, q, 0)) * w;
+                frames_sum += h.w * w;
+                weight += w;
+            }
+            if (weight > 0.05) {
+                history = sum / weight;
+                frames = frames_sum / weight;
+            }
+        }
+    }
+    // Clamp the history's visibility to what this frame's neighbourhood allows.
+    float lo = mean - AO_CLAMP_SIGMA * sigma, hi = mean + AO_CLAMP_SIGMA * sigma;
+#if AO_BENT_NORMAL
+    history.r = clamp(history.r, lo, hi);
+#else
+    history = clamp(history, lo, hi);
+#endif
+    float n = min(frames + 1.0, float(pc.samples));
+    AO_VALUE result = mix(history, current, 1.0 / n);
+#if AO_BENT_NORMAL
+    imageStore(out_ao, pixel, result);
+#else
+    imageStore(out_ao, pixel, vec4(result));
+#endif
+    imageStore(out_surface, pixel, vec4(oct_encode(n_world), surface.w, n));
+}

@@ -1,0 +1,296 @@
+//! Ambient occlusion accumulated over frames (`AoSettings::temporal`,
+//! issue 19), with validation on: a few samples per frame converge under a
+//! moving camera to the error of many; the first frame of a history, after
+//! a reset or a resize, is exactly the plain estimate; a camera cut is no
+//! worse than starting afresh; an object moving across the floor leaves no
+//! ghost behind.
+
+use glam::{Mat4, Quat, Vec3};
+use penumbra_passes::ao::{AoMethod, AoSettings};
+use penumbra_passes::scene::{Camera, Scene};
+use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
+use penumbra_reference::{AoParams, Reference, Request};
+use penumbra_tests::scenes::{cuboid, ground, scene};
+use penumbra_tests::sweeps::{self, Sweep};
+use penumbra_tests::{assert_no_validation_messages, validated_gpu};
+
+const SIZE: u32 = 128;
+
+fn hemisphere(samples: u32, temporal: bool, blur: bool) -> AoSettings {
+    AoSettings {
+        samples,
+        temporal,
+        blur,
+        ..AoSettings::with_method(AoMethod::Hemisphere)
+    }
+}
+
+fn capture(renderer: &mut Renderer, camera: &Camera, ao: &AoSettings, size: u32) -> FrameCapture {
+    let settings = RenderSettings {
+        width: size,
+        height: size,
+        ao: ao.clone(),
+        ..RenderSettings::default()
+    };
+    renderer
+        .capture_frame(
+            camera,
+            &settings,
+            &[
+                CaptureTarget::Depth,
+                CaptureTarget::Normal,
+                CaptureTarget::AmbientVisibility,
+            ],
+        )
+        .unwrap()
+}
+
+/// The exact ambient visibility at `frame`'s surface points.
+fn exact(reference: &Reference, frame: &FrameCapture) -> Vec<f32> {
+    let request = Request {
+        ambient: Some(AoParams::new(AoSettings::default().radius).with_samples_per_axis(12)),
+        ..Request::default()
+    };
+    reference
+        .evaluate(frame, &request)
+        .unwrap()
+        .ambient
+        .unwrap()
+        .visibility
+}
+
+/// Mean |rendered − exact| over the pixels the reference scored.
+fn error(frame: &FrameCapture, exact: &[f32]) -> f64 {
+    let rendered = frame.ambient_visibility.as_ref().unwrap();
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    for (r, e) in rendered.iter().zip(exact) {
+        if e.is_finite() {
+            sum += f64::from((r - e).abs());
+            count += 1;
+        }
+    }
+    assert!(count > 1000, "only {count} scored pixels");
+    sum / count as f64
+}
+
+/// `camera` turned by `degrees` about the vertical axis through the point
+/// `distance` ahead of it.
+fn orbit(camera: &Camera, degrees: f32, distance: f32) -> Camera {
+    let pivot = camera.position + camera.forward() * distance;
+    let turn = Quat::from_rotation_y(degrees.to_radians());
+    Camera {
+        position: pivot + turn * (camera.position - pivot),
+        rotation: turn * camera.rotation,
+        ..camera.clone()
+    }
+}
+
+/// Under a slow orbit (0.5° a frame about a point 4 m ahead), 4 samples a
+/// frame without the blur, accumulated, reach by the 8th frame at most the
+/// error of 64 samples with the blur in one frame (issue 19's target; the
+/// benchmark's `hemisphere4-temporal` and `hemisphere64` give the cost).
+/// Recorded as the `ao-temporal` sweep: the error frame by frame, beside
+/// the plain 4- and 64-sample estimates at the same cameras.
+#[test]
+fn accumulation_under_a_slow_orbit_reaches_the_error_of_many_samples() {
+    let gpu = validated_gpu();
+    let mut sweep = Sweep::new(
+        "ao-temporal",
+        "Hemisphere AO accumulated over frames under a slow orbit, against the plain estimates",
+        "frame",
+        "mean |visibility - exact|",
+    );
+    for name in ["bench", "crevices"] {
+        let scene = Scene::builtin(name).unwrap();
+        let reference = Reference::new(&scene).unwrap();
+        let mut temporal = Renderer::new(&gpu, &scene).unwrap();
+        let mut plain = Renderer::new(&gpu, &scene).unwrap();
+        let start = scene.cameras[0].clone();
+        let mut last = (0.0, 0.0, 0.0);
+        for frame in 0..=8u32 {
+            let camera = orbit(&start, 0.5 * frame as f32, 4.0);
+            let accumulated = capture(&mut temporal, &camera, &hemisphere(4, true, false), SIZE);
+            let truth = exact(&reference, &accumulated);
+            let few = error(
+                &capture(&mut plain, &camera, &hemisphere(4, false, true), SIZE),
+                &truth,
+            );
+            let many = error(
+                &capture(&mut plain, &camera, &hemisphere(64, false, true), SIZE),
+                &truth,
+            );
+            let e = error(&accumulated, &truth);
+            eprintln!(
+                "{name}, frame {frame}: accumulated {e:.4}, plain 4 {few:.4}, plain 64 {many:.4}"
+            );
+            sweep.push(
+                &format!("{name}, hemisphere4, accumulated"),
+                frame.into(),
+                e,
+            );
+            sweep.push(&format!("{name}, hemisphere4"), frame.into(), few);
+            sweep.push(&format!("{name}, hemisphere64"), frame.into(), many);
+            last = (e, few, many);
+        }
+        let (e, few, many) = last;
+        assert!(
+            e <= many,
+            "{name}: after 8 frames the accumulated error {e:.4} exceeds 64 samples' {many:.4} (4 samples: {few:.4})"
+        );
+    }
+    sweeps::record(&sweep);
+    assert_no_validation_messages(&gpu);
+}
+
+fn max_difference(a: &FrameCapture, b: &FrameCapture) -> f32 {
+    let (a, b) = (
+        a.ambient_visibility.as_ref().unwrap(),
+        b.ambient_visibility.as_ref().unwrap(),
+    );
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
+}
+
+/// A history's first frame has nothing to blend: after a reset and after
+/// a resize the accumulated result is the plain estimate, pixel for pixel.
+#[test]
+fn the_first_frame_of_a_history_is_the_plain_estimate() {
+    let gpu = validated_gpu();
+    let scene = Scene::builtin("bench").unwrap();
+    let camera = scene.cameras[0].clone();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let accumulating = hemisphere(4, true, false);
+    let plain = hemisphere(4, false, false);
+    for frame in 0..6 {
+        capture(
+            &mut renderer,
+            &orbit(&camera, frame as f32, 4.0),
+            &accumulating,
+            SIZE,
+        );
+    }
+    // A reset.
+    renderer.reset_temporal_history();
+    let first = capture(&mut renderer, &camera, &accumulating, SIZE);
+    let expected = capture(&mut renderer, &camera, &plain, SIZE);
+    let after_reset = max_difference(&first, &expected);
+    // A resize: the history was made at SIZE.
+    for frame in 0..3 {
+        capture(
+            &mut renderer,
+            &orbit(&camera, frame as f32, 4.0),
+            &accumulating,
+            SIZE,
+        );
+    }
+    let resized = capture(&mut renderer, &camera, &accumulating, SIZE - 32);
+    let expected = capture(&mut renderer, &camera, &plain, SIZE - 32);
+    let after_resize = max_difference(&resized, &expected);
+    eprintln!("largest difference to the plain estimate: {after_reset} after a reset, {after_resize} after a resize");
+    assert!(after_reset <= 1e-3, "after a reset: {after_reset}");
+    assert!(after_resize <= 1e-3, "after a resize: {after_resize}");
+    // And the second frame does blend: it differs.
+    let second = capture(&mut renderer, &camera, &accumulating, SIZE - 32);
+    assert!(max_difference(&second, &expected) > 0.05);
+    assert_no_validation_messages(&gpu);
+}
+
+/// A camera cut (a jump to another of the scene's views, without a reset)
+/// after eight accumulated frames: the first frame after it is no worse
+/// against the truth than the plain estimate there. Pixels whose surface
+/// the earlier view saw may keep their history (it belongs to the same
+/// surface point); the rest start afresh.
+#[test]
+fn a_camera_cut_is_no_worse_than_starting_afresh() {
+    let gpu = validated_gpu();
+    let scene = Scene::builtin("bench").unwrap();
+    assert!(scene.cameras.len() >= 2, "bench has one camera");
+    let reference = Reference::new(&scene).unwrap();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let accumulating = hemisphere(4, true, false);
+    for frame in 0..8 {
+        capture(
+            &mut renderer,
+            &orbit(&scene.cameras[0], 0.5 * frame as f32, 4.0),
+            &accumulating,
+            SIZE,
+        );
+    }
+    let cut = capture(&mut renderer, &scene.cameras[1], &accumulating, SIZE);
+    let truth = exact(&reference, &cut);
+    let after_cut = error(&cut, &truth);
+    let afresh = error(
+        &capture(
+            &mut renderer,
+            &scene.cameras[1],
+            &hemisphere(4, false, false),
+            SIZE,
+        ),
+        &truth,
+    );
+    eprintln!("after the cut {after_cut:.4}, the plain estimate {afresh:.4}");
+    assert!(
+        after_cut <= afresh,
+        "the first frame after a cut has error {after_cut:.4}, starting afresh {afresh:.4}"
+    );
+    assert_no_validation_messages(&gpu);
+}
+
+/// A box slides across the floor at 5 pixels a frame for 12 frames. Each
+/// frame the accumulated 4-sample estimate is compared with the converged
+/// one (64 samples with the blur, in a renderer without history, of the
+/// same frame), which isolates what the history adds from the method's
+/// own error: no pixel differs by more than 0.2 for more than 4 frames in
+/// a row (issue 19's ghosting target), neither where the box uncovers the
+/// floor nor beside it, where its occlusion moves.
+#[test]
+fn a_moving_box_leaves_no_ghost() {
+    let gpu = validated_gpu();
+    let camera = Camera::looking_at("above", Vec3::new(0.0, 3.0, 3.0), Vec3::ZERO, 0.9);
+    let scene = scene(
+        vec![
+            ground(40.0, 0),
+            cuboid("box", Vec3::new(-1.0, 0.4, 0.0), Vec3::splat(0.4), 0),
+        ],
+        vec![],
+        camera.clone(),
+    );
+    let box_mesh = 1;
+    // World distance per pixel at the box (3√2 m away, 0.9 rad of view).
+    let per_pixel = 2.0 * (18.0f32).sqrt() * (0.45f32).tan() / SIZE as f32;
+    let mut temporal = Renderer::new(&gpu, &scene).unwrap();
+    let mut converged = Renderer::new(&gpu, &scene).unwrap();
+    let mut run = vec![0u32; (SIZE * SIZE) as usize];
+    let mut longest = 0u32;
+    for frame in 0..12u32 {
+        let shift = Mat4::from_translation(Vec3::X * (5.0 * per_pixel * frame as f32));
+        temporal.set_mesh_transform(box_mesh, shift).unwrap();
+        converged.set_mesh_transform(box_mesh, shift).unwrap();
+        let a = capture(&mut temporal, &camera, &hemisphere(4, true, false), SIZE);
+        let c = capture(&mut converged, &camera, &hemisphere(64, false, true), SIZE);
+        let (a, c) = (
+            a.ambient_visibility.as_ref().unwrap(),
+            c.ambient_visibility.as_ref().unwrap(),
+        );
+        let mut wrong = 0;
+        for (i, r) in run.iter_mut().enumerate() {
+            if (a[i] - c[i]).abs() > 0.2 {
+                *r += 1;
+                wrong += 1;
+            } else {
+                *r = 0;
+            }
+            longest = longest.max(*r);
+        }
+        eprintln!("frame {frame}: {wrong} pixels off by more than 0.2");
+    }
+    eprintln!("longest run off by more than 0.2: {longest} frames");
+    assert!(
+        longest <= 4,
+        "a pixel stayed off by more than 0.2 for {longest} frames"
+    );
+    assert_no_validation_messages(&gpu);
+}
