@@ -2,21 +2,23 @@
 //
 // Each pixel's surface point is carried into the previous frame by the
 // camera's motion (its world position from the depth, through the previous
-// view and projection); the history there is read bilinearly, each of the
-// four texels only where it saw the same surface: its point lies on this
-// point's tangent plane (within 1% of the view distance) and its normal
-// agrees (cos > 0.9). Disocclusions, camera cuts and objects that moved
-// into or out of a pixel fail the test and start afresh. The history is
-// then clamped to this frame's 3x3 neighbourhood (mean +- AO_CLAMP_SIGMA
-// standard deviations, over neighbours on the same surface), which bounds
-// how long a change that the test cannot see (an occluder moving beside a
-// static surface) lingers. The result is the running mean of the last
+// view and projection); the history texel there is kept only where it saw
+// the same surface: its point lies on this point's tangent plane (within
+// 1% of the view distance) and its normal agrees (cos > 0.9).
+// Disocclusions, camera cuts and objects that moved into or out of a pixel
+// fail the test and start afresh. The history is then clamped to this
+// frame's neighbourhood (the pixel and its four edge neighbours: mean +-
+// AO_CLAMP_SIGMA standard deviations), which bounds how long a change that
+// the test cannot see (an occluder moving beside a static surface) lingers.
+// Each frame after a history's first adds the mean of that neighbourhood
+// rather than the pixel alone: five times the samples for the same fetches. The result is the running mean of the last
 // frames, up to pc.samples of them: weight 1 / n for the n-th.
 //
 // Bindings: 3 this frame's value, 4 the history value, 5 the history
 // surface (oct-encoded world normal in xy, view-space z in z, frames
 // accumulated in w), 6 the new value, 7 the new history surface.
-// pc.aux bit 0: the history is valid (else every pixel starts afresh).
+// pc.aux bit 0: the history is valid (else every pixel starts afresh);
+// pc.samples: most frames averaged; pc.aux_f: samples per pixel per frame.
 #version 460
 #include "ao_common.glsl"
 
@@ -58,6 +60,12 @@ vec3 view_position_with(mat4 P, vec2 uv, float z) {
     return vec3(x, y, z);
 }
 
+#if AO_BENT_NORMAL
+float current_visibility(vec4 v) { return v.r; }
+#else
+float current_visibility(float v) { return v; }
+#endif
+
 void main() {
     ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
     if (any(greaterThanEqual(uvec2(pixel), pc.size))) {
@@ -72,22 +80,19 @@ void main() {
     AO_VALUE current = AO_VALUE_OF(texelFetch(current_ao, pixel, 0));
     ivec2 last = ivec2(pc.size) - 1;
 
-    // This frame's neighbourhood on the same surface.
-    float m1 = 0.0, m2 = 0.0, count = 0.0;
-    for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-            ivec2 q = clamp(pixel + ivec2(dx, dy), ivec2(0), last);
-            vec4 s = texelFetch(work_surface, q, 0);
-            if (ao_is_surface(s) && abs(s.w - surface.w) <= 0.05 * abs(surface.w)) {
-                float v = texelFetch(current_ao, q, 0).r;
-                m1 += v;
-                m2 += v * v;
-                count += 1.0;
-            }
-        }
+    // This frame's neighbourhood: the pixel and its four edge neighbours.
+    float m1 = current_visibility(current), m2 = m1 * m1;
+    AO_VALUE neighbourhood = current;
+    for (int k = 0; k < 4; ++k) {
+        ivec2 q = clamp(pixel + ivec2(k == 0 ? 1 : k == 1 ? -1 : 0, k == 2 ? 1 : k == 3 ? -1 : 0), ivec2(0), last);
+        AO_VALUE value = AO_VALUE_OF(texelFetch(current_ao, q, 0));
+        float v = current_visibility(value);
+        neighbourhood += value;
+        m1 += v;
+        m2 += v * v;
     }
-    float mean = m1 / count;
-    float sigma = sqrt(max(m2 / count - mean * mean, 0.0));
+    float mean = m1 / 5.0;
+    float sigma = sqrt(max(m2 / 5.0 - mean * mean, 0.0));
 
     vec3 n_world = surface.xyz;
     AO_VALUE history = current;
@@ -100,39 +105,33 @@ void main() {
         vec4 clip = frame.prev_proj * vec4(p_prev, 1.0);
         vec3 n_prev = mat3(frame.prev_view) * n_world;
         if (clip.w > 0.0) {
+            // The nearest history texel's surface is tested (testing all
+            // four cost as much as the AO itself on lavapipe).
             vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
-            vec2 texel = uv * vec2(pc.size) - 0.5;
-            ivec2 base = ivec2(floor(texel));
-            vec2 f = texel - vec2(base);
-            AO_VALUE sum = AO_VALUE(0.0);
-            float weight = 0.0, frames_sum = 0.0;
-            for (int k = 0; k < 4; ++k) {
-                ivec2 q = base + ivec2(k & 1, k >> 1);
-                if (any(lessThan(q, ivec2(0))) || any(greaterThan(q, last))) {
-                    continue;
-                }
+            ivec2 q = ivec2(floor(uv * vec2(pc.size)));
+            if (all(greaterThanEqual(q, ivec2(0))) && all(lessThanEqual(q, last))) {
                 vec4 h = texelFetch(history_surface, q, 0);
-                if (h.w < 1.0) {
-                    continue; // background or nothing accumulated
-                }
                 vec3 point = view_position_with(frame.prev_proj, (vec2(q) + 0.5) / vec2(pc.size), h.z);
                 bool same_plane = abs(dot(point - p_prev, n_prev)) <= 0.01 * abs(p_prev.z);
                 bool same_normal = dot(oct_decode(h.xy), n_world) > 0.9;
-                if (!(same_plane && same_normal)) {
-                    continue;
+                // w < 1: background or nothing accumulated.
+                if (h.w >= 1.0 && same_plane && same_normal) {
+                    // Filtered between the four texels around the point
+                    // (one filtered fetch; a neighbour on another surface
+                    // is bounded by the clamp below).
+                    history = AO_VALUE_OF(textureLod(history_ao, uv, 0.0));
+                    frames = h.w;
                 }
-                float w = ((k & 1) != 0 ? f.x : 1.0 - f.x) * ((k >> 1) != 0 ? f.y : 1.0 - f.y);
-                sum += AO_VALUE_OF(texelFetch(history_ao, q, 0)) * w;
-                frames_sum += h.w * w;
-                weight += w;
-            }
-            if (weight > 0.05) {
-                history = sum / weight;
-                frames = frames_sum / weight;
             }
         }
     }
-    // Clamp the history's visibility to what this frame's neighbourhood allows.
+    // Clamp the history's visibility to what this frame's neighbourhood
+    // allows. The spread of a few samples can be 0 by chance (all five
+    // pixels open where the truth is 0.9), so it is at least the standard
+    // error of the neighbourhood's mean for a visibility of the history's:
+    // sqrt(h (1 - h) / (5 samples)), pc.aux_f samples per pixel.
+    float h = current_visibility(history);
+    sigma = max(sigma, sqrt(max(h * (1.0 - h), 0.0) / (5.0 * pc.aux_f)));
     float lo = mean - AO_CLAMP_SIGMA * sigma, hi = mean + AO_CLAMP_SIGMA * sigma;
 #if AO_BENT_NORMAL
     history.r = clamp(history.r, lo, hi);
@@ -140,7 +139,12 @@ void main() {
     history = clamp(history, lo, hi);
 #endif
     float n = min(frames + 1.0, float(pc.samples));
-    AO_VALUE result = mix(history, current, 1.0 / n);
+    // With a history, this frame adds its neighbourhood's mean: five
+    // pixels' samples for one pixel's cost, a small spatial filter whose
+    // blur across edges the history's own samples outweigh. A history's
+    // first frame is the pixel's own estimate.
+    AO_VALUE added = frames > 0.0 ? neighbourhood / 5.0 : current;
+    AO_VALUE result = mix(history, added, 1.0 / n);
 #if AO_BENT_NORMAL
     imageStore(out_ao, pixel, result);
 #else

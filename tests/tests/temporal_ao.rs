@@ -5,7 +5,7 @@
 //! worse than starting afresh; an object moving across the floor leaves no
 //! ghost behind.
 
-use glam::{Mat4, Quat, Vec3};
+use glam::{Mat4, Vec3};
 use penumbra_passes::ao::{AoMethod, AoSettings};
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
@@ -73,24 +73,13 @@ fn error(frame: &FrameCapture, exact: &[f32]) -> f64 {
     sum / count as f64
 }
 
-/// `camera` turned by `degrees` about the vertical axis through the point
-/// `distance` ahead of it.
-fn orbit(camera: &Camera, degrees: f32, distance: f32) -> Camera {
-    let pivot = camera.position + camera.forward() * distance;
-    let turn = Quat::from_rotation_y(degrees.to_radians());
-    Camera {
-        position: pivot + turn * (camera.position - pivot),
-        rotation: turn * camera.rotation,
-        ..camera.clone()
-    }
-}
-
 /// Under a slow orbit (0.5° a frame about a point 4 m ahead), 4 samples a
 /// frame without the blur, accumulated, reach by the 8th frame at most the
-/// error of 64 samples with the blur in one frame (issue 19's target; the
-/// benchmark's `hemisphere4-temporal` and `hemisphere64` give the cost).
-/// Recorded as the `ao-temporal` sweep: the error frame by frame, beside
-/// the plain 4- and 64-sample estimates at the same cameras.
+/// error of 64 samples with the blur in one frame (issue 19's target) with
+/// two test points per ray, the default; with one (half the taps) it is
+/// recorded too. The benchmark's `hemisphere4-temporal` against
+/// `hemisphere64` gives the cost. Recorded as the `ao-temporal` sweep: the error frame by
+/// frame, beside the plain 4- and 64-sample estimates at the same cameras.
 #[test]
 fn accumulation_under_a_slow_orbit_reaches_the_error_of_many_samples() {
     let gpu = validated_gpu();
@@ -100,17 +89,34 @@ fn accumulation_under_a_slow_orbit_reaches_the_error_of_many_samples() {
         "frame",
         "mean |visibility - exact|",
     );
+    let accumulated = [
+        ("hemisphere4, accumulated", hemisphere(4, true, false)),
+        (
+            "hemisphere4-points1, accumulated",
+            AoSettings {
+                ray_points: 1,
+                ..hemisphere(4, true, false)
+            },
+        ),
+    ];
     for name in ["bench", "crevices"] {
         let scene = Scene::builtin(name).unwrap();
         let reference = Reference::new(&scene).unwrap();
-        let mut temporal = Renderer::new(&gpu, &scene).unwrap();
+        let mut temporal: Vec<Renderer> = accumulated
+            .iter()
+            .map(|_| Renderer::new(&gpu, &scene).unwrap())
+            .collect();
         let mut plain = Renderer::new(&gpu, &scene).unwrap();
         let start = scene.cameras[0].clone();
-        let mut last = (0.0, 0.0, 0.0);
+        let mut last = Vec::new();
         for frame in 0..=8u32 {
-            let camera = orbit(&start, 0.5 * frame as f32, 4.0);
-            let accumulated = capture(&mut temporal, &camera, &hemisphere(4, true, false), SIZE);
-            let truth = exact(&reference, &accumulated);
+            let camera = start.orbited(0.5 * frame as f32, 4.0);
+            let frames: Vec<FrameCapture> = temporal
+                .iter_mut()
+                .zip(&accumulated)
+                .map(|(r, (_, ao))| capture(r, &camera, ao, SIZE))
+                .collect();
+            let truth = exact(&reference, &frames[0]);
             let few = error(
                 &capture(&mut plain, &camera, &hemisphere(4, false, true), SIZE),
                 &truth,
@@ -119,23 +125,26 @@ fn accumulation_under_a_slow_orbit_reaches_the_error_of_many_samples() {
                 &capture(&mut plain, &camera, &hemisphere(64, false, true), SIZE),
                 &truth,
             );
-            let e = error(&accumulated, &truth);
-            eprintln!(
-                "{name}, frame {frame}: accumulated {e:.4}, plain 4 {few:.4}, plain 64 {many:.4}"
-            );
-            sweep.push(
-                &format!("{name}, hemisphere4, accumulated"),
-                frame.into(),
-                e,
-            );
             sweep.push(&format!("{name}, hemisphere4"), frame.into(), few);
             sweep.push(&format!("{name}, hemisphere64"), frame.into(), many);
-            last = (e, few, many);
+            last.clear();
+            for (f, (label, _)) in frames.iter().zip(&accumulated) {
+                let e = error(f, &truth);
+                eprintln!(
+                    "{name}, frame {frame}: {label} {e:.4}, plain 4 {few:.4}, plain 64 {many:.4}"
+                );
+                sweep.push(&format!("{name}, {label}"), frame.into(), e);
+                last.push((label, e, many));
+            }
         }
-        let (e, few, many) = last;
+        // Measured at frame 8: bench 0.0054 (both) against 0.0071;
+        // crevices 0.0114 against 0.0118, and 0.0146 with one point per
+        // ray, which misses the thin occluders a second point catches
+        // (recorded, not judged: it is the cheaper variant).
+        let (label, e, many) = last[0];
         assert!(
             e <= many,
-            "{name}: after 8 frames the accumulated error {e:.4} exceeds 64 samples' {many:.4} (4 samples: {few:.4})"
+            "{name}: after 8 frames {label} has error {e:.4}, 64 samples {many:.4}"
         );
     }
     sweeps::record(&sweep);
@@ -167,7 +176,7 @@ fn the_first_frame_of_a_history_is_the_plain_estimate() {
     for frame in 0..6 {
         capture(
             &mut renderer,
-            &orbit(&camera, frame as f32, 4.0),
+            &camera.orbited(frame as f32, 4.0),
             &accumulating,
             SIZE,
         );
@@ -181,7 +190,7 @@ fn the_first_frame_of_a_history_is_the_plain_estimate() {
     for frame in 0..3 {
         capture(
             &mut renderer,
-            &orbit(&camera, frame as f32, 4.0),
+            &camera.orbited(frame as f32, 4.0),
             &accumulating,
             SIZE,
         );
@@ -214,7 +223,7 @@ fn a_camera_cut_is_no_worse_than_starting_afresh() {
     for frame in 0..8 {
         capture(
             &mut renderer,
-            &orbit(&scene.cameras[0], 0.5 * frame as f32, 4.0),
+            &scene.cameras[0].orbited(0.5 * frame as f32, 4.0),
             &accumulating,
             SIZE,
         );

@@ -348,8 +348,8 @@ pub fn unshadowed_irradiance(
 }
 
 /// Mean absolute error of `rendered` against `truth`, relative to the
-/// unshadowed irradiance `scale` ([`unshadowed_irradiance`]): sum |rendered
-/// - truth| / sum scale over colour channels and the pixels all three have
+/// unshadowed irradiance `scale` ([`unshadowed_irradiance`]):
+/// sum |rendered − truth| / sum scale over colour channels and the pixels all three have
 /// (NaN in `truth` marks pixels the reference skipped). Dividing by what
 /// the map would give without shadows rather than by the truth keeps the
 /// figure finite where little light gets in (inside a room, the truth is

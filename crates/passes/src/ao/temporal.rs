@@ -239,6 +239,7 @@ pub fn accumulate<'a>(
     let push = AoPush {
         samples: MAX_FRAMES,
         aux: u32::from(temporal.history.is_some()),
+        aux_f: settings.samples as f32,
         ..AoPush::new(size, settings)
     };
     let out = compute_pass(
@@ -250,7 +251,7 @@ pub fn accumulate<'a>(
         &[
             (1, surface, nearest),
             (3, current, nearest),
-            (4, history_value, nearest),
+            (4, history_value, frame.samplers.linear.raw()),
             (5, history_surface, nearest),
         ],
         &[(6, temporal.out_value), (7, temporal.out_surface)],

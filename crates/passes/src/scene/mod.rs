@@ -338,6 +338,18 @@ impl Camera {
         self.rotation * Vec3::NEG_Z
     }
 
+    /// The camera turned by `degrees` about the vertical axis through the
+    /// point `distance` ahead of it: one step of an orbit.
+    pub fn orbited(&self, degrees: f32, distance: f32) -> Camera {
+        let pivot = self.position + self.forward() * distance;
+        let turn = glam::Quat::from_rotation_y(degrees.to_radians());
+        Camera {
+            position: pivot + turn * (self.position - pivot),
+            rotation: turn * self.rotation,
+            ..self.clone()
+        }
+    }
+
     /// World-to-view matrix (right-handed view space: -Z forward, +Y up).
     pub fn view_matrix(&self) -> Mat4 {
         Mat4::from_rotation_translation(self.rotation, self.position).inverse()

@@ -360,7 +360,17 @@ pub struct Measured {
     pub visibility: Vec<Vec<f32>>,
 }
 
-/// Captures `variant` once and measures it against `reference`.
+/// Frames a variant that accumulates AO over frames renders before the one
+/// scored: an orbit of this many steps ending at the camera.
+pub const TEMPORAL_ORBIT_FRAMES: u32 = 8;
+/// Degrees per step of that orbit.
+pub const TEMPORAL_ORBIT_DEGREES: f32 = 0.5;
+/// Distance ahead of the camera of the orbit's pivot, in meters.
+pub const TEMPORAL_ORBIT_PIVOT: f32 = 4.0;
+
+/// Captures `variant` once and measures it against `reference` (AO
+/// accumulated over frames after [`TEMPORAL_ORBIT_FRAMES`] frames of a
+/// slow orbit that ends at `camera`).
 pub fn measure_errors(
     renderer: &mut Renderer,
     camera: &Camera,
@@ -378,6 +388,15 @@ pub fn measure_errors(
         CaptureTarget::AmbientVisibility
     };
     renderer.reset_shadow_history();
+    if settings.ao.accumulates() {
+        // What the history holds is scored as issue 19 states its target:
+        // after a slow orbit that ends at the camera.
+        renderer.reset_temporal_history();
+        for k in (1..=TEMPORAL_ORBIT_FRAMES).rev() {
+            let step = camera.orbited(-TEMPORAL_ORBIT_DEGREES * k as f32, TEMPORAL_ORBIT_PIVOT);
+            renderer.render(&step, &settings, &[])?;
+        }
+    }
     let submission = renderer.render(camera, &settings, &[visibility, CaptureTarget::Display])?;
     let (full, lookups) = renderer.shadow_kernel_counts(submission)?;
     let frame = renderer.read_capture(submission)?;

@@ -253,6 +253,9 @@ pub fn ao_variant(c: AoConfig, options: &Options) -> Variant {
                 half_resolution: c.half,
                 ray_points: c.ray_points.unwrap_or(defaults.ray_points),
                 temporal: c.temporal,
+                // The history averages what the blur would: accumulated
+                // variants run without it.
+                blur: !c.temporal,
                 bent_normals: false,
                 ..defaults
             },
