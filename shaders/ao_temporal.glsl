@@ -7,11 +7,11 @@
 // 1% of the view distance) and its normal agrees (cos > 0.9).
 // Disocclusions, camera cuts and objects that moved into or out of a pixel
 // fail the test and start afresh. The history is then clamped to this
-// frame's neighbourhood (the pixel and its four edge neighbours: mean +-
+// frame's neighbourhood (seven pixels of its 3x3 block: mean +-
 // AO_CLAMP_SIGMA standard deviations), which bounds how long a change that
 // the test cannot see (an occluder moving beside a static surface) lingers.
 // Each frame after a history's first adds the mean of that neighbourhood
-// rather than the pixel alone: five times the samples for the same fetches. The result is the running mean of the last
+// rather than the pixel alone: seven times the samples for two fetches. The result is the running mean of the last
 // frames, up to pc.samples of them: weight 1 / n for the n-th.
 //
 // Bindings: 3 this frame's value, 4 the history value, 5 the history
@@ -80,19 +80,21 @@ void main() {
     AO_VALUE current = AO_VALUE_OF(texelFetch(current_ao, pixel, 0));
     ivec2 last = ivec2(pc.size) - 1;
 
-    // This frame's neighbourhood: the pixel and its four edge neighbours.
-    float m1 = current_visibility(current), m2 = m1 * m1;
-    AO_VALUE neighbourhood = current;
-    for (int k = 0; k < 4; ++k) {
-        ivec2 q = clamp(pixel + ivec2(k == 0 ? 1 : k == 1 ? -1 : 0, k == 2 ? 1 : k == 3 ? -1 : 0), ivec2(0), last);
-        AO_VALUE value = AO_VALUE_OF(texelFetch(current_ao, q, 0));
-        float v = current_visibility(value);
-        neighbourhood += value;
-        m1 += v;
-        m2 += v * v;
-    }
-    float mean = m1 / 5.0;
-    float sigma = sqrt(max(m2 / 5.0 - mean * mean, 0.0));
+    // This frame's neighbourhood: two gathers of the visibility, the 2x2
+    // blocks above-left and below-right of the pixel, seven texels of its
+    // 3x3 block (the pixel itself in both) for two fetches.
+    vec2 inv_size = 1.0 / vec2(pc.size);
+    vec4 above = textureGather(current_ao, vec2(pixel) * inv_size, 0);
+    vec4 below = textureGather(current_ao, vec2(pixel + 1) * inv_size, 0);
+    float m1 = dot(above, vec4(1.0)) + below.x + below.y + below.z;
+    float m2 = dot(above, above) + dot(below.xyz, below.xyz);
+    float mean = m1 / 7.0;
+    float sigma = sqrt(max(m2 / 7.0 - mean * mean, 0.0));
+#if AO_BENT_NORMAL
+    AO_VALUE neighbourhood = vec4(mean, current.gba);
+#else
+    AO_VALUE neighbourhood = mean;
+#endif
 
     vec3 n_world = surface.xyz;
     AO_VALUE history = current;
@@ -129,9 +131,9 @@ void main() {
     // allows. The spread of a few samples can be 0 by chance (all five
     // pixels open where the truth is 0.9), so it is at least the standard
     // error of the neighbourhood's mean for a visibility of the history's:
-    // sqrt(h (1 - h) / (5 samples)), pc.aux_f samples per pixel.
+    // sqrt(h (1 - h) / (7 samples)), pc.aux_f samples per pixel.
     float h = current_visibility(history);
-    sigma = max(sigma, sqrt(max(h * (1.0 - h), 0.0) / (5.0 * pc.aux_f)));
+    sigma = max(sigma, sqrt(max(h * (1.0 - h), 0.0) / (7.0 * pc.aux_f)));
     float lo = mean - AO_CLAMP_SIGMA * sigma, hi = mean + AO_CLAMP_SIGMA * sigma;
 #if AO_BENT_NORMAL
     history.r = clamp(history.r, lo, hi);
@@ -139,11 +141,11 @@ void main() {
     history = clamp(history, lo, hi);
 #endif
     float n = min(frames + 1.0, float(pc.samples));
-    // With a history, this frame adds its neighbourhood's mean: five
+    // With a history, this frame adds its neighbourhood's mean: seven
     // pixels' samples for one pixel's cost, a small spatial filter whose
     // blur across edges the history's own samples outweigh. A history's
     // first frame is the pixel's own estimate.
-    AO_VALUE added = frames > 0.0 ? neighbourhood / 5.0 : current;
+    AO_VALUE added = frames > 0.0 ? neighbourhood : current;
     AO_VALUE result = mix(history, added, 1.0 / n);
 #if AO_BENT_NORMAL
     imageStore(out_ao, pixel, result);

@@ -248,6 +248,20 @@ fn a_camera_cut_is_no_worse_than_starting_afresh() {
     assert_no_validation_messages(&gpu);
 }
 
+/// A 0.8 m box at `x` on a floor, seen from 3 m up and 3 m back; the box
+/// is mesh 1.
+fn box_on_floor(x: f32) -> Scene {
+    let camera = Camera::looking_at("above", Vec3::new(0.0, 3.0, 3.0), Vec3::ZERO, 0.9);
+    scene(
+        vec![
+            ground(40.0, 0),
+            cuboid("box", Vec3::new(x, 0.4, 0.0), Vec3::splat(0.4), 0),
+        ],
+        vec![],
+        camera,
+    )
+}
+
 /// A box slides across the floor at 5 pixels a frame for 12 frames. Each
 /// frame the accumulated 4-sample estimate is compared with the converged
 /// one (64 samples with the blur, in a renderer without history, of the
@@ -258,15 +272,8 @@ fn a_camera_cut_is_no_worse_than_starting_afresh() {
 #[test]
 fn a_moving_box_leaves_no_ghost() {
     let gpu = validated_gpu();
-    let camera = Camera::looking_at("above", Vec3::new(0.0, 3.0, 3.0), Vec3::ZERO, 0.9);
-    let scene = scene(
-        vec![
-            ground(40.0, 0),
-            cuboid("box", Vec3::new(-1.0, 0.4, 0.0), Vec3::splat(0.4), 0),
-        ],
-        vec![],
-        camera.clone(),
-    );
+    let scene = box_on_floor(-1.0);
+    let camera = scene.cameras[0].clone();
     let box_mesh = 1;
     // World distance per pixel at the box (3√2 m away, 0.9 rad of view).
     let per_pixel = 2.0 * (18.0f32).sqrt() * (0.45f32).tan() / SIZE as f32;
@@ -300,6 +307,67 @@ fn a_moving_box_leaves_no_ghost() {
     assert!(
         longest <= 4,
         "a pixel stayed off by more than 0.2 for {longest} frames"
+    );
+    assert_no_validation_messages(&gpu);
+}
+
+/// A box jumps 0.5 m sideways after eight accumulated frames: on the floor
+/// it uncovered (box in the frame before, floor now, within the occlusion
+/// radius of the box's new side, where the box's own surfaces had other
+/// values) the first frame after the jump is no worse against the truth
+/// than the plain estimate.
+#[test]
+fn a_disocclusion_is_no_worse_than_starting_afresh() {
+    let gpu = validated_gpu();
+    let scene = box_on_floor(-0.75);
+    let jump = Mat4::from_translation(Vec3::X * 0.5);
+    let camera = scene.cameras[0].clone();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let accumulating = hemisphere(4, true, false);
+    let mut before = None;
+    for _ in 0..8 {
+        before = Some(capture(&mut renderer, &camera, &accumulating, SIZE));
+    }
+    let before = before.unwrap();
+    renderer.set_mesh_transform(1, jump).unwrap();
+    let after = capture(&mut renderer, &camera, &accumulating, SIZE);
+    let plain = capture(&mut renderer, &camera, &hemisphere(4, false, false), SIZE);
+    let reference = Reference::new(&box_on_floor(-0.25)).unwrap();
+    let truth = exact(&reference, &after);
+    // Uncovered: the box's top or sides (above the floor) before, floor now.
+    let uncovered: Vec<usize> = (0..(SIZE * SIZE) as usize)
+        .filter(|&i| {
+            let (x, y) = (i as u32 % SIZE, i as u32 / SIZE);
+            let was_box = before.world_position(x, y).is_some_and(|p| p.y > 0.01);
+            let is_floor = after.world_position(x, y).is_some_and(|p| p.y.abs() < 0.01);
+            was_box && is_floor && truth[i].is_finite()
+        })
+        .collect();
+    assert!(
+        uncovered.len() > 200,
+        "only {} uncovered pixels",
+        uncovered.len()
+    );
+    let mean_error = |frame: &FrameCapture| {
+        let v = frame.ambient_visibility.as_ref().unwrap();
+        uncovered
+            .iter()
+            .map(|&i| f64::from((v[i] - truth[i]).abs()))
+            .sum::<f64>()
+            / uncovered.len() as f64
+    };
+    let (temporal, afresh) = (mean_error(&after), mean_error(&plain));
+    eprintln!(
+        "{} uncovered pixels: error {temporal:.4} accumulated, {afresh:.4} plain",
+        uncovered.len()
+    );
+    // Both are a 4-sample estimate there, the accumulated one at another
+    // offset of the pattern in time (other noise, the same mean): within
+    // 10 %. (Measured 0.0375 against 0.0371; with neither the surface test
+    // nor the clamp, the box's history stays and gives 0.0486.)
+    assert!(
+        temporal <= 1.1 * afresh,
+        "uncovered floor: {temporal:.4} against {afresh:.4} afresh"
     );
     assert_no_validation_messages(&gpu);
 }

@@ -273,9 +273,12 @@ pub fn round_settings(
     shadows.light_radius_scale = [1.0, 0.0, 2.0, 1.0, 0.5][i / 4];
     let ao = match i / 4 {
         0 => AoSettings::with_method(AoMethod::Hemisphere),
+        // Accumulated over frames: the history is made, resized and
+        // dropped as the sizes and settings change.
         1 => AoSettings {
             half_resolution: true,
             samples: 8,
+            temporal: true,
             ..AoSettings::with_method(AoMethod::Disc)
         },
         2 => AoSettings {
@@ -287,6 +290,7 @@ pub fn round_settings(
         _ => AoSettings {
             bent_normals: false,
             blur: false,
+            temporal: true,
             ..AoSettings::with_method(AoMethod::Hemisphere)
         },
     };

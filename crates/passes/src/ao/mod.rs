@@ -48,7 +48,9 @@
 //!   surfaces very close to the camera see a smaller effective radius.
 //! - Per-pixel noise (interleaved gradient noise for rotations, a 4×4 Bayer
 //!   pattern for offsets) decorrelates neighbours; the optional two-pass
-//!   bilateral blur ([`AoSettings::blur`]) removes most of it.
+//!   bilateral blur ([`AoSettings::blur`]) removes most of it, and
+//!   accumulation over frames ([`AoSettings::temporal`]), whose pattern
+//!   moves every frame, averages it over time.
 //! - Half resolution ([`AoSettings::half_resolution`]) computes from a
 //!   min-depth 2×2 downsample and upsamples depth-aware; thin features
 //!   narrower than two pixels lose detail.
@@ -68,8 +70,9 @@
 //! `ao.downsample` (half resolution only: the G-buffer's normal image, which
 //! holds the view-space z beside the normal so that every tap is one fetch,
 //! at half resolution); `lighting.direct` (SSDO with bounce only), `ao.ssao`
-//! or `ao.ssdo`, `ao.blur.x`, `ao.blur.y` (with blur), `ao.upsample` (half
-//! resolution only). Their output feeds the lighting pass through
+//! or `ao.ssdo`, `ao.temporal` (accumulated over frames only, [`temporal`]),
+//! `ao.blur.x`, `ao.blur.y` (with blur), `ao.upsample` (half resolution
+//! only). Their output feeds the lighting pass through
 //! [`LightingInputs`]. They hand each other the visibility with the bent
 //! normal, or, where the lighting does not use it, the visibility alone
 //! ([`AoValue`]): on lavapipe that cuts the blur by a quarter.
