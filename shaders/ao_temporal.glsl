@@ -16,7 +16,10 @@
 //
 // Bindings: 3 this frame's value, 4 the history value, 5 the history
 // surface (oct-encoded world normal in xy, view-space z in z, frames
-// accumulated in w), 6 the new value, 7 the new history surface.
+// accumulated in w), 6 the new value, 7 the new history surface; with
+// HAS_IRRADIANCE (SSDO) 8 this frame's irradiance, 9 the history's, 10 the
+// new one: kept and rejected with the value, clamped to the box of the
+// pixel's and its four edge neighbours' irradiance.
 // pc.aux bit 0: the history is valid (else every pixel starts afresh);
 // pc.samples: most frames averaged; pc.aux_f: samples per pixel per frame.
 #version 460
@@ -28,6 +31,11 @@ layout(set = 0, binding = 4) uniform sampler2D history_ao;
 layout(set = 0, binding = 5) uniform sampler2D history_surface;
 layout(set = 0, binding = 6, AO_VALUE_FORMAT) uniform writeonly image2D out_ao;
 layout(set = 0, binding = 7, rgba16f) uniform writeonly image2D out_surface;
+#ifdef HAS_IRRADIANCE
+layout(set = 0, binding = 8) uniform sampler2D current_irradiance;
+layout(set = 0, binding = 9) uniform sampler2D history_irradiance;
+layout(set = 0, binding = 10, rgba16f) uniform writeonly image2D out_irradiance;
+#endif
 
 const uint TEMPORAL_HISTORY_VALID = 1u;
 const float AO_CLAMP_SIGMA = 1.0;
@@ -75,6 +83,9 @@ void main() {
     if (!ao_is_surface(surface)) {
         imageStore(out_ao, pixel, AO_BACKGROUND);
         imageStore(out_surface, pixel, vec4(0.0));
+#ifdef HAS_IRRADIANCE
+        imageStore(out_irradiance, pixel, AO_BACKGROUND_IRRADIANCE);
+#endif
         return;
     }
     AO_VALUE current = AO_VALUE_OF(texelFetch(current_ao, pixel, 0));
@@ -99,6 +110,10 @@ void main() {
     vec3 n_world = surface.xyz;
     AO_VALUE history = current;
     float frames = 0.0;
+#ifdef HAS_IRRADIANCE
+    vec3 irradiance_now = texelFetch(current_irradiance, pixel, 0).rgb;
+    vec3 irradiance_before = irradiance_now;
+#endif
     if ((pc.aux & TEMPORAL_HISTORY_VALID) != 0u) {
         // The point in world space, then in the previous frame's view.
         vec3 p_view = ao_view_position((vec2(pixel) + 0.5) / vec2(pc.size), surface.w);
@@ -123,6 +138,9 @@ void main() {
                     // is bounded by the clamp below).
                     history = AO_VALUE_OF(textureLod(history_ao, uv, 0.0));
                     frames = h.w;
+#ifdef HAS_IRRADIANCE
+                    irradiance_before = textureLod(history_irradiance, uv, 0.0).rgb;
+#endif
                 }
             }
         }
@@ -153,4 +171,15 @@ void main() {
     imageStore(out_ao, pixel, vec4(result));
 #endif
     imageStore(out_surface, pixel, vec4(oct_encode(n_world), surface.w, n));
+#ifdef HAS_IRRADIANCE
+    vec3 lo_e = irradiance_now, hi_e = irradiance_now;
+    for (int k = 0; k < 4; ++k) {
+        ivec2 q = clamp(pixel + ivec2(k == 0 ? 1 : k == 1 ? -1 : 0, k == 2 ? 1 : k == 3 ? -1 : 0), ivec2(0), last);
+        vec3 e = texelFetch(current_irradiance, q, 0).rgb;
+        lo_e = min(lo_e, e);
+        hi_e = max(hi_e, e);
+    }
+    irradiance_before = clamp(irradiance_before, lo_e, hi_e);
+    imageStore(out_irradiance, pixel, vec4(mix(irradiance_before, irradiance_now, 1.0 / n), 1.0));
+#endif
 }

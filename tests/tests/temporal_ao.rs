@@ -371,3 +371,76 @@ fn a_disocclusion_is_no_worse_than_starting_afresh() {
     );
     assert_no_validation_messages(&gpu);
 }
+
+/// SSDO accumulates its irradiance with its visibility: the first frame of
+/// a history is the plain estimate, irradiance included; after eight
+/// frames of a slow orbit the irradiance is less noisy than the plain
+/// (unblurred) estimate's: its mean difference to the 3×3 mean around
+/// each pixel is smaller.
+#[test]
+fn ssdo_accumulates_its_irradiance_too() {
+    let gpu = validated_gpu();
+    let scene = Scene::builtin("demo").unwrap();
+    let start = scene.cameras[0].clone();
+    let mut temporal = Renderer::new(&gpu, &scene).unwrap();
+    let mut plain = Renderer::new(&gpu, &scene).unwrap();
+    let ssdo = |temporal: bool| AoSettings {
+        temporal,
+        blur: false,
+        ..AoSettings::with_method(AoMethod::Ssdo)
+    };
+    let irradiance = |renderer: &mut Renderer, camera: &Camera, ao: &AoSettings| {
+        let settings = RenderSettings {
+            width: SIZE,
+            height: SIZE,
+            ao: ao.clone(),
+            ..RenderSettings::default()
+        };
+        renderer
+            .capture_frame(camera, &settings, &[CaptureTarget::SsdoIrradiance])
+            .unwrap()
+            .ssdo_irradiance
+            .unwrap()
+    };
+    let first = irradiance(&mut temporal, &start, &ssdo(true));
+    let expected = irradiance(&mut plain, &start, &ssdo(false));
+    let largest = first
+        .iter()
+        .zip(&expected)
+        .map(|(a, b)| (*a - *b).abs().max_element())
+        .fold(0.0, f32::max);
+    assert!(
+        largest <= 1e-3,
+        "the first frame differs from the plain estimate by {largest}"
+    );
+    let noise = |e: &[Vec3]| {
+        let n = SIZE as usize;
+        let mut sum = 0.0f64;
+        for y in 1..n - 1 {
+            for x in 1..n - 1 {
+                let mut mean = Vec3::ZERO;
+                for (dx, dy) in (0..9).map(|k| (k % 3, k / 3)) {
+                    mean += e[(y + dy - 1) * n + x + dx - 1];
+                }
+                sum += f64::from((e[y * n + x] - mean / 9.0).abs().element_sum());
+            }
+        }
+        sum / ((n - 2) * (n - 2)) as f64
+    };
+    let camera = start.orbited(4.0, 4.0);
+    for frame in 1..=8 {
+        irradiance(
+            &mut temporal,
+            &start.orbited(0.5 * frame as f32, 4.0),
+            &ssdo(true),
+        );
+    }
+    let accumulated = noise(&irradiance(&mut temporal, &camera, &ssdo(true)));
+    let single = noise(&irradiance(&mut plain, &camera, &ssdo(false)));
+    eprintln!("irradiance noise after 8 frames: accumulated {accumulated:.4}, plain {single:.4}");
+    assert!(
+        accumulated < 0.7 * single,
+        "accumulated noise {accumulated:.4} against plain {single:.4}"
+    );
+    assert_no_validation_messages(&gpu);
+}

@@ -184,9 +184,9 @@ struct AoArgs {
     /// Skip the depth-aware blur.
     #[arg(long)]
     ao_no_blur: bool,
-    /// Accumulate the occlusion over frames (hemisphere, disc, horizon):
-    /// the sampling pattern moves every frame and a history that follows
-    /// the camera averages them (see --frames).
+    /// Accumulate the occlusion (and SSDO's irradiance) over frames: the
+    /// sampling pattern moves every frame and a history that follows the
+    /// camera averages them (see --frames).
     #[arg(long)]
     ao_temporal: bool,
     /// Also darken the direct light by the ambient visibility.

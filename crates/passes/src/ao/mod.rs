@@ -214,9 +214,9 @@ pub struct AoSettings {
     pub ambient: AmbientSource,
     /// Scale of the environment's radiance.
     pub sky_intensity: f32,
-    /// Accumulate the visibility over frames ([`temporal`]): the sampling
-    /// pattern moves every frame and each frame's estimate is blended into
-    /// a history that follows the camera. Hemisphere, disc and horizon.
+    /// Accumulate the visibility (and SSDO's irradiance) over frames
+    /// ([`temporal`]): the sampling pattern moves every frame and each
+    /// frame's estimate is blended into a history that follows the camera.
     pub temporal: bool,
 }
 
@@ -295,12 +295,6 @@ impl AoSettings {
                 format!("{} must be a non-negative number", self.sky_intensity),
             );
         }
-        if self.temporal && self.method == AoMethod::Ssdo {
-            return bad(
-                "temporal",
-                "SSDO's irradiance is not accumulated over frames yet: use hemisphere, disc or horizon".into(),
-            );
-        }
         Ok(())
     }
 
@@ -360,6 +354,9 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
         binding(5, sampler, c),
         binding(6, storage, c),
         binding(7, storage, c),
+        binding(8, sampler, c),
+        binding(9, sampler, c),
+        binding(10, storage, c),
     ];
     Ok(Arc::new(PipelineLayout::new(
         gpu,
@@ -379,7 +376,10 @@ pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesErr
             .into_iter()
             .chain([ssdo::variant(value)])
             .chain(blur::variants(value))
-            .chain([temporal::variant(value)])
+            .chain([
+                temporal::variant(value, false),
+                temporal::variant(value, true),
+            ])
         {
             // The downsample does not depend on the value.
             if !variants.contains(&variant) {
@@ -598,12 +598,12 @@ pub fn occlusion<'a>(
         ),
     };
     if let Some(history) = history {
-        visibility = temporal::accumulate(
+        (visibility, irradiance) = temporal::accumulate(
             g,
             frame,
             work.surface,
             work_size,
-            visibility,
+            (visibility, irradiance),
             history,
             work.value,
             settings,

@@ -4,10 +4,10 @@
 //! (`ao_time_offset` in shaders/ao_common.glsl), is blended into a history
 //! kept across frames, so that a few samples per frame add up to many.
 //!
-//! The history is two pairs of images at the AO's working resolution, read
-//! and written in turn: the accumulated value (the AO value format) and the
+//! The history is two sets of images at the AO's working resolution, read
+//! and written in turn: the accumulated value (the AO value format), the
 //! surface it belongs to (world normal, view-space z and the number of
-//! frames accumulated, RGBA16F). Each pixel follows the camera's motion
+//! frames accumulated, RGBA16F) and, for SSDO, the accumulated irradiance. Each pixel follows the camera's motion
 //! into the previous frame and keeps the history only where the same
 //! surface was seen there; a clamp to this frame's neighbourhood bounds
 //! what the test cannot see. The history starts afresh when the working
@@ -35,9 +35,14 @@ const SURFACE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 /// The state the history images are left in, and found in, between frames.
 const HISTORY_STATE: Access = Access::ComputeSampled;
 
-/// The temporal pass's variant for `value`.
-pub fn variant(value: AoValue) -> ShaderVariant {
-    ShaderVariant::new("ao_temporal.glsl", &value.defines())
+/// The temporal pass's variant for `value`, accumulating SSDO's
+/// irradiance too when `irradiance`.
+pub fn variant(value: AoValue, irradiance: bool) -> ShaderVariant {
+    let mut defines = value.defines().to_vec();
+    if irradiance {
+        defines.push(("HAS_IRRADIANCE", "1"));
+    }
+    ShaderVariant::new("ao_temporal.glsl", &defines)
 }
 
 /// What the history was accumulated with: a change starts it afresh.
@@ -48,10 +53,11 @@ struct HistoryKey {
     settings: AoSettings,
 }
 
-/// One pair of history images (value and surface).
+/// One set of history images: value, surface and, for SSDO, irradiance.
 struct HistoryImages {
     value: Image,
     surface: Image,
+    irradiance: Option<Image>,
 }
 
 /// The accumulated ambient visibility kept across frames.
@@ -74,12 +80,18 @@ pub struct AoHistory {
 /// The history images of one frame, imported into its graph.
 #[derive(Debug, Clone, Copy)]
 pub struct TemporalFrame {
-    /// The accumulated value and its surface to read, when there is a history.
-    history: Option<(Handle<penumbra_frame::Image>, Handle<penumbra_frame::Image>)>,
-    /// Where this frame's accumulated value goes.
-    out_value: Handle<penumbra_frame::Image>,
-    /// Where this frame's surface goes.
-    out_surface: Handle<penumbra_frame::Image>,
+    /// The history to read, when there is one.
+    history: Option<HistoryHandles>,
+    /// Where this frame's accumulated value, surface and irradiance go.
+    out: HistoryHandles,
+}
+
+/// One set of history images in a frame graph.
+#[derive(Debug, Clone, Copy)]
+struct HistoryHandles {
+    value: Handle<penumbra_frame::Image>,
+    surface: Handle<penumbra_frame::Image>,
+    irradiance: Option<Handle<penumbra_frame::Image>>,
 }
 
 impl AoHistory {
@@ -100,10 +112,12 @@ impl AoHistory {
             value,
             settings: settings.clone(),
         };
-        let fits = self
-            .key
-            .as_ref()
-            .is_some_and(|k| k.size == size && k.value == value);
+        let irradiance = settings.method == super::AoMethod::Ssdo;
+        let fits = self.key.as_ref().is_some_and(|k| {
+            k.size == size
+                && k.value == value
+                && (k.settings.method == super::AoMethod::Ssdo) == irradiance
+        });
         if !fits || self.images.is_none() {
             // The accumulated value is the frame's AO (without the blur),
             // which captures copy out.
@@ -121,13 +135,16 @@ impl AoHistory {
                 Ok(HistoryImages {
                     value: image("value", value.format())?,
                     surface: image("surface", SURFACE_FORMAT)?,
+                    irradiance: irradiance
+                        .then(|| image("irradiance", super::IRRADIANCE_FORMAT))
+                        .transpose()?,
                 })
             };
             let images = [pair(0)?, pair(1)?];
             if let Some(old) = self.images.replace(images) {
                 for p in old {
-                    retired.push(p.value);
-                    retired.push(p.surface);
+                    retired.extend([p.value, p.surface]);
+                    retired.extend(p.irradiance);
                 }
             }
             self.undefined = [true; 2];
@@ -175,26 +192,25 @@ impl AoHistory {
             )
         };
         let (read, write) = (self.read, 1 - self.read);
-        // A pair is read only when it holds the previous frame's history
+        let mut import_set = |images: &HistoryImages, next: &str, undefined: bool| HistoryHandles {
+            value: import(&format!("ao.history.value{next}"), &images.value, undefined),
+            surface: import(
+                &format!("ao.history.surface{next}"),
+                &images.surface,
+                undefined,
+            ),
+            irradiance: images
+                .irradiance
+                .as_ref()
+                .map(|i| import(&format!("ao.history.irradiance{next}"), i, undefined)),
+        };
+        // A set is read only when it holds the previous frame's history
         // (so its layout is known); the other is written whole.
-        let history = (self.valid && !self.undefined[read]).then(|| {
-            (
-                import("ao.history.value", &images[read].value, false),
-                import("ao.history.surface", &images[read].surface, false),
-            )
-        });
+        let history =
+            (self.valid && !self.undefined[read]).then(|| import_set(&images[read], "", false));
         let frame = TemporalFrame {
             history,
-            out_value: import(
-                "ao.history.value.next",
-                &images[write].value,
-                self.undefined[write],
-            ),
-            out_surface: import(
-                "ao.history.surface.next",
-                &images[write].surface,
-                self.undefined[write],
-            ),
+            out: import_set(&images[write], ".next", self.undefined[write]),
         };
         self.undefined[write] = false;
         self.read = write;
@@ -217,45 +233,72 @@ impl AoHistory {
 }
 
 /// Adds the temporal pass: blends `current` (this frame's estimate at the
-/// working resolution `size`, over the working surface `surface`) into the
-/// history of `temporal`; returns the accumulated value, which the
-/// history keeps for the next frame.
+/// working resolution `size`, over the working surface `surface`, with
+/// SSDO's irradiance where there is one) into the history of `temporal`;
+/// returns the accumulated value and irradiance, which the history keeps
+/// for the next frame.
 #[allow(clippy::too_many_arguments)]
 pub fn accumulate<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
     surface: Handle<penumbra_frame::Image>,
     size: (u32, u32),
-    current: Handle<penumbra_frame::Image>,
+    current: (
+        Handle<penumbra_frame::Image>,
+        Option<Handle<penumbra_frame::Image>>,
+    ),
     temporal: TemporalFrame,
     value: AoValue,
     settings: &AoSettings,
     pipelines: &'a PipelineSet,
-) -> Handle<penumbra_frame::Image> {
+) -> (
+    Handle<penumbra_frame::Image>,
+    Option<Handle<penumbra_frame::Image>>,
+) {
     let nearest = frame.samplers.nearest.raw();
+    let linear = frame.samplers.linear.raw();
+    let (current_value, current_irradiance) = current;
     // Without a history the pass reads this frame's images in its place
     // (the shader ignores them): a never-written image has no layout to read.
-    let (history_value, history_surface) = temporal.history.unwrap_or((current, surface));
+    let history = temporal.history.unwrap_or(HistoryHandles {
+        value: current_value,
+        surface,
+        irradiance: current_irradiance,
+    });
     let push = AoPush {
         samples: MAX_FRAMES,
         aux: u32::from(temporal.history.is_some()),
         aux_f: settings.samples as f32,
         ..AoPush::new(size, settings)
     };
+    let mut sampled = vec![
+        (1, surface, nearest),
+        (3, current_value, nearest),
+        (4, history.value, linear),
+        (5, history.surface, nearest),
+    ];
+    let mut outputs = vec![(6, temporal.out.value), (7, temporal.out.surface)];
+    let irradiance = match (
+        current_irradiance,
+        history.irradiance,
+        temporal.out.irradiance,
+    ) {
+        (Some(now), Some(before), Some(out)) => {
+            sampled.extend([(8, now, nearest), (9, before, linear)]);
+            outputs.push((10, out));
+            true
+        }
+        _ => false,
+    };
     let out = compute_pass(
         g,
         frame,
         pipelines,
         "ao.temporal",
-        variant(value),
-        &[
-            (1, surface, nearest),
-            (3, current, nearest),
-            (4, history_value, frame.samplers.linear.raw()),
-            (5, history_surface, nearest),
-        ],
-        &[(6, temporal.out_value), (7, temporal.out_surface)],
+        variant(value, irradiance),
+        &sampled,
+        &outputs,
         push,
     );
-    out[0]
+    (out[0], irradiance.then(|| out[2]))
 }
