@@ -294,15 +294,12 @@ fn environment_lights_approach_the_truth() {
                     ao: ao.clone(),
                     ..RenderSettings::default()
                 };
-                let targets = [
-                    CaptureTarget::Depth,
-                    CaptureTarget::Normal,
-                    CaptureTarget::ShadowMask,
-                    CaptureTarget::AmbientVisibility,
-                    CaptureTarget::SsdoIrradiance,
-                ];
                 let frame = renderer
-                    .capture_frame(&scene.cameras[0], &settings, &targets)
+                    .capture_frame(
+                        &scene.cameras[0],
+                        &settings,
+                        &penumbra_passes::environment_lights::IRRADIANCE_CAPTURES,
+                    )
                     .unwrap();
                 let truth = truth.get_or_insert_with(|| {
                     let points = reference.surface_points(&frame).unwrap();
@@ -335,6 +332,12 @@ fn environment_lights_approach_the_truth() {
                 errors.push(relative);
             }
         }
+        // Measured (error / unshadowed irradiance), all ambient → best of
+        // 1..16 lights: demo/studio SH x AO 0.065 → 0.022, SSDO 0.274 →
+        // 0.021 (SSDO samples the small lamp with a few directions);
+        // crevices/studio 0.093 → 0.035, 0.265 → 0.033; demo/sky 0.063 and
+        // 0.050 → 0.066 and 0.067 (the sky's bright part is broad: a few
+        // lights shadow it worse than AO does).
         if environment != "studio" {
             continue; // recorded; the target is the high-contrast map's
         }

@@ -280,6 +280,15 @@ fn region_light(
     })
 }
 
+/// The captures [`rendered_irradiance`] reads (and [`unshadowed_irradiance`]).
+pub const IRRADIANCE_CAPTURES: [crate::CaptureTarget; 5] = [
+    crate::CaptureTarget::Depth,
+    crate::CaptureTarget::Normal,
+    crate::CaptureTarget::ShadowMask,
+    crate::CaptureTarget::AmbientVisibility,
+    crate::CaptureTarget::SsdoIrradiance,
+];
+
 /// The environment's irradiance at every pixel of `frame` as the renderer
 /// lit it, without albedo or the sky intensity (which scale it and the
 /// truth alike): the ambient term plus each environment light's

@@ -30,12 +30,12 @@ use penumbra_device::Gpu;
 use penumbra_passes::ao::environment::EnvironmentImage;
 use penumbra_passes::environment_lights::{
     mean_luminance, relative_error, rendered_irradiance, unshadowed_irradiance,
-    DEFAULT_THRESHOLD_FACTOR, MAX_LIGHTS,
+    DEFAULT_THRESHOLD_FACTOR, IRRADIANCE_CAPTURES, MAX_LIGHTS,
 };
 use penumbra_passes::scene::{Camera, Scene};
 use penumbra_passes::settings::{AoMethod, AoSettings};
 use penumbra_passes::shadow::ShadowStats;
-use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
+use penumbra_passes::{RenderSettings, Renderer};
 use penumbra_reference::Reference;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -188,13 +188,6 @@ fn scene_rows(gpu: &Gpu, study: &Study, name: &str) -> Result<Vec<Row>> {
     let mut renderer = Renderer::new(gpu, &scene)?;
     let own = renderer.light_count() as usize;
     let reference = Reference::new(&scene)?;
-    let targets = [
-        CaptureTarget::Depth,
-        CaptureTarget::Normal,
-        CaptureTarget::ShadowMask,
-        CaptureTarget::AmbientVisibility,
-        CaptureTarget::SsdoIrradiance,
-    ];
     let mut rows = Vec::new();
     for environment in study.environments {
         let threshold = DEFAULT_THRESHOLD_FACTOR * mean_luminance(&environment.map);
@@ -231,7 +224,7 @@ fn scene_rows(gpu: &Gpu, study: &Study, name: &str) -> Result<Vec<Row>> {
                     |_| camera.clone(),
                     |r| stats = r.shadow_stats().clone(),
                 )?;
-                let frame = renderer.capture_frame(&camera, &settings, &targets)?;
+                let frame = renderer.capture_frame(&camera, &settings, &IRRADIANCE_CAPTURES)?;
                 let exact = match &mut exact {
                     Some(e) => e,
                     None => exact.insert(
