@@ -522,9 +522,12 @@ mod tests {
                 assert!(!v.settings.shadows.filter.enabled());
             }
         }
+        // Every method at full and half resolution, and all but SSDO
+        // accumulated over frames.
         assert_eq!(
             family_variants(Family::Ao, &options()).len(),
             AoMethod::ENABLED.len() * AO_SAMPLES.len() * 2
+                + (AoMethod::ENABLED.len() - 1) * TEMPORAL_AO_SAMPLES.len()
         );
         assert_eq!(family_variants(Family::Cascades, &options()).len(), 8);
     }
@@ -536,10 +539,16 @@ mod tests {
             "hemisphere16-points1",
             "horizon8-half",
             "hemisphere4-points3-half",
+            "hemisphere4-temporal",
+            "disc8-half-temporal",
         ] {
             let c = parse_ao(label).unwrap_or_else(|| panic!("{label} does not parse"));
             assert_eq!(ao_label(c), label);
         }
+        // Accumulated variants run without the blur.
+        let v = resolve("hemisphere4-points1-temporal", &options()).unwrap();
+        assert!(v[0].settings.ao.temporal && !v[0].settings.ao.blur);
+        assert_eq!(v[0].settings.ao.ray_points, 1);
         let v = resolve("hemisphere16-points1", &options()).unwrap();
         assert_eq!(v[0].settings.ao.ray_points, 1);
         assert_eq!(parse_ao("hemisphere16-pointsx"), None);
