@@ -28,6 +28,7 @@ pub mod scaling;
 pub mod scaling_environment;
 pub mod scaling_geometry;
 pub mod sweeps;
+pub mod temporal;
 pub mod variants;
 
 use anyhow::{bail, Context, Result};
@@ -98,7 +99,11 @@ pub struct BenchArgs {
     /// every scene of --scenes with every map of --environments cut into
     /// 0..64 shadowed lights, SH x AO or SSDO for the rest, and charts GPU
     /// time against the error of the irradiance, into --out as
-    /// scaling-environment.{csv,md} and one PNG per scene and map.
+    /// scaling-environment.{csv,md} and one PNG per scene and map;
+    /// `temporal` renders the AO variants of --variants along an orbit, a
+    /// dolly and a strafe of --frames frames on every scene of --scenes and
+    /// charts their error and flicker frame by frame, into --out as
+    /// temporal.{csv,md} and two PNGs per scene and path.
     #[arg(long, value_enum)]
     pub scaling: Option<Scaling>,
     /// Copy counts of `--scaling geometry`, comma-separated (1 is always measured).
@@ -120,6 +125,8 @@ pub enum Scaling {
     /// Environment lighting's error against its cost as the map becomes
     /// shadowed lights ([`scaling_environment::environment`]).
     Environment,
+    /// AO error and flicker over the frames of camera paths ([`temporal::temporal`]).
+    Temporal,
 }
 
 fn check(args: &BenchArgs) -> Result<()> {
@@ -168,6 +175,26 @@ fn command_line() -> String {
         })
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+/// The surface points of `frame` on a regular grid about `columns` pixels
+/// across (every pixel at that width and below), `None` elsewhere: the
+/// studies' truth is a mean over pixels, which a regular subset estimates
+/// well at a fraction of a full frame's rays.
+fn grid_points(
+    reference: &Reference,
+    frame: &penumbra_passes::FrameCapture,
+    columns: u32,
+) -> Result<penumbra_reference::SurfacePoints> {
+    let mut points = reference.surface_points(frame)?;
+    let stride = frame.width.div_ceil(columns).max(1) as usize;
+    let width = frame.width as usize;
+    for (i, p) in points.points.iter_mut().enumerate() {
+        if !((i % width).is_multiple_of(stride) && (i / width).is_multiple_of(stride)) {
+            *p = None;
+        }
+    }
+    Ok(points)
 }
 
 /// The scene names of `--scenes`, trimmed, empty ones left out.
@@ -241,6 +268,25 @@ pub fn run(
         size: args.size,
         light_radius_scale: args.light_radius_scale,
     };
+    if let Some(Scaling::Temporal) = args.scaling {
+        let variants = variants::resolve(&args.variants, &variant_options)?;
+        let scenes = scene_names(args);
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("creating {}", args.out.display()))?;
+        let gpu = Gpu::new(options).context("creating the Vulkan device")?;
+        let study = temporal::Study {
+            scenes: &scenes,
+            camera: args.camera,
+            variants: &variants,
+            frames: args.frames,
+            reference_samples: args.reference_samples,
+        };
+        temporal::temporal(&gpu, &args.out, &study)?;
+        if progress.mode() != crate::progress::Mode::Quiet {
+            eprintln!("penumbra: wrote {}", args.out.join("temporal.md").display());
+        }
+        return Ok(());
+    }
     let variants = if args.variants.trim() == "none" {
         if args.sweeps.is_none() {
             bail!("--variants none measures nothing: give variants, or --sweeps DIR");

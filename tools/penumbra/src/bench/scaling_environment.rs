@@ -149,22 +149,15 @@ pub struct Row {
     pub scaled_down: usize,
 }
 
-/// The truth at every `stride`-th pixel of every `stride`-th row of
-/// `frame` (NaN elsewhere and for background).
+/// The truth on the grid of [`TRUTH_COLUMNS`] (NaN elsewhere and for
+/// background).
 fn truth(
     reference: &Reference,
     frame: &penumbra_passes::FrameCapture,
     map: &EnvironmentImage,
     samples: u32,
 ) -> Result<Vec<Vec3>> {
-    let mut points = reference.surface_points(frame)?;
-    let stride = frame.width.div_ceil(TRUTH_COLUMNS).max(1) as usize;
-    let width = frame.width as usize;
-    for (i, p) in points.points.iter_mut().enumerate() {
-        if !((i % width).is_multiple_of(stride) && (i / width).is_multiple_of(stride)) {
-            *p = None;
-        }
-    }
+    let points = super::grid_points(reference, frame, TRUTH_COLUMNS)?;
     Ok(reference.environment_map_irradiance(&points, map, samples)?)
 }
 
