@@ -25,6 +25,34 @@ pub fn assert_no_validation_messages(gpu: &Gpu) {
     );
 }
 
+/// Depth, normals and ambient visibility of one `size`² frame of `camera`
+/// with AO settings `ao` (and the defaults otherwise).
+pub fn capture_ao(
+    renderer: &mut penumbra_passes::Renderer,
+    camera: &penumbra_passes::scene::Camera,
+    ao: &penumbra_passes::settings::AoSettings,
+    size: u32,
+) -> penumbra_passes::FrameCapture {
+    use penumbra_passes::CaptureTarget;
+    let settings = penumbra_passes::RenderSettings {
+        width: size,
+        height: size,
+        ao: ao.clone(),
+        ..penumbra_passes::RenderSettings::default()
+    };
+    renderer
+        .capture_frame(
+            camera,
+            &settings,
+            &[
+                CaptureTarget::Depth,
+                CaptureTarget::Normal,
+                CaptureTarget::AmbientVisibility,
+            ],
+        )
+        .unwrap_or_else(|e| panic!("capturing the ambient visibility: {e}"))
+}
+
 /// Recording stability sweeps for the benchmark report.
 pub mod sweeps {
     pub use penumbra_reference::Sweep;

@@ -8,7 +8,7 @@
 use glam::Vec3;
 use penumbra_passes::ao::{AoMethod, AoSettings};
 use penumbra_passes::scene::{Camera, Scene};
-use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
+use penumbra_passes::{FrameCapture, Renderer};
 use penumbra_reference::{AoParams, Reference, Request};
 use penumbra_tests::scenes::{cuboid, ground, scene};
 use penumbra_tests::sweeps::{self, Sweep};
@@ -17,23 +17,7 @@ use penumbra_tests::{assert_no_validation_messages, validated_gpu};
 const SIZE: u32 = 128;
 
 fn capture(renderer: &mut Renderer, camera: &Camera, ao: AoSettings) -> FrameCapture {
-    let settings = RenderSettings {
-        width: SIZE,
-        height: SIZE,
-        ao,
-        ..RenderSettings::default()
-    };
-    renderer
-        .capture_frame(
-            camera,
-            &settings,
-            &[
-                CaptureTarget::Depth,
-                CaptureTarget::Normal,
-                CaptureTarget::AmbientVisibility,
-            ],
-        )
-        .unwrap()
+    penumbra_tests::capture_ao(renderer, camera, &ao, SIZE)
 }
 
 /// A unit box on a floor, seen from above at 45°: the floor beside the box

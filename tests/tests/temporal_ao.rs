@@ -12,7 +12,7 @@ use penumbra_passes::{CaptureTarget, FrameCapture, RenderSettings, Renderer};
 use penumbra_reference::{AoParams, Reference, Request};
 use penumbra_tests::scenes::{cuboid, ground, scene};
 use penumbra_tests::sweeps::{self, Sweep};
-use penumbra_tests::{assert_no_validation_messages, validated_gpu};
+use penumbra_tests::{assert_no_validation_messages, capture_ao as capture, validated_gpu};
 
 const SIZE: u32 = 128;
 
@@ -23,26 +23,6 @@ fn hemisphere(samples: u32, temporal: bool, blur: bool) -> AoSettings {
         blur,
         ..AoSettings::with_method(AoMethod::Hemisphere)
     }
-}
-
-fn capture(renderer: &mut Renderer, camera: &Camera, ao: &AoSettings, size: u32) -> FrameCapture {
-    let settings = RenderSettings {
-        width: size,
-        height: size,
-        ao: ao.clone(),
-        ..RenderSettings::default()
-    };
-    renderer
-        .capture_frame(
-            camera,
-            &settings,
-            &[
-                CaptureTarget::Depth,
-                CaptureTarget::Normal,
-                CaptureTarget::AmbientVisibility,
-            ],
-        )
-        .unwrap()
 }
 
 /// The exact ambient visibility at `frame`'s surface points.
