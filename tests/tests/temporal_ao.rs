@@ -143,43 +143,54 @@ fn max_difference(a: &FrameCapture, b: &FrameCapture) -> f32 {
         .fold(0.0, f32::max)
 }
 
-/// A history's first frame has nothing to blend: after a reset and after
-/// a resize the accumulated result is the plain estimate, pixel for pixel.
+/// A history's first frame has nothing to blend: after a reset, after a
+/// resize and after a frame that did not accumulate (whose camera the
+/// history would be reprojected with) the accumulated result is the plain
+/// estimate, pixel for pixel; the frame after it blends.
 #[test]
 fn the_first_frame_of_a_history_is_the_plain_estimate() {
     let gpu = validated_gpu();
     let scene = Scene::builtin("bench").unwrap();
     let camera = scene.cameras[0].clone();
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let mut reference = Renderer::new(&gpu, &scene).unwrap();
     let accumulating = hemisphere(4, true, false);
     let plain = hemisphere(4, false, false);
-    for frame in 0..6 {
-        capture(
-            &mut renderer,
-            &camera.orbited(frame as f32, 4.0),
-            &accumulating,
-            SIZE,
-        );
-    }
-    // A reset.
+    let accumulate = |renderer: &mut Renderer, frames: u32| {
+        for frame in 0..frames {
+            capture(
+                renderer,
+                &camera.orbited(frame as f32, 4.0),
+                &accumulating,
+                SIZE,
+            );
+        }
+    };
+    let expected = capture(&mut reference, &camera, &plain, SIZE);
+    accumulate(&mut renderer, 6);
     renderer.reset_temporal_history();
-    let first = capture(&mut renderer, &camera, &accumulating, SIZE);
-    let expected = capture(&mut renderer, &camera, &plain, SIZE);
-    let after_reset = max_difference(&first, &expected);
+    let after_reset = max_difference(
+        &capture(&mut renderer, &camera, &accumulating, SIZE),
+        &expected,
+    );
+    accumulate(&mut renderer, 3);
+    capture(&mut renderer, &camera, &plain, SIZE);
+    let after_plain = max_difference(
+        &capture(&mut renderer, &camera, &accumulating, SIZE),
+        &expected,
+    );
     // A resize: the history was made at SIZE.
-    for frame in 0..3 {
-        capture(
-            &mut renderer,
-            &camera.orbited(frame as f32, 4.0),
-            &accumulating,
-            SIZE,
-        );
-    }
-    let resized = capture(&mut renderer, &camera, &accumulating, SIZE - 32);
-    let expected = capture(&mut renderer, &camera, &plain, SIZE - 32);
-    let after_resize = max_difference(&resized, &expected);
-    eprintln!("largest difference to the plain estimate: {after_reset} after a reset, {after_resize} after a resize");
+    accumulate(&mut renderer, 3);
+    let expected = capture(&mut reference, &camera, &plain, SIZE - 32);
+    let after_resize = max_difference(
+        &capture(&mut renderer, &camera, &accumulating, SIZE - 32),
+        &expected,
+    );
+    eprintln!(
+        "largest difference to the plain estimate: {after_reset} after a reset, {after_plain} after a plain frame, {after_resize} after a resize"
+    );
     assert!(after_reset <= 1e-3, "after a reset: {after_reset}");
+    assert!(after_plain <= 1e-3, "after a plain frame: {after_plain}");
     assert!(after_resize <= 1e-3, "after a resize: {after_resize}");
     // And the second frame does blend: it differs.
     let second = capture(&mut renderer, &camera, &accumulating, SIZE - 32);

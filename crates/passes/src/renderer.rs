@@ -1259,6 +1259,10 @@ impl Renderer {
         settings: &RenderSettings,
     ) -> Result<u32, PassesError> {
         if !settings.ao.accumulates() {
+            // The history is reprojected with the previous frame's camera:
+            // one kept across frames that did not accumulate would meet
+            // the wrong one.
+            self.ao_history.invalidate();
             return Ok(0);
         }
         let size = (settings.width, settings.height);
