@@ -1,12 +1,8 @@
 // Temporal accumulation of the ambient visibility (crates/passes/src/ao/temporal.rs).
 //
-// Each pixel's surface point is carried into the previous frame by the
-// camera's motion (its world position from the depth, through the previous
-// view and projection); the history texel there is kept only where it saw
-// the same surface: its point lies on this point's tangent plane (within
-// 1% of the view distance) and its normal agrees (cos > 0.9).
-// Disocclusions, camera cuts and objects that moved into or out of a pixel
-// fail the test and start afresh. The history is then clamped to this
+// Each pixel finds its surface in the previous frame's history
+// (find_history, common/reprojection.glsl); disocclusions, camera cuts and
+// objects that moved into or out of a pixel fail its test and start afresh. The history is then clamped to this
 // frame's neighbourhood (seven pixels of its 3x3 block: mean +-
 // AO_CLAMP_SIGMA standard deviations), which bounds how long a change that
 // the test cannot see (an occluder moving beside a static surface) lingers.
@@ -24,6 +20,7 @@
 // pc.samples: most frames averaged; pc.aux_f: samples per pixel per frame.
 #version 460
 #include "ao_common.glsl"
+#include "common/reprojection.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(set = 0, binding = 3) uniform sampler2D current_ao;
@@ -39,34 +36,6 @@ layout(set = 0, binding = 10, rgba16f) uniform writeonly image2D out_irradiance;
 
 const uint TEMPORAL_HISTORY_VALID = 1u;
 const float AO_CLAMP_SIGMA = 1.0;
-
-// Octahedral encoding of a unit vector into [-1, 1]^2.
-vec2 oct_encode(vec3 n) {
-    n /= abs(n.x) + abs(n.y) + abs(n.z);
-    vec2 e = n.xy;
-    if (n.z < 0.0) {
-        e = (1.0 - abs(n.yx)) * vec2(n.x >= 0.0 ? 1.0 : -1.0, n.y >= 0.0 ? 1.0 : -1.0);
-    }
-    return e;
-}
-
-vec3 oct_decode(vec2 e) {
-    vec3 n = vec3(e, 1.0 - abs(e.x) - abs(e.y));
-    if (n.z < 0.0) {
-        n.xy = (1.0 - abs(n.yx)) * vec2(n.x >= 0.0 ? 1.0 : -1.0, n.y >= 0.0 ? 1.0 : -1.0);
-    }
-    return normalize(n);
-}
-
-// View-space position at uv and view-space z under projection P
-// (ao_view_position with the previous frame's projection).
-vec3 view_position_with(mat4 P, vec2 uv, float z) {
-    float w = P[2][3] * z + P[3][3];
-    vec2 ndc = uv * 2.0 - 1.0;
-    float x = (ndc.x * w - P[2][0] * z - P[3][0]) / P[0][0];
-    float y = (ndc.y * w - P[2][1] * z - P[3][1]) / P[1][1];
-    return vec3(x, y, z);
-}
 
 #if AO_BENT_NORMAL
 float current_visibility(vec4 v) { return v.r; }
@@ -114,36 +83,16 @@ void main() {
     vec3 irradiance_now = texelFetch(current_irradiance, pixel, 0).rgb;
     vec3 irradiance_before = irradiance_now;
 #endif
-    if ((pc.aux & TEMPORAL_HISTORY_VALID) != 0u) {
-        // The point in world space, then in the previous frame's view.
-        vec3 p_view = ao_view_position((vec2(pixel) + 0.5) / vec2(pc.size), surface.w);
-        vec3 world = transpose(mat3(frame.view)) * (p_view - frame.view[3].xyz);
-        vec3 p_prev = (frame.prev_view * vec4(world, 1.0)).xyz;
-        vec4 clip = frame.prev_proj * vec4(p_prev, 1.0);
-        vec3 n_prev = mat3(frame.prev_view) * n_world;
-        if (clip.w > 0.0) {
-            // The nearest history texel's surface is tested (testing all
-            // four cost as much as the AO itself on lavapipe).
-            vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
-            ivec2 q = ivec2(floor(uv * vec2(pc.size)));
-            if (all(greaterThanEqual(q, ivec2(0))) && all(lessThanEqual(q, last))) {
-                vec4 h = texelFetch(history_surface, q, 0);
-                vec3 point = view_position_with(frame.prev_proj, (vec2(q) + 0.5) / vec2(pc.size), h.z);
-                bool same_plane = abs(dot(point - p_prev, n_prev)) <= 0.01 * abs(p_prev.z);
-                bool same_normal = dot(oct_decode(h.xy), n_world) > 0.9;
-                // w < 1: background or nothing accumulated.
-                if (h.w >= 1.0 && same_plane && same_normal) {
-                    // Filtered between the four texels around the point
-                    // (one filtered fetch; a neighbour on another surface
-                    // is bounded by the clamp below).
-                    history = AO_VALUE_OF(textureLod(history_ao, uv, 0.0));
-                    frames = h.w;
+    vec2 uv;
+    if ((pc.aux & TEMPORAL_HISTORY_VALID) != 0u
+        && find_history(history_surface, pixel, pc.size, n_world, surface.w, uv, frames)) {
+        // Filtered between the four texels around the point (one filtered
+        // fetch; a neighbour on another surface is bounded by the clamp
+        // below).
+        history = AO_VALUE_OF(textureLod(history_ao, uv, 0.0));
 #ifdef HAS_IRRADIANCE
-                    irradiance_before = textureLod(history_irradiance, uv, 0.0).rgb;
+        irradiance_before = textureLod(history_irradiance, uv, 0.0).rgb;
 #endif
-                }
-            }
-        }
     }
     // Clamp the history's visibility to what this frame's neighbourhood
     // allows. The spread of a few samples can be 0 by chance (all five
@@ -170,7 +119,7 @@ void main() {
 #else
     imageStore(out_ao, pixel, vec4(result));
 #endif
-    imageStore(out_surface, pixel, vec4(oct_encode(n_world), surface.w, n));
+    imageStore(out_surface, pixel, history_surface_texel(n_world, surface.w, n));
 #ifdef HAS_IRRADIANCE
     vec3 lo_e = irradiance_now, hi_e = irradiance_now;
     for (int k = 0; k < 4; ++k) {

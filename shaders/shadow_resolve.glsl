@@ -160,6 +160,14 @@ float ign(vec2 pixel) {
     return fract(52.9829189 * fract(dot(pixel, vec2(0.06711056, 0.00583715))));
 }
 
+// The same noise moved along the golden-ratio sequence by the frame's
+// index in the shadow history (frame.counts.z, 0 without accumulation, so
+// that the plain patterns are unchanged): accumulated frames see rotations
+// that stay stratified in time.
+float pattern_noise(vec2 pixel) {
+    return fract(ign(pixel) + 0.6180339887 * float(frame.counts.z));
+}
+
 uint hash(uint x) {
     x ^= x >> 16; x *= 0x7feb352du; x ^= x >> 15; x *= 0x846ca68bu; x ^= x >> 16;
     return x;
@@ -196,7 +204,7 @@ float poisson_taps(Lookup k, float radius, uint first, uint count, mat2 rot) {
 float jittered_taps(Lookup k, float radius, uvec2 pixel) {
     const int side = int(sqrt(float(TAPS)) + 0.5);
     float sum = 0.0;
-    uint seed = hash(pixel.x * 1973u + pixel.y * 9277u);
+    uint seed = hash(pixel.x * 1973u + pixel.y * 9277u + frame.counts.z * 26699u);
     for (int y = 0; y < side; ++y) {
         for (int x = 0; x < side; ++x) {
             seed = hash(seed);
@@ -489,7 +497,7 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     vec2 inset = vec2(inset_texels / pc.atlas_size);
     k.window = vec4(rect.xy + inset, rect.xy + rect.zw - inset);
     k.bias = bias;
-    mat2 rot = rotation(6.2831853 * ign(pixel));
+    mat2 rot = rotation(6.2831853 * pattern_noise(pixel));
     bool full = false;
     float vis;
 #if FILTER_MODE == 0
@@ -551,7 +559,7 @@ int contact_march(vec3 p, vec3 n, vec3 l, float len, vec2 pixel) {
     vec4 clip_l = frame.view_proj * vec4(l, 0.0);
     float depth_p = -(frame.view * vec4(p, 1.0)).z;
     float depth_l = -(frame.view * vec4(l, 0.0)).z;
-    float jitter = ign(pixel + vec2(37.0, 11.0));
+    float jitter = pattern_noise(pixel + vec2(37.0, 11.0));
     bool free = true;
     for (int i = 0; i < CONTACT_STEPS; ++i) {
         float t = len * (float(i) + jitter) / float(CONTACT_STEPS);

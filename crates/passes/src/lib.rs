@@ -97,6 +97,7 @@ pub mod environment_lights;
 pub mod frame_inputs;
 pub mod gbuffer;
 pub mod gpu_scene;
+pub mod history;
 pub mod light_lists;
 pub mod lighting;
 pub mod pipelines;

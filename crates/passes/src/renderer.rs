@@ -318,6 +318,15 @@ struct ShadowPhase<'a> {
     /// The kept moment atlas of a filterable map (`None`: a transient one,
     /// every tile's moments made this frame).
     moment_atlas: Option<Handle<Image>>,
+    /// The shadow history, when the mask accumulates over frames.
+    history: Option<shadow::temporal::TemporalFrame>,
+}
+
+/// A frame's index in each history (0 where it does not accumulate).
+#[derive(Debug, Clone, Copy)]
+struct TemporalFrames {
+    ao: u32,
+    shadows: u32,
 }
 
 /// The shadow phase of a frame: the tiles that need drawing into `atlas`,
@@ -416,14 +425,26 @@ fn shadow_passes<'a>(
     let variant = shadow::resolve::variant(resolve_inputs.key(), output);
     match output {
         shadow::resolve::ResolveOutput::Mask => {
-            inputs.shadow_mask = Some(shadow::resolve::resolve(
+            let mask = shadow::resolve::resolve(
                 g,
                 frame,
                 gbuf,
                 resolve_inputs,
                 phase.pipelines,
                 settings.measure_floors,
-            ));
+            );
+            inputs.shadow_mask = Some(match phase.history {
+                Some(history) => shadow::temporal::accumulate(
+                    g,
+                    frame,
+                    gbuf,
+                    mask,
+                    phase.light_count.div_ceil(4).max(1),
+                    history,
+                    phase.pipelines,
+                ),
+                None => mask,
+            });
         }
         shadow::resolve::ResolveOutput::Direct => {
             inputs.direct_light = Some(shadow::resolve::resolve_direct(
@@ -647,6 +668,8 @@ pub struct Renderer {
     occlusion_history: crate::cluster_cull::OcclusionHistory,
     /// The ambient visibility accumulated over frames (`ao.temporal`).
     ao_history: ao::temporal::AoHistory,
+    /// The shadow mask accumulated over frames (`shadows.temporal`).
+    shadow_history: shadow::temporal::ShadowHistory,
     /// The latest frame's camera (view, projection), for reprojection.
     previous_camera: Option<(Mat4, Mat4)>,
     /// The clusters as the culling shader reads them, until a mesh moves.
@@ -686,6 +709,7 @@ impl Renderer {
         shadow::depth_range::build_pipelines(&mut pipelines, gpu)?;
         crate::light_lists::build_pipelines(&mut pipelines, gpu)?;
         ao::build_pipelines(&mut pipelines, gpu)?;
+        pipelines.add_compute(shadow::temporal::variant(), &shadow::temporal::layout(gpu)?)?;
         let resolve_layout = shadow::resolve::layout(gpu)?;
         let moment_layout = shadow::moments::layout(gpu)?;
         let poisson: Vec<f32> = shadow::resolve::poisson_disk()
@@ -845,6 +869,7 @@ impl Renderer {
             latest_cull_slot: None,
             occlusion_history: Default::default(),
             ao_history: Default::default(),
+            shadow_history: Default::default(),
             previous_camera: None,
             cluster_table: None,
             resolve_variant: None,
@@ -940,6 +965,7 @@ impl Renderer {
             self.moment_atlas.invalidate();
             self.occlusion_history.invalidate();
             self.ao_history.invalidate_layouts();
+            self.shadow_history.invalidate_layouts();
         }
         result
     }
@@ -963,8 +989,8 @@ impl Renderer {
         self.prepare(settings)?;
         let (w, h) = (settings.width, settings.height);
         let (slot_index, geometry_copies, reduce_depth) = self.begin_slot(settings)?;
-        let temporal_frame = self.prepare_ao_history(slot_index, settings)?;
-        let view_proj = self.upload_frame_data(slot_index, camera, settings, temporal_frame)?;
+        let temporal_frames = self.prepare_histories(slot_index, settings)?;
+        let view_proj = self.upload_frame_data(slot_index, camera, settings, temporal_frames)?;
         let (shadow_frame, cache_tiles) = self.plan_frame_shadows(camera, settings, slot_index)?;
         // The ambient visibility a capture reads: the override's or this
         // frame's AO value.
@@ -1095,6 +1121,11 @@ impl Renderer {
             g.counter("shadow.tiles_scrolled", shadows.stats.tiles_scrolled as f64);
         }
         if let Some(shadows) = shadow_frame {
+            let history = settings
+                .shadows
+                .accumulates()
+                .then(|| self.shadow_history.import(&mut g))
+                .flatten();
             let atlas = if cache_tiles {
                 self.shadow_atlas.import(&mut g)
             } else {
@@ -1111,13 +1142,15 @@ impl Renderer {
                 moment_atlas: (cache_tiles && settings.shadows.filter.moments().is_some())
                     .then(|| self.moment_atlas.import(&mut g))
                     .flatten(),
+                history,
             };
             // The mask is kept for whoever reads it (captures, debug views,
             // the benchmark); otherwise the resolve sums the direct light
             // itself and no per-light image is stored.
             let mask_wanted = captures.contains(&CaptureTarget::ShadowMask)
                 || settings.debug_view.is_some()
-                || settings.measure_floors;
+                || settings.measure_floors
+                || settings.shadows.accumulates();
             if let Some(atlas) = atlas {
                 let output = if mask_wanted {
                     shadow::resolve::ResolveOutput::Mask
@@ -1250,6 +1283,43 @@ impl Renderer {
         Ok((slot_index, geometry_copies, reduce_depth))
     }
 
+    /// Readies the AO and shadow histories of a frame that accumulates
+    /// them over frames; returns the frame's index in each history (0 for
+    /// one it does not accumulate), which moves their sampling patterns.
+    fn prepare_histories(
+        &mut self,
+        slot_index: usize,
+        settings: &RenderSettings,
+    ) -> Result<TemporalFrames, PassesError> {
+        Ok(TemporalFrames {
+            ao: self.prepare_ao_history(slot_index, settings)?,
+            shadows: self.prepare_shadow_history(slot_index, settings)?,
+        })
+    }
+
+    /// Readies the shadow history when the frame accumulates the mask;
+    /// returns the frame's index in it (0 otherwise).
+    fn prepare_shadow_history(
+        &mut self,
+        slot_index: usize,
+        settings: &RenderSettings,
+    ) -> Result<u32, PassesError> {
+        if !settings.shadows.accumulates() {
+            // As for the AO history: it is reprojected with the previous
+            // frame's camera.
+            self.shadow_history.invalidate();
+            return Ok(0);
+        }
+        self.shadow_history.ensure(
+            &self.gpu,
+            (settings.width, settings.height),
+            (self.lights.len() as u32).div_ceil(4).max(1),
+            &settings.shadows,
+            &mut self.slots[slot_index].retired,
+        )?;
+        Ok(self.shadow_history.frame_index())
+    }
+
     /// Readies the AO history of a frame that accumulates AO over frames;
     /// returns the frame's index in the history (0 otherwise), which moves
     /// the AO sampling pattern.
@@ -1282,14 +1352,14 @@ impl Renderer {
     }
 
     /// Writes the frame's camera data and lights into the slot's buffers,
-    /// with `temporal_frame` (the AO history's frame index); returns the
-    /// camera's view-projection.
+    /// with the histories' frame indices; returns the camera's
+    /// view-projection.
     fn upload_frame_data(
         &mut self,
         slot_index: usize,
         camera: &Camera,
         settings: &RenderSettings,
-        temporal_frame: u32,
+        temporal: TemporalFrames,
     ) -> Result<Mat4, PassesError> {
         let (w, h) = (settings.width, settings.height);
         let view = camera.view_matrix();
@@ -1308,7 +1378,7 @@ impl Renderer {
             viewport: Vec4::new(w as f32, h as f32, 1.0 / w as f32, 1.0 / h as f32),
             ambient: glam::Vec3::from_array(settings.ambient).extend(settings.exposure),
             background: glam::Vec3::from_array(settings.background).extend(1.0),
-            counts: [self.lights.len() as u32, temporal_frame, 0, 0],
+            counts: [self.lights.len() as u32, temporal.ao, temporal.shadows, 0],
             prev_view,
             prev_proj,
         };
@@ -1795,6 +1865,7 @@ impl Renderer {
     /// whose surface the previous frame did not see start afresh anyway.)
     pub fn reset_temporal_history(&mut self) {
         self.ao_history.invalidate();
+        self.shadow_history.invalidate();
     }
 
     /// What the shadow planner decided for the last frame.

@@ -271,6 +271,8 @@ pub fn round_settings(
     shadows.atlas_size = [2048, 4096][(i / 4) % 2];
     shadows.resolution_scale = [1.0, 0.5, 2.0, 1.0, 0.75][i / 4];
     shadows.light_radius_scale = [1.0, 0.0, 2.0, 1.0, 0.5][i / 4];
+    // The shadow history is made, resized and dropped with them.
+    shadows.temporal = (i / 4) % 2 == 1;
     let ao = match i / 4 {
         0 => AoSettings::with_method(AoMethod::Hemisphere),
         // Accumulated over frames: the history is made, resized and

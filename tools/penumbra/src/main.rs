@@ -334,6 +334,11 @@ struct RenderArgs {
     /// map's texels and bias detach.
     #[arg(long)]
     contact_shadows: bool,
+    /// Accumulate each light's visibility over frames: the filters'
+    /// rotated patterns move every frame and a history that follows the
+    /// camera averages them (see --frames).
+    #[arg(long)]
+    shadows_temporal: bool,
     /// Samples of the contact-shadow march.
     #[arg(long, value_name = "N", default_value_t = ContactShadowSettings::default().steps)]
     contact_steps: u32,
@@ -410,7 +415,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 55] = [
+const RECIPE_CONFLICTS: [&str; 56] = [
     "scene",
     "camera",
     "strafe",
@@ -437,6 +442,7 @@ const RECIPE_CONFLICTS: [&str; 55] = [
     "contact_steps",
     "contact_length",
     "contact_thickness",
+    "shadows_temporal",
     "moment_bits",
     "moment_blur",
     "bleed_reduction",
@@ -653,6 +659,7 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
         length: args.contact_length,
         thickness: args.contact_thickness,
     };
+    s.temporal = args.shadows_temporal;
     s
 }
 

@@ -17,11 +17,12 @@
 
 use super::{compute_pass, AoPush, AoSettings, AoValue};
 use crate::frame_inputs::FrameInputs;
+use crate::history::{HistoryImage, PingPong};
 use crate::pipelines::{PipelineSet, ShaderVariant};
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::{Gpu, Image, ImageInfo};
-use penumbra_frame::{Access, Graph, Handle, ImageDesc, ImportedImage, ResourceState};
+use penumbra_frame::{Graph, Handle};
 
 /// Most frames the running mean averages; beyond them each frame weighs
 /// 1 / this (an exponential average), so the history keeps following
@@ -30,10 +31,7 @@ pub const MAX_FRAMES: u32 = 16;
 
 /// Format of the history surface: oct-encoded world normal, view-space z,
 /// frames accumulated.
-const SURFACE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
-
-/// The state the history images are left in, and found in, between frames.
-const HISTORY_STATE: Access = Access::ComputeSampled;
+pub(crate) const SURFACE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 
 /// The temporal pass's variant for `value`, accumulating SSDO's
 /// irradiance too when `irradiance`.
@@ -53,28 +51,14 @@ struct HistoryKey {
     settings: AoSettings,
 }
 
-/// One set of history images: value, surface and, for SSDO, irradiance.
-struct HistoryImages {
-    value: Image,
-    surface: Image,
-    irradiance: Option<Image>,
-}
+/// The history's images, in this order (irradiance for SSDO only).
+const IMAGE_NAMES: [&str; 3] = ["value", "surface", "irradiance"];
 
 /// The accumulated ambient visibility kept across frames.
 #[derive(Default)]
 pub struct AoHistory {
-    /// The two pairs; the frame reads `images[read]` and writes the other.
-    images: Option<[HistoryImages; 2]>,
-    read: usize,
+    images: PingPong,
     key: Option<HistoryKey>,
-    /// Whether the read pair holds a finished frame's history.
-    valid: bool,
-    /// Per pair, whether its layouts are undefined (new, or after a failed
-    /// frame).
-    undefined: [bool; 2],
-    /// Frames accumulated since the history started, for the sampling
-    /// pattern's offset in time.
-    frame: u32,
 }
 
 /// The history images of one frame, imported into its graph.
@@ -92,6 +76,16 @@ struct HistoryHandles {
     value: Handle<penumbra_frame::Image>,
     surface: Handle<penumbra_frame::Image>,
     irradiance: Option<Handle<penumbra_frame::Image>>,
+}
+
+impl HistoryHandles {
+    fn of(images: &[Handle<penumbra_frame::Image>]) -> Self {
+        Self {
+            value: images[0],
+            surface: images[1],
+            irradiance: images.get(2).copied(),
+        }
+    }
 }
 
 impl AoHistory {
@@ -112,50 +106,29 @@ impl AoHistory {
             value,
             settings: settings.clone(),
         };
-        let irradiance = settings.method == super::AoMethod::Ssdo;
-        let fits = self.key.as_ref().is_some_and(|k| {
-            k.size == size
-                && k.value == value
-                && (k.settings.method == super::AoMethod::Ssdo) == irradiance
-        });
-        if !fits || self.images.is_none() {
-            // The accumulated value is the frame's AO (without the blur),
-            // which captures copy out.
-            let usage = vk::ImageUsageFlags::STORAGE
-                | vk::ImageUsageFlags::SAMPLED
-                | vk::ImageUsageFlags::TRANSFER_SRC;
-            let pair = |i: usize| -> Result<HistoryImages, PassesError> {
-                let image = |name: &str, format| {
-                    Image::new(
-                        gpu,
-                        &format!("ao.history.{name}.{i}"),
-                        ImageInfo::d2(format, size.0, size.1, usage),
-                    )
-                };
-                Ok(HistoryImages {
-                    value: image("value", value.format())?,
-                    surface: image("surface", SURFACE_FORMAT)?,
-                    irradiance: irradiance
-                        .then(|| image("irradiance", super::IRRADIANCE_FORMAT))
-                        .transpose()?,
-                })
-            };
-            let images = [pair(0)?, pair(1)?];
-            if let Some(old) = self.images.replace(images) {
-                for p in old {
-                    retired.extend([p.value, p.surface]);
-                    retired.extend(p.irradiance);
-                }
-            }
-            self.undefined = [true; 2];
-            self.valid = false;
-        }
-        if self.key.as_ref() != Some(&key) {
-            self.valid = false;
-        }
-        if !self.valid {
-            self.frame = 0;
-        }
+        // The accumulated value is the frame's AO (without the blur),
+        // which captures copy out.
+        let usage = vk::ImageUsageFlags::STORAGE
+            | vk::ImageUsageFlags::SAMPLED
+            | vk::ImageUsageFlags::TRANSFER_SRC;
+        let formats = [value.format(), SURFACE_FORMAT, super::IRRADIANCE_FORMAT];
+        let count = if settings.method == super::AoMethod::Ssdo {
+            3
+        } else {
+            2
+        };
+        let images: Vec<HistoryImage<'_>> = IMAGE_NAMES
+            .iter()
+            .zip(formats)
+            .take(count)
+            .map(|(&name, format)| HistoryImage {
+                name,
+                info: ImageInfo::d2(format, size.0, size.1, usage),
+            })
+            .collect();
+        let same = self.key.as_ref() == Some(&key);
+        self.images
+            .ensure(gpu, "ao.history", &images, same, retired)?;
         self.key = Some(key);
         Ok(())
     }
@@ -163,72 +136,28 @@ impl AoHistory {
     /// The sampling pattern's frame index for this frame (0 for the first
     /// frame of a history), to be put in the frame's uniforms.
     pub fn frame_index(&self) -> u32 {
-        if self.valid {
-            self.frame
-        } else {
-            0
-        }
+        self.images.frame_index()
     }
 
     /// Imports this frame's history images; `None` before [`Self::ensure`].
     /// The frame then counts as accumulated: call [`Self::invalidate`] if
     /// it fails.
     pub fn import(&mut self, g: &mut Graph<'_>) -> Option<TemporalFrame> {
-        let images = self.images.as_ref()?;
-        let mut import = |name: &str, image: &Image, undefined: bool| {
-            let info = image.info();
-            g.import_image(
-                name,
-                ImageDesc::d2(info.format, info.extent.width, info.extent.height),
-                ImportedImage {
-                    raw: image.raw(),
-                    initial: if undefined {
-                        ResourceState::Undefined
-                    } else {
-                        ResourceState::Access(HISTORY_STATE)
-                    },
-                    final_state: Some(ResourceState::Access(HISTORY_STATE)),
-                },
-            )
-        };
-        let (read, write) = (self.read, 1 - self.read);
-        let mut import_set = |images: &HistoryImages, next: &str, undefined: bool| HistoryHandles {
-            value: import(&format!("ao.history.value{next}"), &images.value, undefined),
-            surface: import(
-                &format!("ao.history.surface{next}"),
-                &images.surface,
-                undefined,
-            ),
-            irradiance: images
-                .irradiance
-                .as_ref()
-                .map(|i| import(&format!("ao.history.irradiance{next}"), i, undefined)),
-        };
-        // A set is read only when it holds the previous frame's history
-        // (so its layout is known); the other is written whole.
-        let history =
-            (self.valid && !self.undefined[read]).then(|| import_set(&images[read], "", false));
-        let frame = TemporalFrame {
-            history,
-            out: import_set(&images[write], ".next", self.undefined[write]),
-        };
-        self.undefined[write] = false;
-        self.read = write;
-        self.valid = true;
-        self.frame = self.frame.wrapping_add(1);
-        Some(frame)
+        let frame = self.images.import(g, "ao.history", &IMAGE_NAMES)?;
+        Some(TemporalFrame {
+            history: frame.history.as_deref().map(HistoryHandles::of),
+            out: HistoryHandles::of(&frame.out),
+        })
     }
 
     /// Forgets the history: the next frame starts afresh.
     pub fn invalidate(&mut self) {
-        self.valid = false;
-        self.frame = 0;
+        self.images.invalidate();
     }
 
     /// Forgets the history and its images' layouts (after a failed frame).
     pub fn invalidate_layouts(&mut self) {
-        self.invalidate();
-        self.undefined = [true; 2];
+        self.images.invalidate_layouts();
     }
 }
 

@@ -19,6 +19,7 @@ pub mod moments;
 pub mod render;
 pub mod resolve;
 pub mod settings;
+pub mod temporal;
 pub mod views;
 
 use crate::gpu_scene::GpuScene;

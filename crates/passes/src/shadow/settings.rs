@@ -444,6 +444,11 @@ pub struct ShadowSettings {
     /// Filterable maps ([`ShadowFilter::Moments`]).
     #[serde(default)]
     pub moments: MomentSettings,
+    /// Accumulate each light's visibility over frames ([`super::temporal`]):
+    /// the filters' rotated patterns move every frame and each frame's mask
+    /// is blended into a history that follows the camera.
+    #[serde(default)]
+    pub temporal: bool,
 }
 
 /// Screen-space contact shadows: from each pixel a short march toward each
@@ -515,11 +520,18 @@ impl Default for ShadowSettings {
             scroll_min_triangles: scroll_min_triangles_default(),
             contact: ContactShadowSettings::default(),
             moments: MomentSettings::default(),
+            temporal: false,
         }
     }
 }
 
 impl ShadowSettings {
+    /// Whether the mask accumulates over frames: [`Self::temporal`] with
+    /// shadows on.
+    pub fn accumulates(&self) -> bool {
+        self.temporal && self.filter.enabled()
+    }
+
     /// Settings with shadows on with `filter`, everything else default.
     pub fn with_filter(filter: ShadowFilter) -> Self {
         Self {

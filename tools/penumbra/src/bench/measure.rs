@@ -368,8 +368,8 @@ pub const TEMPORAL_ORBIT_DEGREES: f32 = 0.5;
 /// Distance ahead of the camera of the orbit's pivot, in meters.
 pub const TEMPORAL_ORBIT_PIVOT: f32 = 4.0;
 
-/// Captures `variant` once and measures it against `reference` (AO
-/// accumulated over frames after [`TEMPORAL_ORBIT_FRAMES`] frames of a
+/// Captures `variant` once and measures it against `reference` (AO or
+/// shadows accumulated over frames after [`TEMPORAL_ORBIT_FRAMES`] frames of a
 /// slow orbit that ends at `camera`).
 pub fn measure_errors(
     renderer: &mut Renderer,
@@ -388,7 +388,7 @@ pub fn measure_errors(
         CaptureTarget::AmbientVisibility
     };
     renderer.reset_shadow_history();
-    if settings.ao.accumulates() {
+    if settings.ao.accumulates() || settings.shadows.accumulates() {
         // What the history holds is scored as issue 19 states its target:
         // after a slow orbit that ends at the camera.
         renderer.reset_temporal_history();

@@ -7,7 +7,7 @@
 //!
 //! | family | variants | label |
 //! |---|---|---|
-//! | `shadows` | [`ShadowFilter::all_variants`], and [`CONTACT_FILTERS`] with contact shadows | [`ShadowFilter::label`], e.g. `pcss16x16-adaptive`; `-contact` appended with contact shadows |
+//! | `shadows` | [`ShadowFilter::all_variants`], [`CONTACT_FILTERS`] with contact shadows and [`TEMPORAL_FILTERS`] accumulated over frames | [`ShadowFilter::label`], e.g. `pcss16x16-adaptive`; `-contact` appended with contact shadows, `-temporal` accumulated |
 //! | `bias` | [`BiasMode::ALL`] with the hard filter | `bias-<mode>`, e.g. `bias-receiver-plane` |
 //! | `cascades` | fit stable/tight × 1, 2, 4, 8 cascades, hw2x2 | `<fit>-c<count>`, e.g. `tight-c4` |
 //! | `atlas` | resolution scale 0.25, 0.5, 1, 2, hw2x2 | `res<scale>`, e.g. `res0.5` |
@@ -180,6 +180,32 @@ pub fn filter_variant(filter: ShadowFilter, options: &Options) -> Variant {
     )
 }
 
+/// The filters the `shadows` family also lists accumulated over frames
+/// ([`ShadowSettings::temporal`]): those with rotated patterns.
+pub const TEMPORAL_FILTERS: [ShadowFilter; 2] = [
+    ShadowFilter::Poisson { taps: 16 },
+    ShadowFilter::Pcss {
+        blocker_taps: 16,
+        filter_taps: 16,
+        adaptive: false,
+    },
+];
+
+/// The variant of one shadow filter accumulated over frames, labelled
+/// `<filter>-temporal`.
+pub fn temporal_shadow_variant(filter: ShadowFilter, options: &Options) -> Variant {
+    let shadows = ShadowSettings {
+        temporal: true,
+        ..ShadowSettings::with_filter(filter)
+    };
+    shadow_variant(
+        Family::Shadows,
+        format!("{}-temporal", filter.label()),
+        shadows,
+        options,
+    )
+}
+
 /// The filters the `shadows` family also lists with contact shadows.
 pub const CONTACT_FILTERS: [ShadowFilter; 2] = [
     ShadowFilter::Hard,
@@ -289,6 +315,7 @@ pub fn family_variants(family: Family, options: &Options) -> Vec<Variant> {
             .into_iter()
             .map(|f| filter_variant(f, options))
             .chain(CONTACT_FILTERS.map(|f| contact_variant(f, options)))
+            .chain(TEMPORAL_FILTERS.map(|f| temporal_shadow_variant(f, options)))
             .collect(),
         Family::Bias => BiasMode::ALL
             .into_iter()
@@ -442,10 +469,12 @@ pub fn resolve(spec: &str, options: &Options) -> Result<Vec<Variant>> {
             .flat_map(|f| family_variants(f, options))
             .find(|v| v.label == item);
         let contact = item.strip_suffix("-contact").and_then(parse_filter);
-        let variant = match (listed, contact) {
-            (Some(v), _) => v,
-            (None, Some(filter)) if filter.enabled() => contact_variant(filter, options),
-            (None, _) => match (parse_filter(item), parse_ao(item)) {
+        let temporal = item.strip_suffix("-temporal").and_then(parse_filter);
+        let variant = match (listed, contact, temporal) {
+            (Some(v), _, _) => v,
+            (None, Some(filter), _) if filter.enabled() => contact_variant(filter, options),
+            (None, _, Some(filter)) if filter.enabled() => temporal_shadow_variant(filter, options),
+            (None, _, _) => match (parse_filter(item), parse_ao(item)) {
                 (Some(ShadowFilter::Off), _) => {
                     bail!("variant `off` renders no shadows: there is nothing to measure")
                 }
@@ -453,8 +482,8 @@ pub fn resolve(spec: &str, options: &Options) -> Result<Vec<Variant>> {
                 (None, Some(c)) => ao_variant(c, options),
                 (None, None) => bail!(
                     "unknown variant `{item}`: give a family ({}) or a label such as hard, hw2x2, \
-                     poisson16, pcss16x16-adaptive, bias-auto, stable-c4, res0.5, horizon16-half, \
-                     hemisphere16-points1",
+                     poisson16, pcss16x16-adaptive, poisson16-temporal, bias-auto, stable-c4, \
+                     res0.5, horizon16-half, hemisphere16-points1",
                     Family::ALL.map(Family::name).join(", ")
                 ),
             },
