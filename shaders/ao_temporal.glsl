@@ -16,13 +16,16 @@
 // HAS_IRRADIANCE (SSDO) 8 this frame's irradiance, 9 the history's, 10 the
 // new one: kept and rejected with the value, clamped to the box of the
 // pixel's and its four edge neighbours' irradiance.
-// pc.aux bit 0: the history is valid (else every pixel starts afresh);
+// Binding 2: the G-buffer's motion vectors (full resolution).
+// pc.aux bit 0: the history is valid (else every pixel starts afresh), bit
+// 1: binding 2 holds motion vectors;
 // pc.samples: most frames averaged; pc.aux_f: samples per pixel per frame.
 #version 460
 #include "ao_common.glsl"
 #include "common/reprojection.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
+layout(set = 0, binding = 2) uniform sampler2D motion_vectors;
 layout(set = 0, binding = 3) uniform sampler2D current_ao;
 layout(set = 0, binding = 4) uniform sampler2D history_ao;
 layout(set = 0, binding = 5) uniform sampler2D history_surface;
@@ -35,6 +38,7 @@ layout(set = 0, binding = 10, rgba16f) uniform writeonly image2D out_irradiance;
 #endif
 
 const uint TEMPORAL_HISTORY_VALID = 1u;
+const uint TEMPORAL_HAS_MOTION = 2u;
 const float AO_CLAMP_SIGMA = 1.0;
 
 #if AO_BENT_NORMAL
@@ -84,8 +88,12 @@ void main() {
     vec3 irradiance_before = irradiance_now;
 #endif
     vec2 uv;
+    // The full-resolution motion vector at this pixel's centre.
+    vec4 motion = (pc.aux & TEMPORAL_HAS_MOTION) != 0u
+        ? textureLod(motion_vectors, (vec2(pixel) + 0.5) / vec2(pc.size), 0.0)
+        : vec4(0.0);
     if ((pc.aux & TEMPORAL_HISTORY_VALID) != 0u
-        && find_history(history_surface, pixel, pc.size, n_world, surface.w, uv, frames)) {
+        && find_history(history_surface, pixel, pc.size, n_world, surface.w, motion, uv, frames)) {
         // Filtered between the four texels around the point (one filtered
         // fetch; a neighbour on another surface is bounded by the clamp
         // below).

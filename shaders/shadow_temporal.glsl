@@ -18,7 +18,7 @@
 // z; z >= 0 where no surface is), 2 this frame's mask, 3 the history mask
 // (filtered), 4 the history surface, 5 the new history (RGBA16F, so that
 // small weights still move it), 6 the new history surface, 7 the mask the
-// lighting reads (RGBA8).
+// lighting reads (RGBA8), 8 the G-buffer's motion vectors.
 #version 460
 #include "common/frame.glsl"
 
@@ -31,17 +31,19 @@ layout(set = 0, binding = 4) uniform sampler2D history_surface;
 layout(set = 0, binding = 5, rgba16f) uniform writeonly image2DArray out_history;
 layout(set = 0, binding = 6, rgba16f) uniform writeonly image2D out_surface;
 layout(set = 0, binding = 7, rgba8) uniform writeonly image2DArray out_mask;
+layout(set = 0, binding = 8) uniform sampler2D motion_vectors;
 
 layout(push_constant) uniform Push {
     uvec2 size;
     uint layers;
-    uint flags;      // bit 0: the history is valid
+    uint flags;      // bit 0: the history is valid; bit 1: binding 8 holds motion vectors
     uint max_frames;
 } pc;
 
 #include "common/reprojection.glsl"
 
 const uint HISTORY_VALID = 1u;
+const uint HAS_MOTION = 2u;
 // This frame's weight per unit the box moved the history.
 const float STALE_RESPONSE = 4.0;
 // Width of the clamp in standard deviations of the neighbourhood.
@@ -70,8 +72,9 @@ void main() {
     // How far the box moved each light's history: a stale history (a
     // shadow moved in or out) gives way to this frame in proportion.
     vec4 moved = vec4(0.0);
+    vec4 motion = (pc.flags & HAS_MOTION) != 0u ? texelFetch(motion_vectors, pixel, 0) : vec4(0.0);
     if ((pc.flags & HISTORY_VALID) != 0u
-        && find_history(history_surface, pixel, pc.size, surface.xyz, surface.w, uv, frames)) {
+        && find_history(history_surface, pixel, pc.size, surface.xyz, surface.w, motion, uv, frames)) {
         // Filtered around the point (Catmull-Rom, so that resampling every
         // frame does not blur edges); a neighbour on another surface, and
         // the spline's overshoot, are bounded by the box below.

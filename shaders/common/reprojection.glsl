@@ -59,19 +59,29 @@ const float MAX_FOOTPRINT_RATIO = 1.5;
 // Where pixel `pixel` of an image `size` pixels, seeing world normal
 // n_world at view-space z `z`, was in the previous frame: true, with the
 // history's uv there and its frames accumulated, when the history surface
-// texel nearest to it saw the same surface.
+// texel nearest to it saw the same surface. `motion` is the G-buffer's
+// motion vector there (gbuffer.glsl; zero without one): where its mesh
+// moved (w 2) the point's place then comes from it, elsewhere from the
+// camera's motion alone, in full precision.
 bool find_history(sampler2D history_surface, ivec2 pixel, uvec2 size, vec3 n_world, float z,
-                  out vec2 uv, out float frames) {
+                  vec4 motion, out vec2 uv, out float frames) {
     uv = vec2(0.0);
     frames = 0.0;
-    vec3 p_view = view_position_with(frame.proj, (vec2(pixel) + 0.5) / vec2(size), z);
-    vec3 world = transpose(mat3(frame.view)) * (p_view - frame.view[3].xyz);
-    vec3 p_prev = (frame.prev_view * vec4(world, 1.0)).xyz;
-    vec4 clip = frame.prev_proj * vec4(p_prev, 1.0);
-    if (clip.w <= 0.0) {
-        return false;
+    vec2 uv_now = (vec2(pixel) + 0.5) / vec2(size);
+    vec3 p_prev;
+    if (motion.w > 1.5) {
+        uv = uv_now + motion.xy;
+        p_prev = view_position_with(frame.prev_proj, uv, motion.z);
+    } else {
+        vec3 p_view = view_position_with(frame.proj, uv_now, z);
+        vec3 world = transpose(mat3(frame.view)) * (p_view - frame.view[3].xyz);
+        p_prev = (frame.prev_view * vec4(world, 1.0)).xyz;
+        vec4 clip = frame.prev_proj * vec4(p_prev, 1.0);
+        if (clip.w <= 0.0) {
+            return false;
+        }
+        uv = clip.xy / clip.w * 0.5 + 0.5;
     }
-    uv = clip.xy / clip.w * 0.5 + 0.5;
     // The nearest history texel's surface is tested (testing all four
     // cost as much as the AO itself on lavapipe).
     ivec2 q = ivec2(floor(uv * vec2(size)));

@@ -435,3 +435,82 @@ fn ssdo_accumulates_its_irradiance_too() {
     );
     assert_no_validation_messages(&gpu);
 }
+
+/// A box spinning 10° a frame about its vertical axis: its sides leave
+/// their planes of the frame before (by up to 7 cm, beyond the surface
+/// test's 4 cm here), so only its motion vectors (the G-buffer's, from the
+/// moved mesh) find their history; its occlusion, from the floor, does not
+/// change. After 8 frames the accumulated 4-sample estimate on the box's
+/// pixels is closer to the converged one (64 samples with the blur, in a
+/// renderer without history) than the plain 4-sample estimate is: the
+/// history followed the box: measured 0.0058 against 0.0284 at frame 8.
+/// With the camera's motion alone the sides start afresh every frame and
+/// only the top keeps a history: 0.0177, which fails the bound of 0.4x.
+#[test]
+fn a_moving_object_keeps_its_history() {
+    let gpu = validated_gpu();
+    let scene = box_on_floor(0.0);
+    let camera = scene.cameras[0].clone();
+    let mut temporal = Renderer::new(&gpu, &scene).unwrap();
+    let mut plain = Renderer::new(&gpu, &scene).unwrap();
+    let mut converged = Renderer::new(&gpu, &scene).unwrap();
+    let mut errors = (0.0, 0.0);
+    for frame in 0..9u32 {
+        let spin = Mat4::from_rotation_y((10.0 * frame as f32).to_radians());
+        for r in [&mut temporal, &mut plain, &mut converged] {
+            r.set_mesh_transform(1, spin).unwrap();
+        }
+        let settings = RenderSettings {
+            width: SIZE,
+            height: SIZE,
+            ao: hemisphere(4, true, false),
+            ..RenderSettings::default()
+        };
+        let a = temporal
+            .capture_frame(
+                &camera,
+                &settings,
+                &[CaptureTarget::AmbientVisibility, CaptureTarget::Motion],
+            )
+            .unwrap();
+        let p = capture(&mut plain, &camera, &hemisphere(4, false, false), SIZE);
+        let c = capture(&mut converged, &camera, &hemisphere(64, false, true), SIZE);
+        let moving: Vec<usize> = a
+            .motion
+            .as_ref()
+            .unwrap()
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| m.w == 2.0)
+            .map(|(i, _)| i)
+            .collect();
+        let error = |f: &FrameCapture| {
+            let (v, t) = (
+                f.ambient_visibility.as_ref().unwrap(),
+                c.ambient_visibility.as_ref().unwrap(),
+            );
+            moving
+                .iter()
+                .map(|&i| f64::from((v[i] - t[i]).abs()))
+                .sum::<f64>()
+                / moving.len().max(1) as f64
+        };
+        if frame > 0 {
+            assert!(moving.len() > 300, "only {} moving pixels", moving.len());
+        }
+        errors = (error(&a), error(&p));
+        eprintln!(
+            "frame {frame}: {} moving pixels, error {:.4} accumulated, {:.4} plain",
+            moving.len(),
+            errors.0,
+            errors.1
+        );
+    }
+    assert!(
+        errors.0 < 0.4 * errors.1,
+        "on the moving box: {:.4} accumulated against {:.4} plain",
+        errors.0,
+        errors.1
+    );
+    assert_no_validation_messages(&gpu);
+}

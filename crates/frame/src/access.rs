@@ -38,6 +38,8 @@ pub enum Access {
     ComputeStorageReadWrite,
     /// Storage image or storage buffer read in a fragment shader.
     FragmentStorageRead,
+    /// Storage buffer read in a vertex shader.
+    VertexStorageRead,
     /// Colour attachment written with load op CLEAR or DONT_CARE: the previous
     /// contents are not needed.
     ColorAttachmentWrite,
@@ -127,7 +129,7 @@ pub const WRITE_ACCESS_MASK: vk::AccessFlags2 = vk::AccessFlags2::from_raw(
 
 impl Access {
     /// Every access kind, for exhaustive tests and tools.
-    pub const ALL: [Access; 25] = [
+    pub const ALL: [Access; 26] = [
         Access::VertexShaderSampled,
         Access::FragmentShaderSampled,
         Access::ComputeSampled,
@@ -136,6 +138,7 @@ impl Access {
         Access::ComputeStorageWrite,
         Access::ComputeStorageReadWrite,
         Access::FragmentStorageRead,
+        Access::VertexStorageRead,
         Access::ColorAttachmentWrite,
         Access::ColorAttachmentReadWrite,
         Access::DepthAttachmentWrite,
@@ -257,6 +260,15 @@ impl Access {
                 A::SHADER_STORAGE_READ,
                 L::GENERAL,
                 IU::STORAGE,
+                BU::STORAGE_BUFFER,
+                true,
+                false,
+            ),
+            Access::VertexStorageRead => (
+                S::VERTEX_SHADER,
+                A::SHADER_STORAGE_READ,
+                L::UNDEFINED,
+                IU::empty(),
                 BU::STORAGE_BUFFER,
                 true,
                 false,
@@ -458,6 +470,7 @@ impl Access {
             | Access::VertexUniformBuffer
             | Access::FragmentUniformBuffer
             | Access::ComputeUniformBuffer
+            | Access::VertexStorageRead
             | Access::HostRead
             | Access::HostWrite => AccessTarget::Buffer,
             Access::ComputeStorageRead

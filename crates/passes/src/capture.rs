@@ -24,6 +24,9 @@ pub enum CaptureTarget {
     /// SSDO's irradiance (the environment through open directions plus the
     /// bounce), which replaces the ambient term; only frames that run SSDO.
     SsdoIrradiance,
+    /// The G-buffer's motion vectors ([`crate::gbuffer::MOTION_FORMAT`]);
+    /// only frames that accumulate over frames write them.
+    Motion,
 }
 
 /// Copies all layers of mip 0 of `image` into `buffer` (tightly packed,
@@ -141,6 +144,10 @@ pub struct FrameCapture {
     pub ambient_visibility: Option<Vec<f32>>,
     /// SSDO's irradiance per pixel (renderer units, before albedo).
     pub ssdo_irradiance: Option<Vec<Vec3>>,
+    /// Motion vector per pixel: uv in the previous frame minus uv now (xy),
+    /// view-space z then (z), 1 where only the camera moved the point and
+    /// 2 where its mesh moved too (w; 0: background).
+    pub motion: Option<Vec<Vec4>>,
 }
 
 impl FrameCapture {
@@ -191,10 +198,17 @@ pub(crate) fn f16_to_f32(bits: u16) -> f32 {
 
 /// The rgb of every texel of an RGBA16F image.
 fn decode_rgba16f_rgb(bytes: &[u8]) -> Vec<Vec3> {
+    decode_rgba16f(bytes)
+        .into_iter()
+        .map(Vec4::truncate)
+        .collect()
+}
+
+fn decode_rgba16f(bytes: &[u8]) -> Vec<Vec4> {
     let half = |c: &[u8], i: usize| f16_to_f32(u16::from_le_bytes([c[2 * i], c[2 * i + 1]]));
     bytes
         .chunks_exact(8)
-        .map(|c| Vec3::new(half(c, 0), half(c, 1), half(c, 2)))
+        .map(|c| Vec4::new(half(c, 0), half(c, 1), half(c, 2), half(c, 3)))
         .collect()
 }
 
@@ -218,6 +232,7 @@ pub(crate) fn decode(
         }
         CaptureTarget::Normal => out.normal = Some(decode_rgba16f_rgb(bytes)),
         CaptureTarget::SsdoIrradiance => out.ssdo_irradiance = Some(decode_rgba16f_rgb(bytes)),
+        CaptureTarget::Motion => out.motion = Some(decode_rgba16f(bytes)),
         CaptureTarget::ShadowMask => {
             let layers = bytes.len() / (pixels * 4).max(1);
             let mut lights = Vec::with_capacity(layers * 4);

@@ -1,5 +1,8 @@
 //! G-buffer pass: depth (D32), world normal and base colour of the visible
-//! surfaces, from the scene's meshes (shaders/gbuffer.glsl).
+//! surfaces, from the scene's meshes (shaders/gbuffer.glsl), and where the
+//! temporal passes ask for them, motion vectors: each visible point's
+//! place in the previous frame, by the camera's motion and by its mesh's
+//! ([`MovedMesh`]).
 
 use crate::cluster_cull::{DrawLists, ViewLists, CLASS_MASKED, CLASS_ONE_SIDED};
 use crate::frame_inputs::FrameInputs;
@@ -22,6 +25,24 @@ pub const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
 pub const NORMAL_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 /// Base colour format (stored sRGB-encoded for precision in dark tones).
 pub const BASE_COLOR_FORMAT: vk::Format = vk::Format::R8G8B8A8_SRGB;
+/// Format of the motion vectors: uv in the previous frame minus uv now
+/// (xy), view-space z in the previous frame (z), and 1 where only the
+/// camera moved the point, 2 where its mesh moved too (w; 0: background).
+pub const MOTION_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
+
+/// A mesh moved since the previous frame, as the G-buffer's motion
+/// variants read it (`MovedMesh` in shaders/gbuffer.glsl).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct MovedMesh {
+    /// First vertex and vertex count of the mesh; two words of padding.
+    pub range: [u32; 4],
+    /// From where its vertices are now to where they were.
+    pub previous_from_now: [f32; 16],
+}
+
+/// Bytes of the moved-mesh list's header (the count, padded to 16).
+pub const MOVED_HEADER_BYTES: u64 = 16;
 
 /// The G-buffer images, as written by [`gbuffer`].
 #[derive(Debug, Clone, Copy)]
@@ -32,6 +53,8 @@ pub struct GBuffer {
     pub normal: Handle<Image>,
     /// Linear base colour (sRGB-encoded storage).
     pub base_color: Handle<Image>,
+    /// Motion vectors ([`MOTION_FORMAT`]), when asked for.
+    pub motion: Option<Handle<Image>>,
     /// What the pass draws.
     pub stats: GeometryStats,
 }
@@ -75,9 +98,28 @@ pub fn cpu_variant(textured: bool, masked: bool, one_sided: bool) -> ShaderVaria
     ShaderVariant::new("gbuffer.glsl", &defines)
 }
 
+/// `variant` writing motion vectors too.
+pub fn with_motion(mut variant: ShaderVariant) -> ShaderVariant {
+    variant.defines.push(("MOTION".into(), "1".into()));
+    variant
+}
+
+/// `variant`, with motion vectors when `motion`.
+fn motion_if(variant: ShaderVariant, motion: bool) -> ShaderVariant {
+    if motion {
+        with_motion(variant)
+    } else {
+        variant
+    }
+}
+
+fn has_define(variant: &ShaderVariant, define: &str) -> bool {
+    variant.defines.iter().any(|(name, _)| name == define)
+}
+
 /// Whether a variant's pipeline culls back faces.
 fn culls_back_faces(variant: &ShaderVariant) -> bool {
-    variant.defines.iter().any(|(name, _)| name == "ONE_SIDED")
+    has_define(variant, "ONE_SIDED")
 }
 
 /// The pipeline of the device path for draw list `list` (its
@@ -197,6 +239,7 @@ impl BindlessMaterials {
         crate::shadow::render::build_indirect_pipelines(pipelines, &layout)?;
         for list in 0..4 {
             add_pipeline(pipelines, indirect_variant(list), &layout)?;
+            add_pipeline(pipelines, with_motion(indirect_variant(list)), &layout)?;
         }
         Ok(Some(Self {
             records,
@@ -208,9 +251,20 @@ impl BindlessMaterials {
     }
 }
 
-/// The device path's layout: set 0 the frame uniforms and the material
-/// table, set 1 `texture_count` textures; a view-projection as push
-/// constant (read by the masked shadow casters that share it).
+/// The moved-mesh list's binding in set 0 of either path (read by the
+/// motion variants only).
+fn moved_binding() -> vk::DescriptorSetLayoutBinding<'static> {
+    binding(
+        2,
+        vk::DescriptorType::STORAGE_BUFFER,
+        vk::ShaderStageFlags::VERTEX,
+    )
+}
+
+/// The device path's layout: set 0 the frame uniforms, the material
+/// table and the moved meshes, set 1 `texture_count` textures; a
+/// view-projection as push constant (read by the masked shadow casters
+/// that share it).
 pub fn indirect_layout(gpu: &Gpu, texture_count: u32) -> Result<Arc<PipelineLayout>, PassesError> {
     let stages = vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT;
     let frame = [
@@ -220,6 +274,7 @@ pub fn indirect_layout(gpu: &Gpu, texture_count: u32) -> Result<Arc<PipelineLayo
             vk::DescriptorType::STORAGE_BUFFER,
             vk::ShaderStageFlags::FRAGMENT,
         ),
+        moved_binding(),
     ];
     let textures = [binding(
         0,
@@ -235,7 +290,8 @@ pub fn indirect_layout(gpu: &Gpu, texture_count: u32) -> Result<Arc<PipelineLayo
     )?))
 }
 
-/// Builds the graphics pipeline description of one G-buffer variant.
+/// Builds the graphics pipeline description of one G-buffer variant (the
+/// motion variants add [`MOTION_FORMAT`] to the colour formats).
 pub fn pipeline_desc<'a>(vertex: &'a [u32], fragment: &'a [u32]) -> GraphicsDesc<'a> {
     let (vertex_bindings, vertex_attributes) = VertexInputs::All.describe();
     GraphicsDesc {
@@ -256,12 +312,16 @@ pub fn pipeline_desc<'a>(vertex: &'a [u32], fragment: &'a [u32]) -> GraphicsDesc
     }
 }
 
-/// The CPU path's pipeline layout: set 0 the frame uniforms, set 1 the
-/// material texture (bound only by the textured variants); the base colour
-/// factor and the alpha cutoff are push constants.
+/// The CPU path's pipeline layout: set 0 the frame uniforms (and, at
+/// binding 2, the moved meshes), set 1 the material texture (bound only
+/// by the textured variants); the base colour factor and the alpha cutoff
+/// are push constants.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     let stages = vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT;
-    let frame = [binding(0, vk::DescriptorType::UNIFORM_BUFFER, stages)];
+    let frame = [
+        binding(0, vk::DescriptorType::UNIFORM_BUFFER, stages),
+        moved_binding(),
+    ];
     let texture = [binding(
         0,
         vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
@@ -275,13 +335,15 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     )?))
 }
 
-/// Builds the CPU path's eight variants.
+/// Builds the CPU path's eight variants, each with and without motion
+/// vectors.
 pub fn build_pipelines(
     set: &mut PipelineSet,
     layout: &Arc<PipelineLayout>,
 ) -> Result<(), PassesError> {
     for bits in 0..8 {
         let variant = cpu_variant(bits & 1 != 0, bits & 2 != 0, bits & 4 != 0);
+        add_pipeline(set, with_motion(variant.clone()), layout)?;
         add_pipeline(set, variant, layout)?;
     }
     Ok(())
@@ -294,10 +356,14 @@ fn add_pipeline(
     layout: &Arc<PipelineLayout>,
 ) -> Result<(), PassesError> {
     let one_sided = culls_back_faces(&variant);
+    let motion = has_define(&variant, "MOTION");
     set.add_graphics(variant, layout, |vs, fs| {
         let mut desc = pipeline_desc(vs, fs);
         if one_sided {
             desc.cull_mode = vk::CullModeFlags::BACK;
+        }
+        if motion {
+            desc.color_formats.push(MOTION_FORMAT);
         }
         desc
     })
@@ -324,7 +390,9 @@ pub enum GeometryPath<'a> {
 }
 
 /// Adds the G-buffer pass. With `previous`, it draws on top of that
-/// G-buffer (occlusion culling's second phase) instead of clearing.
+/// G-buffer (occlusion culling's second phase) instead of clearing. With
+/// `moved` (the meshes moved since the previous frame: a count, then
+/// [`MovedMesh`]es) it writes motion vectors too.
 pub fn gbuffer<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
@@ -332,19 +400,24 @@ pub fn gbuffer<'a>(
     pipelines: &'a PipelineSet,
     path: GeometryPath<'a>,
     previous: Option<&GBuffer>,
+    moved: Option<Handle<penumbra_frame::Buffer>>,
 ) -> GBuffer {
     let (w, h) = frame.size;
+    let motion = moved.is_some();
     let (mut pass, targets) = match previous {
         None => {
             let depth = g.create_image("gbuffer.depth", ImageDesc::d2(DEPTH_FORMAT, w, h));
             let normal = g.create_image("gbuffer.normal", ImageDesc::d2(NORMAL_FORMAT, w, h));
             let base_color =
                 g.create_image("gbuffer.base_color", ImageDesc::d2(BASE_COLOR_FORMAT, w, h));
+            let motion_vectors = motion
+                .then(|| g.create_image("gbuffer.motion", ImageDesc::d2(MOTION_FORMAT, w, h)));
             let mut pass = g.add_pass("gbuffer");
             let targets = Targets {
                 depth: pass.write(depth, Access::DepthAttachmentWrite),
                 normal: pass.write(normal, Access::ColorAttachmentWrite),
                 base_color: pass.write(base_color, Access::ColorAttachmentWrite),
+                motion: motion_vectors.map(|m| pass.write(m, Access::ColorAttachmentWrite)),
                 size: (w, h),
                 load: false,
             };
@@ -356,12 +429,18 @@ pub fn gbuffer<'a>(
                 depth: pass.write(previous.depth, Access::DepthAttachmentReadWrite),
                 normal: pass.write(previous.normal, Access::ColorAttachmentReadWrite),
                 base_color: pass.write(previous.base_color, Access::ColorAttachmentReadWrite),
+                motion: previous
+                    .motion
+                    .map(|m| pass.write(m, Access::ColorAttachmentReadWrite)),
                 size: (w, h),
                 load: true,
             };
             (pass, targets)
         }
     };
+    if let Some(moved) = moved {
+        pass.read(moved, Access::VertexStorageRead);
+    }
     pass.read(frame.uniforms, Access::VertexUniformBuffer);
     pass.read(frame.positions, Access::VertexBuffer);
     pass.read(frame.attributes, Access::VertexBuffer);
@@ -388,7 +467,7 @@ pub fn gbuffer<'a>(
             pass.record(move |ctx| {
                 let (d, cmd) = (ctx.device, ctx.cmd);
                 let plain = pipelines.get(&cpu_variant(false, false, false))?;
-                let set = frame_set(ctx, arena, plain.layout(), uniforms, None)?;
+                let set = frame_set(ctx, arena, plain.layout(), uniforms, None, moved)?;
                 targets.begin(ctx)?;
                 scene.bind_geometry(d, cmd, true);
                 // Pipeline, sets and colour change only where the material
@@ -399,11 +478,14 @@ pub fn gbuffer<'a>(
                     if bound != Some((draw.material, draw.mirrored)) {
                         let material = &scene.materials[draw.material];
                         let texture_set = material_sets.get(draw.material).copied().flatten();
-                        let pipeline = pipelines.get(&cpu_variant(
-                            texture_set.is_some(),
-                            material.alpha_cutoff.is_some(),
-                            // A mirrored mesh's front faces are clockwise.
-                            !material.double_sided && !draw.mirrored,
+                        let pipeline = pipelines.get(&motion_if(
+                            cpu_variant(
+                                texture_set.is_some(),
+                                material.alpha_cutoff.is_some(),
+                                // A mirrored mesh's front faces are clockwise.
+                                !material.double_sided && !draw.mirrored,
+                            ),
+                            motion,
                         ))?;
                         pipeline.bind(d, cmd);
                         match texture_set {
@@ -441,14 +523,21 @@ pub fn gbuffer<'a>(
             };
             pass.record(move |ctx| {
                 let (d, cmd) = (ctx.device, ctx.cmd);
-                let set = frame_set(ctx, arena, &materials.layout, uniforms, Some(records))?;
+                let set = frame_set(
+                    ctx,
+                    arena,
+                    &materials.layout,
+                    uniforms,
+                    Some(records),
+                    moved,
+                )?;
                 targets.begin(ctx)?;
                 scene.bind_geometry(d, cmd, true);
                 for (list, &(_, capacity)) in view.lists.iter().enumerate() {
                     if capacity == 0 {
                         continue;
                     }
-                    let pipeline = pipelines.get(&indirect_variant(list))?;
+                    let pipeline = pipelines.get(&motion_if(indirect_variant(list), motion))?;
                     pipeline.bind(d, cmd);
                     pipeline.bind_sets(d, cmd, &[set, materials.textures]);
                     lists.draw(ctx, &view, list)?;
@@ -463,6 +552,7 @@ pub fn gbuffer<'a>(
         depth: targets.depth,
         normal: targets.normal,
         base_color: targets.base_color,
+        motion: targets.motion,
         stats,
     }
 }
@@ -534,14 +624,15 @@ struct CpuPush {
     pad: [f32; 3],
 }
 
-/// Set 0 of either path: the frame uniforms, and the material table on
-/// the device path.
+/// Set 0 of either path: the frame uniforms, the material table on the
+/// device path, and the moved meshes for the motion variants.
 pub(crate) fn frame_set(
     ctx: &penumbra_frame::PassContext<'_>,
     arena: &std::cell::RefCell<penumbra_device::DescriptorArena>,
     layout: &PipelineLayout,
     uniforms: Handle<penumbra_frame::Buffer>,
     records: Option<Handle<penumbra_frame::Buffer>>,
+    moved: Option<Handle<penumbra_frame::Buffer>>,
 ) -> Result<vk::DescriptorSet, PassesError> {
     let set = arena.borrow_mut().allocate(layout.set_layouts()[0])?;
     let mut writer = DescriptorWriter::new().buffer(
@@ -560,16 +651,27 @@ pub(crate) fn frame_set(
             vk::WHOLE_SIZE,
         );
     }
+    if let Some(moved) = moved {
+        writer = writer.buffer(
+            2,
+            vk::DescriptorType::STORAGE_BUFFER,
+            ctx.buffer(moved)?,
+            0,
+            vk::WHOLE_SIZE,
+        );
+    }
     writer.write(ctx.device, set);
     Ok(set)
 }
 
-/// The pass's three attachments.
+/// The pass's attachments: depth, normal, base colour and, when asked
+/// for, motion.
 #[derive(Clone, Copy)]
 struct Targets {
     depth: Handle<Image>,
     normal: Handle<Image>,
     base_color: Handle<Image>,
+    motion: Option<Handle<Image>>,
     size: (u32, u32),
     /// Keep what an earlier pass drew (else clear).
     load: bool,
@@ -581,7 +683,7 @@ impl Targets {
         let clear_color = |c: [f32; 4]| vk::ClearValue {
             color: vk::ClearColorValue { float32: c },
         };
-        let colors = [
+        let mut colors = vec![
             attachment(
                 ctx.image_view(self.normal, None)?,
                 vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
@@ -593,13 +695,23 @@ impl Targets {
                 clear_color([0.0; 4]),
             ),
         ];
+        if let Some(motion) = self.motion {
+            colors.push(attachment(
+                ctx.image_view(motion, None)?,
+                vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+                clear_color([0.0; 4]),
+            ));
+        }
         let depth_attachment = crate::shadow::render::far_depth_attachment(
             ctx.image_view(self.depth, None)?,
             vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
         );
         let (colors, depth_attachment) = if self.load {
             (
-                colors.map(|c| c.load_op(vk::AttachmentLoadOp::LOAD)),
+                colors
+                    .into_iter()
+                    .map(|c| c.load_op(vk::AttachmentLoadOp::LOAD))
+                    .collect(),
                 depth_attachment.load_op(vk::AttachmentLoadOp::LOAD),
             )
         } else {

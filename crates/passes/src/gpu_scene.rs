@@ -283,6 +283,15 @@ pub struct MeshRecord {
     colors: Vec<Vec4>,
     /// Each draw's bounds and normal cone as loaded.
     draw_bounds: Vec<(Aabb, Option<NormalCone>)>,
+    /// Where [`GpuScene::move_mesh`] last put it (the identity as loaded).
+    pub transform: glam::Mat4,
+}
+
+impl MeshRecord {
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> u32 {
+        self.positions.len() as u32
+    }
 }
 
 /// New vertex data for one moved mesh: bytes for the position and the
@@ -410,6 +419,7 @@ impl GpuScene {
                     .iter()
                     .map(|d| (d.bounds, d.cone))
                     .collect(),
+                transform: glam::Mat4::IDENTITY,
             });
         }
         // Vulkan buffers cannot be empty: an empty scene gets one dummy element.
@@ -525,6 +535,8 @@ impl GpuScene {
             attributes.extend_from_slice(bytemuck::cast_slice(&attribute_words(n, uv, color)));
         }
         let first = u64::from(record.first_vertex);
+        self.meshes[mesh].transform = transform;
+        let record = &self.meshes[mesh];
         let upload = MeshUpload {
             position_offset: first * u64::from(POSITION_STRIDE),
             positions,

@@ -215,6 +215,8 @@ struct GeometryPhase<'a, 'h> {
     plan: Option<&'a crate::cluster_cull::CullPlan>,
     history: &'h mut crate::cluster_cull::OcclusionHistory,
     measure_floors: bool,
+    /// The moved-mesh list, when the frame writes motion vectors.
+    moved: Option<Handle<penumbra_frame::Buffer>>,
 }
 
 /// The geometry phase of a frame: culling on the device where planned
@@ -244,6 +246,7 @@ fn geometry_passes<'a>(
             phase.pipelines,
             gbuffer::GeometryPath::Cpu,
             None,
+            phase.moved,
         );
         if phase.measure_floors {
             gbuffer::gbuffer_floor(
@@ -272,7 +275,15 @@ fn geometry_passes<'a>(
         records,
     };
     let first = path(culling.lists, plan.camera);
-    let mut gbuf = gbuffer(g, frame, phase.scene, phase.pipelines, first, None);
+    let mut gbuf = gbuffer(
+        g,
+        frame,
+        phase.scene,
+        phase.pipelines,
+        first,
+        None,
+        phase.moved,
+    );
     if let (Some(second), true) = (plan.occlusion, culling.occlusion()) {
         let pyramid = crate::depth_pyramid::build(g, frame, gbuf.depth, phase.pipelines);
         let lists = culling.cull_occluded(g, pyramid, phase.pipelines);
@@ -283,6 +294,7 @@ fn geometry_passes<'a>(
             phase.pipelines,
             path(lists, second),
             Some(&gbuf),
+            phase.moved,
         );
         gbuf = GBuffer {
             stats: GeometryStats {
@@ -503,6 +515,7 @@ struct CaptureSources {
     shadow_mask: Option<Handle<penumbra_frame::Image>>,
     ambient_visibility: Option<Handle<penumbra_frame::Image>>,
     ssdo_irradiance: Option<Handle<penumbra_frame::Image>>,
+    motion: Option<Handle<penumbra_frame::Image>>,
 }
 
 /// Adds a copy into `slot`'s readback buffer per requested capture the
@@ -522,6 +535,7 @@ fn add_captures(
             CaptureTarget::ShadowMask => sources.shadow_mask,
             CaptureTarget::AmbientVisibility => sources.ambient_visibility,
             CaptureTarget::SsdoIrradiance => sources.ssdo_irradiance,
+            CaptureTarget::Motion => sources.motion,
         };
         if let Some(image) = image {
             if !targets.iter().any(|(t, _)| *t == target) {
@@ -564,6 +578,9 @@ struct SlotResources {
     shadow_views: Option<Buffer>,
     /// Moved meshes' vertex data, copied into the scene buffers this frame.
     geometry_staging: Option<Buffer>,
+    /// The meshes moved since the previous frame, for motion vectors (a
+    /// count, then [`gbuffer::MovedMesh`]es).
+    moved: Option<Buffer>,
     shadow_lights: Option<Buffer>,
     /// Adaptive-filter counters: lookups that took the full kernel, all lookups.
     shadow_counters: Buffer,
@@ -576,6 +593,26 @@ struct SlotResources {
     retired: Vec<penumbra_device::Image>,
     /// Device culling's buffers.
     culling: crate::cluster_cull::CullSlot,
+}
+
+/// The moved-mesh list the G-buffer's motion variants read: a count, then
+/// per mesh its vertex range and the transform from where it is now to
+/// where it was at the previous frame (`moved`: mesh, transform then).
+fn moved_mesh_list(scene: &GpuScene, moved: Vec<(usize, Mat4)>) -> Vec<u8> {
+    let entries: Vec<gbuffer::MovedMesh> = moved
+        .into_iter()
+        .filter_map(|(mesh, before)| {
+            let record = scene.meshes.get(mesh)?;
+            Some(gbuffer::MovedMesh {
+                range: [record.first_vertex, record.vertex_count(), 0, 0],
+                previous_from_now: (before * record.transform.inverse()).to_cols_array(),
+            })
+        })
+        .collect();
+    let mut bytes = vec![0u8; gbuffer::MOVED_HEADER_BYTES as usize];
+    bytes[..4].copy_from_slice(&(entries.len() as u32).to_le_bytes());
+    bytes.extend_from_slice(bytemuck::cast_slice(&entries));
+    bytes
 }
 
 /// Writes `data` into a host-visible storage buffer of `slot`, growing it when needed.
@@ -651,6 +688,9 @@ pub struct Renderer {
     moment_layout: Arc<PipelineLayout>,
     /// Meshes moved since the last frame, with their new vertex data.
     moved_meshes: Vec<(usize, crate::gpu_scene::MeshUpload)>,
+    /// The meshes moved since the previous frame, with where they were
+    /// then: their motion vectors' source.
+    moved_since_frame: Vec<(usize, Mat4)>,
     resolve_layout: Arc<PipelineLayout>,
     /// Visible (nearest, farthest) view distance from the latest finished
     /// depth reduction.
@@ -820,6 +860,7 @@ impl Renderer {
                 readbacks: Vec::new(),
                 shadow_views: None,
                 geometry_staging: None,
+                moved: None,
                 shadow_counters: Buffer::new(
                     gpu,
                     &format!("shadow.counters (slot {i})"),
@@ -860,6 +901,7 @@ impl Renderer {
             moment_atlas: Default::default(),
             moment_layout,
             moved_meshes: Vec::new(),
+            moved_since_frame: Vec::new(),
             resolve_layout,
             visible_range: None,
             poisson,
@@ -906,7 +948,13 @@ impl Renderer {
         mesh: usize,
         transform: glam::Mat4,
     ) -> Result<(), PassesError> {
+        let before = self.scene.meshes.get(mesh).map(|m| m.transform);
         let upload = self.scene.move_mesh(mesh, transform)?;
+        if let Some(before) = before {
+            if !self.moved_since_frame.iter().any(|(m, _)| *m == mesh) {
+                self.moved_since_frame.push((mesh, before));
+            }
+        }
         self.cluster_table = None;
         self.moved_meshes.retain(|(m, _)| *m != mesh);
         self.moved_meshes.push((mesh, upload));
@@ -1070,6 +1118,11 @@ impl Renderer {
             samplers: &self.samplers,
             view_proj,
         };
+        let moved = slot
+            .moved
+            .as_ref()
+            .filter(|_| settings.wants_motion_vectors())
+            .map(|b| host_written(&mut g, "gbuffer.moved", b));
         let (gbuf, tile_lists) = geometry_passes(
             &mut g,
             &frame,
@@ -1081,6 +1134,7 @@ impl Renderer {
                 plan: cull_plan.as_ref(),
                 history: &mut self.occlusion_history,
                 measure_floors: settings.measure_floors,
+                moved,
             },
         );
         // The device's counts arrive when the frame has finished; until
@@ -1235,6 +1289,7 @@ impl Renderer {
             shadow_mask: inputs.shadow_mask,
             ambient_visibility: inputs.ambient_visibility,
             ssdo_irradiance: inputs.ssdo_irradiance,
+            motion: gbuf.motion,
         };
         let captured = add_captures(&mut g, captures, sources, &self.slots[slot_index]);
         self.slot_captures[slot_index] = FrameCapture {
@@ -1265,6 +1320,13 @@ impl Renderer {
             slot,
             slot_index,
             std::mem::take(&mut self.moved_meshes),
+        )?;
+        let moved = moved_mesh_list(&self.scene, std::mem::take(&mut self.moved_since_frame));
+        upload_storage(
+            &self.gpu,
+            &mut slot.moved,
+            &format!("gbuffer.moved (slot {slot_index})"),
+            &moved,
         )?;
         slot.shadow_counters.write(0, &[0; 8])?;
         // This slot's previous frame has finished: its depth range is the
@@ -1902,6 +1964,7 @@ impl Renderer {
                 CaptureTarget::ShadowMask => (shadow::resolve::MASK_FORMAT, layers),
                 CaptureTarget::AmbientVisibility => (ambient_format, 1),
                 CaptureTarget::SsdoIrradiance => (crate::ao::IRRADIANCE_FORMAT, 1),
+                CaptureTarget::Motion => (gbuffer::MOTION_FORMAT, 1),
             };
             let bytes = capture_bytes(format, w, h, layers);
             if slot

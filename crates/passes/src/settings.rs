@@ -78,6 +78,12 @@ fn light_lists_default() -> bool {
 }
 
 impl RenderSettings {
+    /// Whether the G-buffer writes motion vectors: when anything
+    /// accumulates over frames.
+    pub fn wants_motion_vectors(&self) -> bool {
+        self.ao.accumulates() || self.shadows.accumulates()
+    }
+
     /// Whether a frame with `light_count` lights uses tiled light lists:
     /// when they are on and the lights fit in a list.
     pub fn uses_light_lists(&self, light_count: u32) -> bool {

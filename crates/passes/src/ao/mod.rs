@@ -349,6 +349,7 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     let bindings = [
         binding(0, vk::DescriptorType::UNIFORM_BUFFER, c),
         binding(1, sampler, c),
+        binding(2, sampler, c),
         binding(3, sampler, c),
         binding(4, sampler, c),
         binding(5, sampler, c),
@@ -601,6 +602,7 @@ pub fn occlusion<'a>(
         (visibility, irradiance) = temporal::accumulate(
             g,
             frame,
+            gbuffer.motion,
             work.surface,
             work_size,
             (visibility, irradiance),

@@ -163,13 +163,15 @@ impl AoHistory {
 
 /// Adds the temporal pass: blends `current` (this frame's estimate at the
 /// working resolution `size`, over the working surface `surface`, with
-/// SSDO's irradiance where there is one) into the history of `temporal`;
+/// SSDO's irradiance where there is one) into the history of `temporal`,
+/// following the G-buffer's `motion` vectors where there are some;
 /// returns the accumulated value and irradiance, which the history keeps
 /// for the next frame.
 #[allow(clippy::too_many_arguments)]
 pub fn accumulate<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
+    motion: Option<Handle<penumbra_frame::Image>>,
     surface: Handle<penumbra_frame::Image>,
     size: (u32, u32),
     current: (
@@ -196,12 +198,15 @@ pub fn accumulate<'a>(
     });
     let push = AoPush {
         samples: MAX_FRAMES,
-        aux: u32::from(temporal.history.is_some()),
+        aux: u32::from(temporal.history.is_some()) | (u32::from(motion.is_some()) << 1),
         aux_f: settings.samples as f32,
         ..AoPush::new(size, settings)
     };
+    // Without motion vectors the camera's motion alone moves the history
+    // (and the surface stands in for the binding, unread).
     let mut sampled = vec![
         (1, surface, nearest),
+        (2, motion.unwrap_or(surface), nearest),
         (3, current_value, nearest),
         (4, history.value, linear),
         (5, history.surface, nearest),

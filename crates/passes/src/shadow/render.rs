@@ -630,6 +630,7 @@ fn draw_casters(
                     &device.materials.layout,
                     uniforms,
                     Some(device.records),
+                    None,
                 )?;
                 masked.bind(d, cmd);
                 masked.bind_sets(d, cmd, &[set, device.materials.textures]);

@@ -47,7 +47,8 @@ pub fn variant() -> ShaderVariant {
     ShaderVariant::new("shadow_temporal.glsl", &[])
 }
 
-/// The pass's layout: uniforms, four sampled images, three storage images.
+/// The pass's layout: uniforms, four sampled images, three storage images,
+/// the motion vectors.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
     let sampled = vk::DescriptorType::COMBINED_IMAGE_SAMPLER;
     let storage = vk::DescriptorType::STORAGE_IMAGE;
@@ -63,6 +64,7 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
             storage,
             storage,
             storage,
+            sampled,
         ],
         PUSH_BYTES,
     )
@@ -173,6 +175,10 @@ pub fn accumulate<'a>(
         Some(h) => (h[0], h[1]),
         None => (mask, gbuffer.normal),
     };
+    // Without motion vectors the camera's motion alone moves the history
+    // (and the normal stands in for the binding, unread).
+    let motion = gbuffer.motion.unwrap_or(gbuffer.normal);
+    let flags = u32::from(valid) | (u32::from(gbuffer.motion.is_some()) << 1);
     let target = g.create_image(
         "shadow.temporal.mask",
         ImageDesc::d2(MASK_FORMAT, w, h).with_layers(layers),
@@ -182,7 +188,7 @@ pub fn accumulate<'a>(
     let out_surface = pass.write(out[1], Access::ComputeStorageWrite);
     let target = pass.write(target, Access::ComputeStorageWrite);
     pass.read(frame.uniforms, Access::ComputeUniformBuffer);
-    for image in [gbuffer.normal, mask, history_mask, history_surface] {
+    for image in [gbuffer.normal, mask, history_mask, history_surface, motion] {
         pass.read(image, Access::ComputeSampled);
     }
     let (arena, uniforms, normal) = (frame.arena, frame.uniforms, gbuffer.normal);
@@ -224,10 +230,16 @@ pub fn accumulate<'a>(
             .storage_image(5, ctx.image_array_view(out_history)?)
             .storage_image(6, ctx.image_view(out_surface, None)?)
             .storage_image(7, ctx.image_array_view(target)?)
+            .sampled(
+                8,
+                ctx.image_view(motion, None)?,
+                nearest,
+                ctx.layout(motion)?,
+            )
             .write(d, set);
         pipeline.bind(d, ctx.cmd);
         pipeline.bind_sets(d, ctx.cmd, &[set]);
-        let push = [w, h, layers, u32::from(valid), MAX_FRAMES];
+        let push = [w, h, layers, flags, MAX_FRAMES];
         pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
         // pass, and the executor recorded the pass's barriers first; the compute pipeline and its
