@@ -7,7 +7,9 @@
 // within its range, and always holding the pixel's own value), light by light, and blends this
 // frame's mask into it: the running mean of up to pc.max_frames frames,
 // weight 1 / n for the n-th, more where the box had to move the history
-// (a shadow moving in or out: the history is stale there). Where the test fails (disocclusion, a cut, an
+// (a shadow moving in or out: the history is stale there) and where the
+// history holds a sharp edge (resampling it would blur the edge; only
+// penumbrae have noise to average). Where the test fails (disocclusion, a cut, an
 // object that moved into the pixel) the pixel starts afresh from this
 // frame's mask. The box bounds what the test cannot see: a shadow moving
 // over a static surface leaves the history where the neighbourhood no
@@ -48,6 +50,9 @@ const uint HAS_MOTION = 2u;
 const float STALE_RESPONSE = 4.0;
 // Width of the clamp in standard deviations of the neighbourhood.
 const float CLAMP_SIGMA = 1.0;
+// Spreads of the history around the point between which this frame's
+// weight rises from 1/n to 1.
+const vec2 SHARP_SPREAD = vec2(0.1, 0.4);
 
 void main() {
     ivec3 id = ivec3(gl_GlobalInvocationID);
@@ -72,6 +77,8 @@ void main() {
     // How far the box moved each light's history: a stale history (a
     // shadow moved in or out) gives way to this frame in proportion.
     vec4 moved = vec4(0.0);
+    // How sharp the history is where it is read (see below).
+    vec4 spread = vec4(0.0);
     vec4 motion = (pc.flags & HAS_MOTION) != 0u ? texelFetch(motion_vectors, pixel, 0) : vec4(0.0);
     if ((pc.flags & HISTORY_VALID) != 0u
         && find_history(history_surface, pixel, pc.size, surface.xyz, surface.w, motion, uv, frames)) {
@@ -100,11 +107,26 @@ void main() {
         lo = min(max(lo, mean - CLAMP_SIGMA * sigma), current);
         hi = max(min(hi, mean + CLAMP_SIGMA * sigma), current);
         vec4 clamped = clamp(history, lo, hi);
+        // The history's own spread over the four texels around the point:
+        // where it holds a sharp edge, any resampling puts a blurred value
+        // between them, and blending it in every frame moves the edge off
+        // the truth (measured on bench at 640x360: PCSS 0.0065 against the
+        // plain 0.0039 after 8 frames of orbit). Sharp edges carry no noise
+        // to average away; noisy penumbrae have a smooth history.
+        ivec2 corner = ivec2(floor(uv * vec2(pc.size) - 0.5));
+        vec4 t00 = texelFetch(history_mask, ivec3(clamp(corner, ivec2(0), last), id.z), 0);
+        vec4 t10 = texelFetch(history_mask, ivec3(clamp(corner + ivec2(1, 0), ivec2(0), last), id.z), 0);
+        vec4 t01 = texelFetch(history_mask, ivec3(clamp(corner + ivec2(0, 1), ivec2(0), last), id.z), 0);
+        vec4 t11 = texelFetch(history_mask, ivec3(clamp(corner + ivec2(1, 1), ivec2(0), last), id.z), 0);
+        spread = max(max(t00, t10), max(t01, t11)) - min(min(t00, t10), min(t01, t11));
         moved = abs(history - clamped);
         history = clamped;
     }
     float n = min(frames + 1.0, float(pc.max_frames));
     vec4 weight = max(vec4(1.0 / n), min(STALE_RESPONSE * moved, 1.0));
+    // A sharp history gives way to this frame: fully from a spread of
+    // SHARP_SPREAD.y, not at all below SHARP_SPREAD.x.
+    weight = max(weight, clamp((spread - SHARP_SPREAD.x) / (SHARP_SPREAD.y - SHARP_SPREAD.x), 0.0, 1.0));
     vec4 result = mix(history, current, weight);
     imageStore(out_history, id, result);
     imageStore(out_mask, id, result);

@@ -185,7 +185,7 @@ fn flicker(
 /// by frame at the same cameras: issue 19's soft-shadow target. The mean
 /// flicker (following the surface, see [`flicker`]) of the Poisson filter
 /// is at most half the plain filter's, PCSS's no more than it; the error
-/// against the truth is at no frame more than 3 % above the plain
+/// against the truth is at no frame more than 1 % above the plain
 /// filter's. Recorded as the `shadows-temporal` sweep.
 #[test]
 fn accumulated_soft_shadows_lose_their_grain_under_a_slow_orbit() {
@@ -243,13 +243,15 @@ fn accumulated_soft_shadows_lose_their_grain_under_a_slow_orbit() {
             flicker_temporal <= limit * flicker_plain,
             "{label}: mean flicker {flicker_temporal:.4} accumulated against {flicker_plain:.4} plain"
         );
-        // Issue 19 asks for no worse at any frame; measured at most 1.017x
-        // (Poisson) and 1.003x (PCSS): the history's resampling costs a
-        // little at sharp edges, and the rotations' grain adds little to
-        // the mean error here (a static camera gains nothing either). The
-        // bound guards against a history that drifts or blurs.
+        // Issue 19 asks for no worse at any frame; measured at most 1.003x
+        // (Poisson) and 1.000x (PCSS). Resampling the history blurs sharp
+        // edges a little, so it gives way there (1.017x and 1.003x before
+        // it did; on bench at 640x360, 1.6x for PCSS); the rotations'
+        // grain adds little to the mean error here (a static camera gains
+        // nothing either). The bound catches a history that drifts or
+        // blurs.
         assert!(
-            worst_ratio <= 1.03,
+            worst_ratio <= 1.01,
             "{label}: accumulated error up to {worst_ratio:.3}x the plain filter's"
         );
     }

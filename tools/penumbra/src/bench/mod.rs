@@ -100,10 +100,11 @@ pub struct BenchArgs {
     /// 0..64 shadowed lights, SH x AO or SSDO for the rest, and charts GPU
     /// time against the error of the irradiance, into --out as
     /// scaling-environment.{csv,md} and one PNG per scene and map;
-    /// `temporal` renders the AO variants of --variants along an orbit, a
-    /// dolly and a strafe of --frames frames on every scene of --scenes and
-    /// charts their error and flicker frame by frame, into --out as
-    /// temporal.{csv,md} and two PNGs per scene and path.
+    /// `temporal` renders the AO and shadow variants of --variants along an
+    /// orbit, a dolly, a strafe and a moving prop of --frames frames on
+    /// every scene of --scenes and charts their error and flicker frame by
+    /// frame (with ghosts behind the prop), into --out as temporal.{csv,md}
+    /// and two PNGs per scene and path.
     #[arg(long, value_enum)]
     pub scaling: Option<Scaling>,
     /// Copy counts of `--scaling geometry`, comma-separated (1 is always measured).
@@ -125,7 +126,7 @@ pub enum Scaling {
     /// Environment lighting's error against its cost as the map becomes
     /// shadowed lights ([`scaling_environment::environment`]).
     Environment,
-    /// AO error and flicker over the frames of camera paths ([`temporal::temporal`]).
+    /// Error, flicker and ghosting over the frames of scripted paths ([`temporal::temporal`]).
     Temporal,
 }
 
