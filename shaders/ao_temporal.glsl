@@ -89,7 +89,8 @@ void main() {
 #endif
     vec2 uv;
     // The full-resolution motion vector at this pixel's centre.
-    vec4 motion = (pc.aux & TEMPORAL_HAS_MOTION) != 0u
+    // (Read only when a mesh moved: elsewhere the camera's motion is exact.)
+    vec4 motion = (pc.aux & TEMPORAL_HAS_MOTION) != 0u && frame.counts.w > 0u
         ? textureLod(motion_vectors, (vec2(pixel) + 0.5) / vec2(pc.size), 0.0)
         : vec4(0.0);
     if ((pc.aux & TEMPORAL_HISTORY_VALID) != 0u

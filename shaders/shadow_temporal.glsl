@@ -79,7 +79,10 @@ void main() {
     vec4 moved = vec4(0.0);
     // How sharp the history is where it is read (see below).
     vec4 spread = vec4(0.0);
-    vec4 motion = (pc.flags & HAS_MOTION) != 0u ? texelFetch(motion_vectors, pixel, 0) : vec4(0.0);
+    // (Read only when a mesh moved: elsewhere the camera's motion is exact.)
+    vec4 motion = (pc.flags & HAS_MOTION) != 0u && frame.counts.w > 0u
+        ? texelFetch(motion_vectors, pixel, 0)
+        : vec4(0.0);
     if ((pc.flags & HISTORY_VALID) != 0u
         && find_history(history_surface, pixel, pc.size, surface.xyz, surface.w, motion, uv, frames)) {
         // Filtered around the point (Catmull-Rom, so that resampling every

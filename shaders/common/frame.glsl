@@ -11,7 +11,8 @@ struct FrameData {
     vec4 viewport;        // xy: size in pixels, zw: 1 / size
     vec4 ambient;         // rgb: ambient radiance, a: exposure
     vec4 background;      // rgb: radiance where no surface is
-    uvec4 counts;         // x: light count, y: frames of temporal accumulation (0: none)
+    uvec4 counts;         // x: light count, y and z: the AO and shadow histories' frame
+                          // indices (0: none), w: meshes moved since the previous frame
     mat4 prev_view;       // the previous frame's camera (this frame's without one)
     mat4 prev_proj;
 };

@@ -691,6 +691,9 @@ pub struct Renderer {
     /// The meshes moved since the previous frame, with where they were
     /// then: their motion vectors' source.
     moved_since_frame: Vec<(usize, Mat4)>,
+    /// How many meshes moved since the previous frame, for this frame's
+    /// uniforms (the temporal passes read motion vectors only then).
+    frame_moved_meshes: u32,
     resolve_layout: Arc<PipelineLayout>,
     /// Visible (nearest, farthest) view distance from the latest finished
     /// depth reduction.
@@ -902,6 +905,7 @@ impl Renderer {
             moment_layout,
             moved_meshes: Vec::new(),
             moved_since_frame: Vec::new(),
+            frame_moved_meshes: 0,
             resolve_layout,
             visible_range: None,
             poisson,
@@ -1321,7 +1325,9 @@ impl Renderer {
             slot_index,
             std::mem::take(&mut self.moved_meshes),
         )?;
-        let moved = moved_mesh_list(&self.scene, std::mem::take(&mut self.moved_since_frame));
+        let moved_since_frame = std::mem::take(&mut self.moved_since_frame);
+        self.frame_moved_meshes = moved_since_frame.len() as u32;
+        let moved = moved_mesh_list(&self.scene, moved_since_frame);
         upload_storage(
             &self.gpu,
             &mut slot.moved,
@@ -1440,7 +1446,12 @@ impl Renderer {
             viewport: Vec4::new(w as f32, h as f32, 1.0 / w as f32, 1.0 / h as f32),
             ambient: glam::Vec3::from_array(settings.ambient).extend(settings.exposure),
             background: glam::Vec3::from_array(settings.background).extend(1.0),
-            counts: [self.lights.len() as u32, temporal.ao, temporal.shadows, 0],
+            counts: [
+                self.lights.len() as u32,
+                temporal.ao,
+                temporal.shadows,
+                self.frame_moved_meshes,
+            ],
             prev_view,
             prev_proj,
         };
