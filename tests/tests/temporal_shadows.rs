@@ -111,34 +111,6 @@ fn error(frame: &FrameCapture, truth: &[LightTruth]) -> f64 {
     sum / count as f64
 }
 
-/// Bilinear weights and texels of `frame` around where world point `p`
-/// lands in it, when all four see surfaces within `reach` meters of `p`.
-fn texels_around(frame: &FrameCapture, p: Vec3, reach: f32) -> Option<[(usize, f32); 4]> {
-    let clip = frame.view_proj * p.extend(1.0);
-    if clip.w <= 0.0 {
-        return None;
-    }
-    let (w, h) = (frame.width, frame.height);
-    let x = (clip.x / clip.w * 0.5 + 0.5) * w as f32 - 0.5;
-    let y = (clip.y / clip.w * 0.5 + 0.5) * h as f32 - 0.5;
-    let (x0, y0) = (x.floor(), y.floor());
-    if x0 < 0.0 || y0 < 0.0 || x0 + 1.0 >= w as f32 || y0 + 1.0 >= h as f32 {
-        return None;
-    }
-    let (fx, fy) = (x - x0, y - y0);
-    let (x0, y0) = (x0 as u32, y0 as u32);
-    let mut out = [(0, 0.0); 4];
-    for (k, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-        let q = frame.world_position(x0 + dx, y0 + dy)?;
-        if q.distance(p) > reach {
-            return None;
-        }
-        let weight = if dx == 0 { 1.0 - fx } else { fx } * if dy == 0 { 1.0 - fy } else { fy };
-        out[k] = (((y0 + dy) * w + x0 + dx) as usize, weight);
-    }
-    Some(out)
-}
-
 /// The flicker of `now` against `before`: the mean change of each scored
 /// pixel's visibility from where its surface point was in the frame
 /// before (bilinear there), over the points whose truth changed by less
@@ -159,7 +131,7 @@ fn flicker(
             let Some(p) = now.world_position(x, y) else {
                 continue;
             };
-            let Some(texels) = texels_around(before, p, 0.1) else {
+            let Some(texels) = before.texels_around(p, 0.1) else {
                 continue;
             };
             for light in 0..truth_now.len() {

@@ -176,6 +176,37 @@ impl FrameCapture {
         let world = self.view_proj.inverse() * ndc;
         Some(world.truncate() / world.w)
     }
+
+    /// Where world point `p` lands in this frame: the four pixels around it
+    /// (indices into the per-pixel data) with their bilinear weights, when
+    /// all four see surfaces within `reach` of `p` (the same surface, not a
+    /// silhouette); `None` off the image or behind the camera. For
+    /// following a surface point from frame to frame.
+    pub fn texels_around(&self, p: Vec3, reach: f32) -> Option<[(usize, f32); 4]> {
+        let clip = self.view_proj * p.extend(1.0);
+        if clip.w <= 0.0 {
+            return None;
+        }
+        let (w, h) = (self.width, self.height);
+        let x = (clip.x / clip.w * 0.5 + 0.5) * w as f32 - 0.5;
+        let y = (clip.y / clip.w * 0.5 + 0.5) * h as f32 - 0.5;
+        if !(x >= 0.0 && y >= 0.0 && x < (w - 1) as f32 && y < (h - 1) as f32) {
+            return None;
+        }
+        let (x0, y0) = (x.floor() as u32, y.floor() as u32);
+        let (fx, fy) = (x.fract(), y.fract());
+        let mut out = [(0, 0.0); 4];
+        for (k, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
+            let q = self.world_position(x0 + dx, y0 + dy)?;
+            if q.distance(p) > reach {
+                return None;
+            }
+            let wx = if dx == 0 { 1.0 - fx } else { fx };
+            let wy = if dy == 0 { 1.0 - fy } else { fy };
+            out[k] = (((y0 + dy) * w + x0 + dx) as usize, wx * wy);
+        }
+        Some(out)
+    }
 }
 
 /// IEEE half to f32 (normals are stored as RGBA16F).

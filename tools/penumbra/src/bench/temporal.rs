@@ -290,34 +290,6 @@ fn truth(
     Ok(out)
 }
 
-/// Bilinear weights and pixels of `frame` around where world point `p`
-/// lands in it, when all four see surfaces within `reach` of `p`.
-fn texels_around(frame: &FrameCapture, p: Vec3, reach: f32) -> Option<[(usize, f32); 4]> {
-    let clip = frame.view_proj * p.extend(1.0);
-    if clip.w <= 0.0 {
-        return None;
-    }
-    let (w, h) = (frame.width, frame.height);
-    let x = (clip.x / clip.w * 0.5 + 0.5) * w as f32 - 0.5;
-    let y = (clip.y / clip.w * 0.5 + 0.5) * h as f32 - 0.5;
-    if !(x >= 0.0 && y >= 0.0 && x < (w - 1) as f32 && y < (h - 1) as f32) {
-        return None;
-    }
-    let (x0, y0) = (x.floor() as u32, y.floor() as u32);
-    let (fx, fy) = (x.fract(), y.fract());
-    let mut out = [(0, 0.0); 4];
-    for (k, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-        let q = frame.world_position(x0 + dx, y0 + dy)?;
-        if q.distance(p) > reach {
-            return None;
-        }
-        let wx = if dx == 0 { 1.0 - fx } else { fx };
-        let wy = if dy == 0 { 1.0 - fy } else { fy };
-        out[k] = (((y0 + dy) * w + x0 + dx) as usize, wx * wy);
-    }
-    Some(out)
-}
-
 /// The flicker of `now` against `before` (see the module's overview):
 /// over the grid points with a truth, where `still(index)` holds (an
 /// index into the visibility's layout), seen from `eye`.
@@ -340,7 +312,7 @@ fn flicker(
             continue;
         };
         // Neighbours on the same surface lie within a few pixels.
-        let Some(texels) = texels_around(&before.capture, p, 0.02 * p.distance(eye)) else {
+        let Some(texels) = before.capture.texels_around(p, 0.02 * p.distance(eye)) else {
             continue;
         };
         for c in 0..channels {
