@@ -46,6 +46,10 @@ layout(push_constant) uniform Push {
 
 const uint HISTORY_VALID = 1u;
 const uint HAS_MOTION = 2u;
+// Shadow edges are sharp: a history seen 1.5x coarser than the pixel is
+// dropped (bench's camera cut doubled the error, 0.0393 against 0.0196
+// afresh, without the limit).
+const float MAX_FOOTPRINT_RATIO = 1.5;
 // This frame's weight per unit the box moved the history.
 const float STALE_RESPONSE = 4.0;
 // Width of the clamp in standard deviations of the neighbourhood.
@@ -84,7 +88,8 @@ void main() {
         ? texelFetch(motion_vectors, pixel, 0)
         : vec4(0.0);
     if ((pc.flags & HISTORY_VALID) != 0u
-        && find_history(history_surface, pixel, pc.size, surface.xyz, surface.w, motion, uv, frames)) {
+        && find_history(history_surface, pixel, pc.size, surface.xyz, surface.w, motion,
+                        MAX_FOOTPRINT_RATIO, uv, frames)) {
         // Filtered around the point (Catmull-Rom, so that resampling every
         // frame does not blur edges); a neighbour on another surface, and
         // the spline's overshoot, are bounded by the box below.

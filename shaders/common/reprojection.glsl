@@ -6,8 +6,8 @@
 // view and projection). The history texel nearest to where it lands is
 // kept only where it saw the same surface: its point lies on this point's
 // tangent plane (within 1% of the view distance), its normal agrees
-// (cos > 0.9) and it saw the surface at most 1.5 times coarser than this
-// pixel does. Disocclusions, camera cuts and objects that moved into or
+// (cos > 0.9) and it saw the surface not too much coarser than this pixel
+// does (a limit per pass). Disocclusions, camera cuts and objects that moved into or
 // out of a pixel fail the test and start afresh.
 //
 // A history surface texel holds the oct-encoded world normal (xy), the
@@ -51,20 +51,18 @@ float pixel_footprint(mat4 P, float z) {
     return abs((P[2][3] * z + P[3][3]) / P[1][1]);
 }
 
-// Most a history texel's footprint may exceed the pixel's: beyond it (the
-// camera moved much closer, or cut to a closer view) the history is a
-// blurred picture of the surface, worse than starting afresh.
-const float MAX_FOOTPRINT_RATIO = 1.5;
-
 // Where pixel `pixel` of an image `size` pixels, seeing world normal
 // n_world at view-space z `z`, was in the previous frame: true, with the
 // history's uv there and its frames accumulated, when the history surface
-// texel nearest to it saw the same surface. `motion` is the G-buffer's
+// texel nearest to it saw the same surface, at most `max_footprint_ratio`
+// times coarser than this pixel (beyond it, after the camera moved much
+// closer or cut to a closer view, the history is a blurred picture of the
+// surface: worse than starting afresh for sharp signals). `motion` is the G-buffer's
 // motion vector there (gbuffer.glsl; zero without one): where its mesh
 // moved (w 2) the point's place then comes from it, elsewhere from the
 // camera's motion alone, in full precision.
 bool find_history(sampler2D history_surface, ivec2 pixel, uvec2 size, vec3 n_world, float z,
-                  vec4 motion, out vec2 uv, out float frames) {
+                  vec4 motion, float max_footprint_ratio, out vec2 uv, out float frames) {
     uv = vec2(0.0);
     frames = 0.0;
     vec2 uv_now = (vec2(pixel) + 0.5) / vec2(size);
@@ -94,7 +92,7 @@ bool find_history(sampler2D history_surface, ivec2 pixel, uvec2 size, vec3 n_wor
     bool same_plane = abs(dot(point - p_prev, n_prev)) <= 0.01 * abs(p_prev.z);
     bool same_normal = dot(oct_decode(h.xy), n_world) > 0.9;
     bool as_sharp = pixel_footprint(frame.prev_proj, p_prev.z)
-        <= MAX_FOOTPRINT_RATIO * pixel_footprint(frame.proj, z);
+        <= max_footprint_ratio * pixel_footprint(frame.proj, z);
     if (h.w >= 1.0 && same_plane && same_normal && as_sharp) {
         frames = h.w;
         return true;
