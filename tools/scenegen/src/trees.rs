@@ -297,7 +297,7 @@ pub fn crown(kind: &TreeKind) -> Shape {
     for _ in 0..kind.cards {
         // Cards crowd towards the crown's surface, where the light is.
         let p = in_ball(&mut rng);
-        let p = p.normalize_or(Vec3::Y) * p.length().powf(0.5);
+        let p = p.normalize_or(Vec3::Y) * p.length().sqrt();
         let centre = kind.crown_centre + p * kind.crown_radii;
         let outward = (centre - kind.crown_centre).normalize_or(Vec3::Y);
         let normal = (in_ball(&mut rng) + outward * 0.5 + Vec3::Y * 0.6).normalize_or(Vec3::Y);
