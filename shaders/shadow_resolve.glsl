@@ -6,7 +6,10 @@
 //
 // Variants (defines, see shadow/settings.rs):
 //   FILTER_MODE  0 hard, 1 hw2x2, 2 grid, 3 poisson, 4 jittered, 5 pcss,
-//                6 filterable map (MOMENT_KIND, MOMENT_BITS: common/moments.glsl)
+//                6 filterable map (MOMENT_KIND, MOMENT_BITS: common/moments.glsl),
+//                7 ray traced: RAYS rays per light through the scene's
+//                acceleration structure (binding 13, ray queries; see
+//                traced_light), no map
 //   TAPS         filter taps (poisson, jittered, pcss); GRID_SIZE for grid
 //   BLOCKER_TAPS pcss blocker-search taps
 //   ADAPTIVE     1: poisson: four probe taps first, the full kernel only where
@@ -45,6 +48,9 @@
 #ifndef FILTER_MODE
 #define FILTER_MODE 0
 #endif
+#if FILTER_MODE == 7
+#extension GL_EXT_ray_query : require
+#endif
 #include "common/frame.glsl"
 #include "common/shadows.glsl"
 #include "common/lights.glsl"
@@ -71,6 +77,9 @@ layout(set = 0, binding = 7, rgba8) uniform writeonly image2DArray shadow_mask;
 layout(set = 0, binding = 8) readonly buffer Poisson { vec2 poisson[]; };
 #if FILTER_MODE == 6
 layout(set = 0, binding = 12) uniform sampler2D moment_atlas;
+#endif
+#if FILTER_MODE == 7
+layout(set = 0, binding = 13) uniform accelerationStructureEXT scene_rays;
 #endif
 layout(set = 0, binding = 9) buffer Counters { uint full_kernel; uint evaluations; } counters;
 #ifndef LIGHT_LISTS
@@ -527,7 +536,7 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     vis = jittered_taps(k, pc.filter_radius, uvec2(pixel));
 #elif FILTER_MODE == 5
     vis = pcss(k, vi, li, rot, full);
-#else
+#elif FILTER_MODE == 6
     vis = filterable_visibility(k, params);
 #endif
 #if ADAPTIVE
@@ -620,6 +629,100 @@ float with_contact(float vis, vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
     return vis;
 }
 
+#if FILTER_MODE == 7
+#ifndef RAYS
+#define RAYS 1
+#endif
+// Rays start this far off the surface, along its normal, per meter of
+// view depth (and at least RAY_OFFSET_MIN): past the rounding of the
+// position rebuilt from the depth buffer, whose error grows with depth.
+const float RAY_OFFSET_SCALE = 2e-4;
+const float RAY_OFFSET_MIN = 1e-4;
+
+// Van der Corput radical inverse in base 2 (Hammersley's second coordinate).
+float radical_inverse(uint i) {
+    return float(bitfieldReverse(i)) * 2.3283064365386963e-10;
+}
+
+// An orthonormal pair perpendicular to unit d (Duff et al. 2017).
+void shadow_basis(vec3 d, out vec3 t, out vec3 b) {
+    float s = d.z >= 0.0 ? 1.0 : -1.0;
+    float a = -1.0 / (s + d.z);
+    float c = d.x * d.y * a;
+    t = vec3(1.0 + s * d.x * d.x * a, s * c, -s * d.x);
+    b = vec3(c, s + d.y * d.y * a, -d.y);
+}
+
+// Whether the ray origin + t d (d unit) meets a triangle for 0 < t < t_max.
+bool ray_blocked(vec3 origin, vec3 d, float t_max) {
+    rayQueryEXT query;
+    rayQueryInitializeEXT(query, scene_rays, gl_RayFlagsTerminateOnFirstHitEXT | gl_RayFlagsOpaqueEXT,
+                          0xffu, origin, 0.0, d, t_max);
+    while (rayQueryProceedEXT(query)) {
+    }
+    return rayQueryGetIntersectionTypeEXT(query, true) != gl_RayQueryCommittedIntersectionNoneEXT;
+}
+
+// Whether the light reaches `origin` along d (unit) within t_max, from the
+// surface's front side (below the tangent plane, normal n, the surface
+// itself blocks): 1 or 0.
+float ray_open(vec3 origin, vec3 n, vec3 d, float t_max) {
+    return dot(n, d) > 0.0 && !ray_blocked(origin, d, t_max) ? 1.0 : 0.0;
+}
+
+// Visibility of light `index` at p, traced: what the reference computes
+// (tools/reference). With one ray (or a light without size) the hard
+// shadow: one ray toward the light's centre, unbounded for the sun, up to
+// the light for spot and point lights. With RAYS rays, the soft one: the
+// fraction of rays that reach points spread over the light's source, the
+// disc of its radius facing p (spot, point) or the cone of directions of
+// its angular radius (the sun), in a Hammersley set shifted per pixel and
+// per frame. Beyond a spot's cone there is nothing to shadow: 1.
+float traced_light(uint index, uint kind, vec3 p, vec3 n, float view_depth, vec2 pixel) {
+    uint first = shadow_lights[index].info.x;
+    float radius = shadow_lights[index].position.w;
+    vec3 origin = p + n * max(RAY_OFFSET_SCALE * view_depth, RAY_OFFSET_MIN);
+    vec3 light_position = shadow_lights[index].position.xyz;
+    bool directional = kind == SHADOW_DIRECTIONAL;
+    if (kind == SHADOW_SPOT) {
+        vec4 clip = views[first].view_proj * vec4(p, 1.0);
+        if (clip.w <= 0.0 || any(greaterThan(abs(clip.xy), vec2(clip.w)))) {
+            return 1.0;
+        }
+    }
+    vec3 centre = directional ? -views[first].light_axis.xyz : normalize(light_position - origin);
+    const float UNBOUNDED = 1e30;
+    if (RAYS == 1 || radius <= 0.0) {
+        float t_max = directional ? UNBOUNDED : length(light_position - origin) - RAY_OFFSET_MIN;
+        return ray_open(origin, n, centre, t_max);
+    }
+    vec3 t, b;
+    shadow_basis(centre, t, b);
+    vec2 shift = vec2(pattern_noise(pixel), pattern_noise(pixel + vec2(17.0, 59.0)));
+    float cos_max = cos(min(radius, 1.5));
+    float open = 0.0;
+    for (uint i = 0u; i < uint(RAYS); ++i) {
+        vec2 u = fract(vec2((float(i) + 0.5) / float(RAYS), radical_inverse(i)) + shift);
+        float phi = 6.28318530718 * u.y;
+        vec2 around = vec2(cos(phi), sin(phi));
+        if (directional) {
+            // Uniform in solid angle within the cone.
+            float cos_theta = 1.0 - u.x * (1.0 - cos_max);
+            float sin_theta = sqrt(max(1.0 - cos_theta * cos_theta, 0.0));
+            vec3 d = (t * around.x + b * around.y) * sin_theta + centre * cos_theta;
+            open += ray_open(origin, n, d, UNBOUNDED);
+        } else {
+            // Uniform over the disc facing p.
+            vec3 target = light_position + (t * around.x + b * around.y) * (radius * sqrt(u.x));
+            vec3 to_target = target - origin;
+            float distance = length(to_target);
+            open += ray_open(origin, n, to_target / distance, distance - RAY_OFFSET_MIN);
+        }
+    }
+    return open / float(RAYS);
+}
+#endif
+
 // Visibility of shadowed light `index` at p: its map's, times the contact
 // shadow where contact shadows are on.
 float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
@@ -637,6 +740,9 @@ float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
             return 1.0;
         }
     }
+#if FILTER_MODE == 7
+    return traced_light(index, kind, p, n, view_depth, pixel);
+#endif
     uint first = info.x;
     if (kind == SHADOW_DIRECTIONAL) {
         vec3 l = -views[first].light_axis.xyz;

@@ -28,18 +28,25 @@ impl DescriptorArena {
     }
 
     fn new_pool(&mut self) -> Result<()> {
-        let sizes = [
+        let mut sizes = vec![
             (vk::DescriptorType::COMBINED_IMAGE_SAMPLER, 8),
             (vk::DescriptorType::SAMPLED_IMAGE, 8),
             (vk::DescriptorType::SAMPLER, 4),
             (vk::DescriptorType::STORAGE_IMAGE, 4),
             (vk::DescriptorType::UNIFORM_BUFFER, 4),
             (vk::DescriptorType::STORAGE_BUFFER, 4),
-        ]
-        .map(|(ty, per_set)| vk::DescriptorPoolSize {
-            ty,
-            descriptor_count: per_set * SETS_PER_POOL,
-        });
+        ];
+        // The type exists only where the extension is enabled.
+        if self.shared.acceleration.is_some() {
+            sizes.push((vk::DescriptorType::ACCELERATION_STRUCTURE_KHR, 1));
+        }
+        let sizes: Vec<vk::DescriptorPoolSize> = sizes
+            .into_iter()
+            .map(|(ty, per_set)| vk::DescriptorPoolSize {
+                ty,
+                descriptor_count: per_set * SETS_PER_POOL,
+            })
+            .collect();
         let info = vk::DescriptorPoolCreateInfo::default()
             .max_sets(SETS_PER_POOL)
             .pool_sizes(&sizes);
@@ -113,6 +120,8 @@ pub struct DescriptorWriter {
     /// Binding, array element, type and image.
     images: Vec<(u32, u32, vk::DescriptorType, vk::DescriptorImageInfo)>,
     buffers: Vec<(u32, vk::DescriptorType, vk::DescriptorBufferInfo)>,
+    /// Binding and top-level acceleration structure.
+    structures: Vec<(u32, vk::AccelerationStructureKHR)>,
 }
 
 impl DescriptorWriter {
@@ -188,6 +197,16 @@ impl DescriptorWriter {
         self
     }
 
+    /// An acceleration structure at `binding` (ray queries).
+    pub fn acceleration_structure(
+        mut self,
+        binding: u32,
+        structure: vk::AccelerationStructureKHR,
+    ) -> Self {
+        self.structures.push((binding, structure));
+        self
+    }
+
     /// Writes all bindings into `set`, a set of this device whose layout has
     /// these bindings with these types; the views, samplers and buffers must
     /// be alive.
@@ -212,8 +231,26 @@ impl DescriptorWriter {
                     .buffer_info(std::slice::from_ref(info)),
             );
         }
-        // SAFETY: every write borrows one element of `self.images` or `self.buffers`, which
-        // outlive the call; the caller passes a set of this device whose layout has these bindings
+        let mut structure_infos: Vec<vk::WriteDescriptorSetAccelerationStructureKHR<'_>> = self
+            .structures
+            .iter()
+            .map(|(_, s)| {
+                vk::WriteDescriptorSetAccelerationStructureKHR::default()
+                    .acceleration_structures(std::slice::from_ref(s))
+            })
+            .collect();
+        for ((binding, _), info) in self.structures.iter().zip(structure_infos.iter_mut()) {
+            writes.push(
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(*binding)
+                    .descriptor_type(vk::DescriptorType::ACCELERATION_STRUCTURE_KHR)
+                    .descriptor_count(1)
+                    .push_next(info),
+            );
+        }
+        // SAFETY: every write borrows one element of `self.images`, `self.buffers` or
+        // `structure_infos` (which borrow `self.structures`), all outliving the call; the caller passes a set of this device whose layout has these bindings
         // with these types, and live views, samplers and buffers (the contract of
         // `DescriptorWriter`: the passes write sets they just allocated, with resources of the
         // frame).

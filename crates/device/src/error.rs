@@ -36,6 +36,14 @@ pub enum DeviceError {
         /// The suitable devices.
         available: String,
     },
+    /// A device feature something needs is not enabled.
+    #[error("{feature} is not available on {on}")]
+    MissingFeature {
+        /// The feature.
+        feature: &'static str,
+        /// The device, and what needed it.
+        on: String,
+    },
     /// An extension the caller asked for is not available.
     #[error("extension {name} is not available on {on}")]
     MissingExtension {

@@ -11,6 +11,7 @@
 //! - [`pipeline`]: layouts, graphics (dynamic rendering) and compute pipelines, a disk pipeline cache.
 //! - [`TimestampPool`]: GPU timestamps in nanoseconds; [`DescriptorArena`]: per-frame descriptor sets.
 //! - [`surface`]: window surfaces and swapchains (the viewer, presenting hosts).
+//! - [`accel`]: acceleration structures for ray queries (where the device has them).
 //! - [`Gpu::from_raw`]: a context on an application's own instance, device
 //!   and queue, which it does not destroy ([`RawDevice`] lists what must be enabled).
 //!
@@ -19,6 +20,7 @@
 // Every unsafe block says why it is sound (issue 15); keep it that way.
 #![warn(clippy::undocumented_unsafe_blocks)]
 
+pub mod accel;
 mod descriptors;
 mod error;
 mod gpu;

@@ -204,6 +204,16 @@ impl Buffer {
         self.size
     }
 
+    /// Its device address. The buffer must have been made with
+    /// `SHADER_DEVICE_ADDRESS` usage on a device with buffer device
+    /// addresses enabled (where ray queries are on).
+    pub fn device_address(&self) -> u64 {
+        let info = vk::BufferDeviceAddressInfo::default().buffer(self.raw);
+        // SAFETY: `raw` is a live buffer of this device, bound to memory; the usage and feature
+        // are the caller's contract (stated above).
+        unsafe { self.shared.device.get_buffer_device_address(&info) }
+    }
+
     /// Debug name.
     pub fn name(&self) -> &str {
         &self.name

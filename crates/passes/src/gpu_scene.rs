@@ -428,12 +428,19 @@ impl GpuScene {
             attributes.extend_from_slice(&[0; 6]);
             indices.push(0);
         }
+        // Where rays can be traced, the positions and indices are also
+        // acceleration-structure build inputs (crate::ray_scene).
+        let build_input = if gpu.info().features.ray_query {
+            penumbra_device::accel::BUILD_INPUT_USAGE
+        } else {
+            vk::BufferUsageFlags::empty()
+        };
         let vertex = vk::BufferUsageFlags::VERTEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER;
         let positions = upload_buffer(
             gpu,
             "scene.positions",
             bytemuck::cast_slice(&positions),
-            vertex,
+            vertex | build_input,
         )?;
         let attributes = upload_buffer(
             gpu,
@@ -445,7 +452,7 @@ impl GpuScene {
             gpu,
             "scene.indices",
             bytemuck::cast_slice(&indices),
-            vk::BufferUsageFlags::INDEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER,
+            vk::BufferUsageFlags::INDEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER | build_input,
         )?;
         let mut materials = Vec::new();
         for m in &scene.materials {

@@ -101,6 +101,7 @@ pub mod history;
 pub mod light_lists;
 pub mod lighting;
 pub mod pipelines;
+pub mod ray_scene;
 pub mod recipe;
 pub mod renderer;
 pub mod scene;

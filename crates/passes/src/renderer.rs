@@ -332,6 +332,8 @@ struct ShadowPhase<'a> {
     moment_atlas: Option<Handle<Image>>,
     /// The shadow history, when the mask accumulates over frames.
     history: Option<shadow::temporal::TemporalFrame>,
+    /// The scene's top-level acceleration structure, when rays are traced.
+    rays: Option<vk::AccelerationStructureKHR>,
 }
 
 /// A frame's index in each history (0 where it does not accumulate).
@@ -387,16 +389,22 @@ fn shadow_passes<'a>(
         Access::ComputeStorageRead,
     );
     let floors = settings.measure_floors.then_some(shadows.atlas_size);
-    let atlas = shadow::render::render_atlas(
-        g,
-        frame,
-        phase.scene,
-        phase.pipelines,
-        atlas,
-        shadows.tiles,
-        floors,
-        phase.tile_lists,
-    );
+    // Traced rays read no map: the resolve's atlas bindings get the
+    // G-buffer depth, which it reads anyway.
+    let atlas = if phase.rays.is_some() {
+        gbuf.depth
+    } else {
+        shadow::render::render_atlas(
+            g,
+            frame,
+            phase.scene,
+            phase.pipelines,
+            atlas,
+            shadows.tiles,
+            floors,
+            phase.tile_lists,
+        )
+    };
     let moments = shadow::moments::MomentKey::of(&settings.shadows).map(|key| {
         let size = shadows.atlas_size;
         let kept = phase.moment_atlas.is_some();
@@ -433,6 +441,7 @@ fn shadow_passes<'a>(
         light_lists: inputs.light_lists,
         contact: settings.shadows.contact,
         moments,
+        rays: phase.rays,
     };
     let variant = shadow::resolve::variant(resolve_inputs.key(), output);
     match output {
@@ -683,6 +692,9 @@ pub struct Renderer {
     shadow_planner: Option<ShadowPlanner>,
     /// The atlas kept across frames, whose unchanged tiles are not redrawn.
     shadow_atlas: shadow::cache::PersistentAtlas,
+    /// The scene's acceleration structures, from the first frame that
+    /// traces rays on ([`crate::ray_scene`]).
+    ray_scene: Option<crate::ray_scene::RayScene>,
     /// The moment atlas kept beside it for filterable maps.
     moment_atlas: shadow::moments::MomentAtlas,
     moment_layout: Arc<PipelineLayout>,
@@ -901,6 +913,7 @@ impl Renderer {
             light_budgets: Vec::new(),
             shadow_planner: None,
             shadow_atlas: shadow::cache::PersistentAtlas::default(),
+            ray_scene: None,
             moment_atlas: Default::default(),
             moment_layout,
             moved_meshes: Vec::new(),
@@ -960,6 +973,9 @@ impl Renderer {
             }
         }
         self.cluster_table = None;
+        if let Some(rays) = self.ray_scene.as_mut() {
+            rays.mark_moved(mesh);
+        }
         self.moved_meshes.retain(|(m, _)| *m != mesh);
         self.moved_meshes.push((mesh, upload));
         Ok(())
@@ -1039,6 +1055,7 @@ impl Renderer {
         settings.shadows.validate()?;
         settings.ao.validate()?;
         self.prepare(settings)?;
+        self.prepare_ray_scene(settings)?;
         let (w, h) = (settings.width, settings.height);
         let (slot_index, geometry_copies, reduce_depth) = self.begin_slot(settings)?;
         let temporal_frames = self.prepare_histories(slot_index, settings)?;
@@ -1201,6 +1218,11 @@ impl Renderer {
                     .then(|| self.moment_atlas.import(&mut g))
                     .flatten(),
                 history,
+                rays: self
+                    .ray_scene
+                    .as_ref()
+                    .filter(|_| settings.shadows.filter.traces_rays())
+                    .map(|r| r.top_level()),
             };
             // The mask is kept for whoever reads it (captures, debug views,
             // the benchmark); otherwise the resolve sums the direct light
@@ -1586,8 +1608,13 @@ impl Renderer {
         } else {
             self.plan_shadows(camera, settings, slot_index)?
         };
-        // Floors time every tile, so they are drawn afresh.
-        let cache_tiles = settings.shadows.cache_tiles && !settings.measure_floors;
+        // Floors time every tile, so they are drawn afresh; traced rays
+        // read no tile at all.
+        let traced = settings.shadows.filter.traces_rays();
+        if let Some(shadows) = shadow_frame.as_mut().filter(|_| traced) {
+            shadows.tiles.clear();
+        }
+        let cache_tiles = settings.shadows.cache_tiles && !settings.measure_floors && !traced;
         if let Some(shadows) = shadow_frame.as_mut().filter(|_| cache_tiles) {
             self.shadow_atlas.ensure(
                 &self.gpu,
@@ -1785,14 +1812,48 @@ impl Renderer {
         &self.environment
     }
 
+    /// Builds the scene's acceleration structures the first time a frame
+    /// traces rays, and again those of meshes moved since (from the new
+    /// positions this frame is about to copy in, where it has them).
+    fn prepare_ray_scene(&mut self, settings: &RenderSettings) -> Result<(), PassesError> {
+        if !settings.shadows.filter.traces_rays() {
+            return Ok(());
+        }
+        let rays = match self.ray_scene.take() {
+            Some(rays) => rays,
+            None => {
+                let mut rays = crate::ray_scene::RayScene::build(&self.gpu, &self.scene)?;
+                // Moves whose vertices the buffers do not hold yet.
+                for (mesh, _) in &self.moved_meshes {
+                    rays.mark_moved(*mesh);
+                }
+                rays
+            }
+        };
+        let rays = self.ray_scene.insert(rays);
+        rays.refresh(&self.gpu, &self.scene, &self.moved_meshes)
+    }
+
     /// Builds every pipeline `settings` needs that does not exist yet (done
     /// by [`Self::render`] too; call it up front to keep compile time out of
-    /// timed frames).
+    /// timed frames). Refuses a ray-traced filter on a device without ray
+    /// queries.
     pub fn prepare(&mut self, settings: &RenderSettings) -> Result<(), PassesError> {
         if let Some(view) = settings.debug_view {
             crate::debug_view::ensure_pipeline(&mut self.pipelines, &self.gpu, view)?;
         }
         let shadows = &settings.shadows;
+        if shadows.filter.traces_rays() && !self.gpu.info().features.ray_query {
+            return Err(PassesError::InvalidSetting {
+                name: "shadows.filter".into(),
+                reason: format!(
+                    "`{}` traces rays, which needs ray queries (VK_KHR_ray_query with \
+                     acceleration structures); {} has none",
+                    shadows.filter.label(),
+                    self.gpu.info().name
+                ),
+            });
+        }
         if shadows.filter.enabled() {
             let key = shadow::resolve::ResolveKey {
                 filter: shadows.filter,

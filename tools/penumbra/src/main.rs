@@ -106,6 +106,8 @@ enum ShadowArg {
     Evsm4,
     /// Four-moment shadow map (Hamburger bound).
     Msm,
+    /// Rays traced with ray queries, no map (--rays per light; 1: hard).
+    RayTraced,
 }
 
 /// Depth-bias modes.
@@ -271,6 +273,10 @@ struct RenderArgs {
     /// Filter taps (poisson, jittered, adaptive, pcss).
     #[arg(long, default_value_t = 16)]
     taps: u32,
+    /// Rays per light per pixel of `--shadows ray-traced` (1: the hard
+    /// shadow; more: soft, over the light's source).
+    #[arg(long, default_value_t = 1)]
+    rays: u32,
     /// Blocker-search taps (pcss).
     #[arg(long, default_value_t = 16)]
     blocker_taps: u32,
@@ -415,7 +421,8 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 56] = [
+const RECIPE_CONFLICTS: [&str; 57] = [
+    "rays",
     "scene",
     "camera",
     "strafe",
@@ -629,6 +636,7 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
         ShadowArg::Evsm2 => moments(MomentKind::Evsm2),
         ShadowArg::Evsm4 => moments(MomentKind::Evsm4),
         ShadowArg::Msm => moments(MomentKind::Msm),
+        ShadowArg::RayTraced => ShadowFilter::RayTraced { rays: args.rays },
     });
     s.moments = MomentSettings {
         blur: args.moment_blur,

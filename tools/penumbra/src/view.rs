@@ -246,6 +246,8 @@ fn family(filter: ShadowFilter) -> Option<usize> {
         } => 6,
         ShadowFilter::Pcss { adaptive: true, .. } => 7,
         ShadowFilter::Moments { .. } => 8,
+        // Not on a key: the viewer's device may not trace rays.
+        ShadowFilter::RayTraced { .. } => return None,
     })
 }
 

@@ -30,6 +30,14 @@ fn type_rank(t: vk::PhysicalDeviceType) -> u32 {
     }
 }
 
+/// The device extensions ray queries need, enabled together where the
+/// device has them all (and their features).
+const RAY_QUERY_EXTENSIONS: [&CStr; 3] = [
+    ash::khr::acceleration_structure::NAME,
+    ash::khr::ray_query::NAME,
+    ash::khr::deferred_host_operations::NAME,
+];
+
 fn has_extension(names: &[vk::ExtensionProperties], wanted: &CStr) -> bool {
     names
         .iter()
@@ -280,17 +288,28 @@ impl Gpu {
             .vk("vkEnumerateDeviceExtensionProperties", name.clone())?;
         let mut f11 = vk::PhysicalDeviceVulkan11Features::default();
         let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
+        let mut accel = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default();
+        let mut query = vk::PhysicalDeviceRayQueryFeaturesKHR::default();
+        let ray_extensions = RAY_QUERY_EXTENSIONS
+            .iter()
+            .all(|&e| has_extension(&exts, e));
         let mut f2 = vk::PhysicalDeviceFeatures2::default()
             .push_next(&mut f11)
             .push_next(&mut f12);
-        // SAFETY: `physical` belongs to the live `instance`; `f2`'s chain points to `f11` and
-        // `f12`, locals alive for the call.
+        if ray_extensions {
+            f2 = f2.push_next(&mut accel).push_next(&mut query);
+        }
+        // SAFETY: `physical` belongs to the live `instance`; `f2`'s chain points to `f11`, `f12`
+        // and, where the device has their extensions, the acceleration-structure and ray-query
+        // feature structs: locals alive for the call.
         unsafe { instance.get_physical_device_features2(physical, &mut f2) };
         let core = f2.features;
         let features = OptionalFeatures {
             descriptor_indexing: f12.descriptor_indexing != 0 && f12.runtime_descriptor_array != 0,
-            ray_query: has_extension(&exts, ash::khr::ray_query::NAME)
-                && has_extension(&exts, ash::khr::acceleration_structure::NAME),
+            ray_query: ray_extensions
+                && accel.acceleration_structure != 0
+                && query.ray_query != 0
+                && f12.buffer_device_address != 0,
             push_descriptor: has_extension(&exts, ash::khr::push_descriptor::NAME),
             buffer_device_address: f12.buffer_device_address != 0,
             geometry_shader: core.geometry_shader != 0,
@@ -309,12 +328,17 @@ impl Gpu {
 
         let mut props11 = vk::PhysicalDeviceVulkan11Properties::default();
         let mut props12 = vk::PhysicalDeviceVulkan12Properties::default();
+        let mut accel_props = vk::PhysicalDeviceAccelerationStructurePropertiesKHR::default();
         let mut props2 = vk::PhysicalDeviceProperties2::default()
             .push_next(&mut props11)
             .push_next(&mut props12);
+        if features.ray_query {
+            props2 = props2.push_next(&mut accel_props);
+        }
         // SAFETY: `physical` belongs to the live `instance` and supports Vulkan 1.3 (checked
         // before `describe` is called), so the 1.1 and 1.2 property structs in `props2`'s chain
-        // are known to it; they are locals alive for the call.
+        // are known to it, and the acceleration-structure one is chained only where it has the
+        // extension; they are locals alive for the call.
         unsafe { instance.get_physical_device_properties2(physical, &mut props2) };
         let props = props2.properties;
         // SAFETY: `physical` belongs to the live `instance`; the call only reads.
@@ -347,6 +371,8 @@ impl Gpu {
                 .iter()
                 .map(|h| (h.size, h.flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL)))
                 .collect(),
+            acceleration_scratch_alignment: accel_props
+                .min_acceleration_structure_scratch_offset_alignment,
         };
         let c_text = |r: std::result::Result<&CStr, _>| -> String {
             r.map(|s: &CStr| s.to_string_lossy().into_owned())
@@ -410,10 +436,15 @@ impl Gpu {
             .draw_indirect_count(features.indirect_draws)
             .runtime_descriptor_array(features.indirect_draws)
             .shader_sampled_image_array_non_uniform_indexing(features.indirect_draws);
+        // Ray queries need device addresses for their build inputs.
+        e12 = e12.buffer_device_address(features.ray_query);
         let mut e13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)
             .synchronization2(true)
             .maintenance4(true);
+        let mut e_accel = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default()
+            .acceleration_structure(true);
+        let mut e_query = vk::PhysicalDeviceRayQueryFeaturesKHR::default().ray_query(true);
         let mut f13 = vk::PhysicalDeviceVulkan13Features::default();
         let mut q2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f13);
         // SAFETY: `physical` was chosen from the live `instance`; `q2`'s chain points to `f13`, a
@@ -426,17 +457,20 @@ impl Gpu {
         let queues = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(c.queue_family)
             .queue_priorities(&priorities)];
-        let extension_names: Vec<_> = options
-            .device_extensions
-            .iter()
-            .map(|e| e.as_ptr())
-            .collect();
-        let create = vk::DeviceCreateInfo::default()
+        let mut enabled_extensions = options.device_extensions.clone();
+        if features.ray_query {
+            enabled_extensions.extend(RAY_QUERY_EXTENSIONS);
+        }
+        let extension_names: Vec<_> = enabled_extensions.iter().map(|e| e.as_ptr()).collect();
+        let mut create = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queues)
             .enabled_extension_names(&extension_names)
             .enabled_features(&enabled_core)
             .push_next(&mut e12)
             .push_next(&mut e13);
+        if features.ray_query {
+            create = create.push_next(&mut e_accel).push_next(&mut e_query);
+        }
         // SAFETY: `physical` supports Vulkan 1.3 with dynamic rendering, synchronization2 and
         // timeline semaphores (checked by `select`), and maintenance4 is enabled only when
         // supported; the optional core features requested come from `describe`'s supported set;
@@ -454,8 +488,7 @@ impl Gpu {
             debug_utils,
             info,
             log,
-            options
-                .device_extensions
+            enabled_extensions
                 .iter()
                 .map(|e| CString::from(*e))
                 .collect(),
@@ -485,6 +518,10 @@ impl Gpu {
     ) -> Result<DeviceParts> {
         let debug_device =
             debug_utils.then(|| ash::ext::debug_utils::Device::new(instance, device));
+        let acceleration = info
+            .features
+            .ray_query
+            .then(|| ash::khr::acceleration_structure::Device::new(instance, device));
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: instance.clone(),
             device: device.clone(),
@@ -495,7 +532,8 @@ impl Gpu {
                 settings.log_leaks_on_shutdown = false;
                 settings
             },
-            buffer_device_address: false,
+            // Ray queries' build inputs and structures are addressed.
+            buffer_device_address: info.features.ray_query,
             allocation_sizes: Default::default(),
         })
         .map_err(|source| DeviceError::Allocation {
@@ -556,6 +594,7 @@ impl Gpu {
             queue_family,
             queue,
             debug_device,
+            acceleration,
             allocator,
             timeline,
             once_pool,
@@ -579,6 +618,7 @@ impl Gpu {
             instance,
             debug_instance,
             debug_device: p.debug_device,
+            acceleration: p.acceleration,
             physical: p.physical,
             device: p.device,
             queue_family: p.queue_family,
@@ -605,6 +645,7 @@ pub(super) struct DeviceParts {
     queue_family: u32,
     queue: vk::Queue,
     debug_device: Option<ash::ext::debug_utils::Device>,
+    acceleration: Option<ash::khr::acceleration_structure::Device>,
     allocator: Allocator,
     timeline: vk::Semaphore,
     once_pool: vk::CommandPool,

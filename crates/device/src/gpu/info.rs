@@ -8,7 +8,11 @@ use super::*;
 pub struct OptionalFeatures {
     /// Descriptor indexing with runtime-sized arrays (Vulkan 1.2 feature).
     pub descriptor_indexing: bool,
-    /// `VK_KHR_ray_query` with acceleration structures.
+    /// `VK_KHR_ray_query` with acceleration structures (and
+    /// `VK_KHR_deferred_host_operations`, buffer device addresses): the
+    /// context enables them all where the device has them; an application
+    /// handing in its own device ([`crate::RawDevice`]) must have enabled
+    /// them all to set this.
     pub ray_query: bool,
     /// `VK_KHR_push_descriptor`.
     pub push_descriptor: bool,
@@ -67,6 +71,9 @@ pub struct KeyLimits {
     pub subgroup_vote_compute: bool,
     /// Memory heaps: (bytes, device-local).
     pub heaps: Vec<(u64, bool)>,
+    /// Alignment of acceleration-structure build scratch addresses (0
+    /// without ray queries).
+    pub acceleration_scratch_alignment: u32,
 }
 
 /// What `penumbra info` prints: the chosen device and its capabilities.

@@ -62,6 +62,7 @@ pub(crate) enum Garbage {
     QueryPool(vk::QueryPool),
     DescriptorPool(vk::DescriptorPool),
     Memory(Allocation),
+    AccelerationStructure(vk::AccelerationStructureKHR),
 }
 
 /// State shared by the context and every resource it created, so that a
@@ -76,6 +77,8 @@ pub(crate) struct Shared {
     pub(crate) instance: ash::Instance,
     debug_instance: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
     pub(crate) debug_device: Option<ash::ext::debug_utils::Device>,
+    /// `VK_KHR_acceleration_structure`'s entry points, where ray queries are on.
+    pub(crate) acceleration: Option<ash::khr::acceleration_structure::Device>,
     pub(crate) physical: vk::PhysicalDevice,
     pub(crate) device: ash::Device,
     pub(crate) queue_family: u32,
@@ -155,6 +158,11 @@ impl Shared {
                 Garbage::QueryPool(q) => d.destroy_query_pool(q, None),
                 Garbage::DescriptorPool(p) => d.destroy_descriptor_pool(p, None),
                 Garbage::Memory(a) => free(Some(a)),
+                Garbage::AccelerationStructure(a) => {
+                    if let Some(loader) = &self.acceleration {
+                        loader.destroy_acceleration_structure(a, None);
+                    }
+                }
             }
         }
     }

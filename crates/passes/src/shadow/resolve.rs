@@ -71,6 +71,8 @@ pub fn filter_reach_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
         ShadowFilter::Pcss { .. } => MAX_KERNEL_TEXELS,
         // One bilinear lookup; the prefilter stays inside the tile.
         ShadowFilter::Moments { .. } => 0.0,
+        // No map is read.
+        ShadowFilter::RayTraced { .. } => 0.0,
     };
     radius + 1.5
 }
@@ -175,6 +177,16 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
         binding(11, storage, c),
         binding(12, sampler, c),
     ];
+    // The scene's acceleration structure (ray-traced filters), a type that
+    // exists only where ray queries do.
+    let mut bindings = bindings.to_vec();
+    if gpu.info().features.ray_query {
+        bindings.push(binding(
+            13,
+            vk::DescriptorType::ACCELERATION_STRUCTURE_KHR,
+            c,
+        ));
+    }
     Ok(Arc::new(PipelineLayout::new(
         gpu,
         "shadow_resolve.layout",
@@ -267,6 +279,10 @@ pub struct ResolveInputs {
     pub contact: ContactShadowSettings,
     /// The moment atlas a filterable map reads, with its settings.
     pub moments: Option<(Handle<Image>, MomentSettings)>,
+    /// The scene's top-level acceleration structure, which ray-traced
+    /// filters query ([`crate::ray_scene`]); it is built outside frames and
+    /// outlives the frames that read it.
+    pub rays: Option<vk::AccelerationStructureKHR>,
 }
 
 impl ResolveInputs {
@@ -409,6 +425,9 @@ fn resolve_pass<'a>(
         if let Some((moment_atlas, _)) = moments {
             let view = ctx.image_view(moment_atlas, None)?;
             writer = writer.sampled(12, view, linear, ctx.layout(moment_atlas)?);
+        }
+        if let Some(structure) = inputs.rays.filter(|_| !floor) {
+            writer = writer.acceleration_structure(13, structure);
         }
         let target_view = match output {
             ResolveOutput::Mask => ctx.image_array_view(target)?,

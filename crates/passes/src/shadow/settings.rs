@@ -61,6 +61,16 @@ pub enum ShadowFilter {
         /// Bits per channel of the stored moments: 16 or 32.
         bits: u32,
     },
+    /// Rays traced through the scene's acceleration structures with ray
+    /// queries ([`crate::ray_scene`]; devices with `VK_KHR_ray_query`
+    /// only): no map. One ray toward each light's centre gives the exact
+    /// hard shadow; more are spread over the light's source (its disc, or
+    /// for the sun its cone of directions), stratified and rotated per
+    /// pixel, for the soft one.
+    RayTraced {
+        /// Rays per light per pixel (1..=64).
+        rays: u32,
+    },
 }
 
 /// What a filterable shadow map stores, and how visibility is bounded from it.
@@ -192,6 +202,7 @@ impl ShadowFilter {
                 ("BLOCKER_TAPS", blocker_taps.to_string()),
                 ("ADAPTIVE", u32::from(adaptive).to_string()),
             ],
+            ShadowFilter::RayTraced { rays } => vec![mode(7), ("RAYS", rays.to_string())],
             ShadowFilter::Moments { kind, bits } => vec![
                 mode(6),
                 ("MOMENT_KIND", kind.define().to_string()),
@@ -231,7 +242,14 @@ impl ShadowFilter {
             ShadowFilter::Moments { kind, bits } => {
                 format!("{}{}", kind.name(), if bits == 16 { "-16" } else { "" })
             }
+            ShadowFilter::RayTraced { rays } => format!("rays{rays}"),
         }
+    }
+
+    /// Whether the filter traces rays instead of reading shadow maps (no
+    /// tile is rendered for it).
+    pub fn traces_rays(self) -> bool {
+        matches!(self, ShadowFilter::RayTraced { .. })
     }
 
     /// Every variant the benchmark compares.
@@ -283,6 +301,9 @@ impl ShadowFilter {
             )),
             ShadowFilter::Moments { bits, .. } if bits != 16 && bits != 32 => {
                 Err(format!("moments of {bits} bits: 16 or 32"))
+            }
+            ShadowFilter::RayTraced { rays } if !(1..=MAX_TAPS).contains(&rays) => {
+                Err(format!("{rays} rays must be 1..={MAX_TAPS}"))
             }
             _ => Ok(()),
         }

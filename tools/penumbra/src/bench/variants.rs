@@ -399,6 +399,8 @@ pub fn parse_filter(label: &str) -> Option<ShadowFilter> {
                 ShadowFilter::Jittered { taps: number(n)? }
             } else if let Some(n) = label.strip_prefix("adaptive") {
                 ShadowFilter::Adaptive { taps: number(n)? }
+            } else if let Some(n) = label.strip_prefix("rays") {
+                ShadowFilter::RayTraced { rays: number(n)? }
             } else if let Some(rest) = label.strip_prefix("pcss") {
                 let (rest, adaptive) = match rest.strip_suffix("-adaptive") {
                     Some(r) => (r, true),

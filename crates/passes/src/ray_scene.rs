@@ -1,0 +1,157 @@
+//! The scene's acceleration structures, which ray-traced shadows
+//! ([`crate::shadow::ShadowFilter::RayTraced`], issue 21) query: one
+//! compacted bottom-level structure per mesh over its triangles as they lie
+//! in the scene's position buffer (moved meshes are stored moved, so every
+//! instance has the identity transform), and one top-level structure over
+//! them.
+//!
+//! Built on the first frame that traces rays. A mesh moved since then
+//! ([`RayScene::mark_moved`]) is rebuilt before the next frame that traces:
+//! from the new positions it was given (the frame copies them into the
+//! scene's buffer only later), then the top level over all meshes again.
+//! The old structures are destroyed once the frames that read them are
+//! done. Alpha-masked materials are traced as opaque: their cut-outs do
+//! not shadow yet.
+
+use crate::gpu_scene::{GpuScene, MeshUpload, POSITION_STRIDE};
+use crate::PassesError;
+use penumbra_device::accel::{self, AccelerationStructure, Instance, TriangleGeometry};
+use penumbra_device::ash::vk;
+use penumbra_device::transfer::upload_buffer;
+use penumbra_device::Gpu;
+
+/// The identity as the top three rows of a row-major matrix.
+const IDENTITY_ROWS: [[f32; 4]; 3] = [
+    [1.0, 0.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0, 0.0],
+    [0.0, 0.0, 1.0, 0.0],
+];
+
+/// The acceleration structures of a [`GpuScene`].
+pub struct RayScene {
+    /// One per scene mesh (`None`: a mesh without triangles).
+    meshes: Vec<Option<AccelerationStructure>>,
+    top: AccelerationStructure,
+    /// Meshes moved since their structure was built.
+    stale: Vec<usize>,
+}
+
+impl RayScene {
+    /// Builds every mesh's structure and the top level over `scene`.
+    pub fn build(gpu: &Gpu, scene: &GpuScene) -> Result<Self, PassesError> {
+        let meshes = (0..scene.meshes.len())
+            .map(|m| mesh_structure(gpu, scene, m, None))
+            .collect::<Result<Vec<_>, _>>()?;
+        let top = top_level(gpu, &meshes)?;
+        Ok(Self {
+            meshes,
+            top,
+            stale: Vec::new(),
+        })
+    }
+
+    /// Notes that mesh `mesh` moved: its structure is rebuilt by the next
+    /// [`Self::refresh`].
+    pub fn mark_moved(&mut self, mesh: usize) {
+        if !self.stale.contains(&mesh) {
+            self.stale.push(mesh);
+        }
+    }
+
+    /// Rebuilds the structures of the meshes moved since they were built,
+    /// and then the top level. `uploads` holds the new vertex data of
+    /// meshes whose copy into the scene's buffers has not run yet; the
+    /// others are read from the buffers.
+    pub fn refresh(
+        &mut self,
+        gpu: &Gpu,
+        scene: &GpuScene,
+        uploads: &[(usize, MeshUpload)],
+    ) -> Result<(), PassesError> {
+        if self.stale.is_empty() {
+            return Ok(());
+        }
+        for mesh in std::mem::take(&mut self.stale) {
+            let upload = uploads.iter().find(|(m, _)| *m == mesh).map(|(_, u)| u);
+            if let Some(slot) = self.meshes.get_mut(mesh) {
+                *slot = mesh_structure(gpu, scene, mesh, upload)?;
+            }
+        }
+        self.top = top_level(gpu, &self.meshes)?;
+        Ok(())
+    }
+
+    /// The top-level structure, for the resolve's descriptor.
+    pub fn top_level(&self) -> vk::AccelerationStructureKHR {
+        self.top.raw()
+    }
+}
+
+/// The structure of mesh `mesh`: over `upload`'s positions when given
+/// (uploaded to a buffer of their own), else over the scene's buffer.
+fn mesh_structure(
+    gpu: &Gpu,
+    scene: &GpuScene,
+    mesh: usize,
+    upload: Option<&MeshUpload>,
+) -> Result<Option<AccelerationStructure>, PassesError> {
+    let record = &scene.meshes[mesh];
+    let draws = &scene.draws[record.first_draw..record.first_draw + record.draw_count];
+    let (Some(first), index_count) = (
+        draws.first(),
+        draws.iter().map(|d| d.index_count).sum::<u32>(),
+    ) else {
+        return Ok(None);
+    };
+    if index_count < 3 || record.vertex_count() == 0 {
+        return Ok(None);
+    }
+    let name = format!("ray.mesh{mesh}");
+    let moved = upload
+        .map(|u| {
+            upload_buffer(
+                gpu,
+                &format!("{name}.positions"),
+                &u.positions,
+                accel::BUILD_INPUT_USAGE,
+            )
+        })
+        .transpose()?;
+    let (vertices, vertex_offset) = match &moved {
+        Some(buffer) => (buffer, 0),
+        None => (
+            &scene.positions,
+            u64::from(record.first_vertex) * u64::from(POSITION_STRIDE),
+        ),
+    };
+    // A mesh's clusters hold consecutive ranges of the index buffer.
+    let geometry = TriangleGeometry {
+        vertices,
+        vertex_offset,
+        vertex_stride: u64::from(POSITION_STRIDE),
+        max_vertex: record.vertex_count() - 1,
+        indices: &scene.indices,
+        index_offset: u64::from(first.first_index) * 4,
+        triangle_count: index_count / 3,
+    };
+    Ok(Some(accel::build_bottom_level(gpu, &name, &geometry)?))
+}
+
+/// The top level over every mesh's structure, identity transforms.
+fn top_level(
+    gpu: &Gpu,
+    meshes: &[Option<AccelerationStructure>],
+) -> Result<AccelerationStructure, PassesError> {
+    let instances: Vec<Instance> = meshes
+        .iter()
+        .enumerate()
+        .filter_map(|(m, s)| {
+            s.as_ref().map(|s| Instance {
+                transform: IDENTITY_ROWS,
+                custom_index: m as u32,
+                structure: s.device_address(),
+            })
+        })
+        .collect();
+    Ok(accel::build_top_level(gpu, "ray.scene", &instances)?)
+}
