@@ -99,6 +99,7 @@ layout(push_constant) uniform Push {
     float contact_thickness; // meters, how thick visible surfaces are assumed
     vec2 moment_exponents; // EVSM warps (filterable maps)
     float bleed_reduction; // filterable maps' light-bleeding reduction
+    float ray_offset; // ray-traced: how far off the surface rays start (m)
 } pc;
 
 #define BIAS_CONSTANT 0
@@ -633,11 +634,6 @@ float with_contact(float vis, vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
 #ifndef RAYS
 #define RAYS 1
 #endif
-// Rays start this far off the surface, along its normal, per meter of
-// view depth (and at least RAY_OFFSET_MIN): past the rounding of the
-// position rebuilt from the depth buffer, whose error grows with depth.
-const float RAY_OFFSET_SCALE = 2e-4;
-const float RAY_OFFSET_MIN = 1e-4;
 
 // Van der Corput radical inverse in base 2 (Hammersley's second coordinate).
 float radical_inverse(uint i) {
@@ -651,6 +647,32 @@ void shadow_basis(vec3 d, out vec3 t, out vec3 b) {
     float c = d.x * d.y * a;
     t = vec3(1.0 + s * d.x * d.x * a, s * c, -s * d.x);
     b = vec3(c, s + d.y * d.y * a, -d.y);
+}
+
+// The surface point seen through the pixel at uv, where the position
+// rebuilt from depth, p, is: the camera ray's exact hit, where it lies
+// within a rounding tolerance of p (else p). As the reference snaps its
+// points: from far off, depth rounding moves p by a centimetre, which
+// would decide grazing rays differently.
+vec3 snapped_to_surface(vec2 uv, vec3 p) {
+    vec3 near = world_from_depth(frame.inv_view_proj, uv, 0.0);
+    vec3 to_p = p - near;
+    float distance = length(to_p);
+    if (!(distance > 0.0)) {
+        return p;
+    }
+    vec3 d = to_p / distance;
+    float tolerance = 0.005 * distance + 4.0 * pc.ray_offset;
+    rayQueryEXT query;
+    rayQueryInitializeEXT(query, scene_rays, gl_RayFlagsOpaqueEXT, 0xffu, near, 0.0, d,
+                          distance + tolerance);
+    while (rayQueryProceedEXT(query)) {
+    }
+    if (rayQueryGetIntersectionTypeEXT(query, true) == gl_RayQueryCommittedIntersectionNoneEXT) {
+        return p;
+    }
+    float t = rayQueryGetIntersectionTEXT(query, true);
+    return abs(t - distance) <= tolerance ? near + d * t : p;
 }
 
 // Whether the ray origin + t d (d unit) meets a triangle for 0 < t < t_max.
@@ -678,10 +700,13 @@ float ray_open(vec3 origin, vec3 n, vec3 d, float t_max) {
 // disc of its radius facing p (spot, point) or the cone of directions of
 // its angular radius (the sun), in a Hammersley set shifted per pixel and
 // per frame. Beyond a spot's cone there is nothing to shadow: 1.
-float traced_light(uint index, uint kind, vec3 p, vec3 n, float view_depth, vec2 pixel) {
+float traced_light(uint index, uint kind, vec3 p, vec3 n, vec2 pixel) {
     uint first = shadow_lights[index].info.x;
     float radius = shadow_lights[index].position.w;
-    vec3 origin = p + n * max(RAY_OFFSET_SCALE * view_depth, RAY_OFFSET_MIN);
+    // Off the surface along its normal by the reference's epsilon (a
+    // fraction of the scene's size, pc.ray_offset), far beyond the
+    // rounding of the position rebuilt from depth.
+    vec3 origin = p + n * pc.ray_offset;
     vec3 light_position = shadow_lights[index].position.xyz;
     bool directional = kind == SHADOW_DIRECTIONAL;
     if (kind == SHADOW_SPOT) {
@@ -693,7 +718,7 @@ float traced_light(uint index, uint kind, vec3 p, vec3 n, float view_depth, vec2
     vec3 centre = directional ? -views[first].light_axis.xyz : normalize(light_position - origin);
     const float UNBOUNDED = 1e30;
     if (RAYS == 1 || radius <= 0.0) {
-        float t_max = directional ? UNBOUNDED : length(light_position - origin) - RAY_OFFSET_MIN;
+        float t_max = directional ? UNBOUNDED : length(light_position - origin) - pc.ray_offset;
         return ray_open(origin, n, centre, t_max);
     }
     vec3 t, b;
@@ -716,7 +741,7 @@ float traced_light(uint index, uint kind, vec3 p, vec3 n, float view_depth, vec2
             vec3 target = light_position + (t * around.x + b * around.y) * (radius * sqrt(u.x));
             vec3 to_target = target - origin;
             float distance = length(to_target);
-            open += ray_open(origin, n, to_target / distance, distance - RAY_OFFSET_MIN);
+            open += ray_open(origin, n, to_target / distance, distance - pc.ray_offset);
         }
     }
     return open / float(RAYS);
@@ -741,7 +766,7 @@ float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
         }
     }
 #if FILTER_MODE == 7
-    return traced_light(index, kind, p, n, view_depth, pixel);
+    return traced_light(index, kind, p, n, pixel);
 #endif
     uint first = info.x;
     if (kind == SHADOW_DIRECTIONAL) {
@@ -800,6 +825,9 @@ void main() {
     vec3 direct = vec3(0.0);
     if (depth < 1.0) {
         vec3 p = world_from_depth(frame.inv_view_proj, (vec2(pixel) + 0.5) * frame.viewport.zw, depth);
+#if FILTER_MODE == 7
+        p = snapped_to_surface((vec2(pixel) + 0.5) * frame.viewport.zw, p);
+#endif
         vec3 n = normalize(texelFetch(gbuffer_normal, pixel, 0).xyz);
         float view_depth = -(frame.view * vec4(p, 1.0)).z;
         LightCursor cursor = light_cursor(pixel, frame.viewport.x, pc.light_count);
@@ -826,6 +854,9 @@ void main() {
     if (depth < 1.0) {
         vec2 uv = (vec2(pixel) + 0.5) * frame.viewport.zw;
         vec3 p = world_from_depth(frame.inv_view_proj, uv, depth);
+#if FILTER_MODE == 7
+        p = snapped_to_surface(uv, p);
+#endif
         vec3 n = normalize(texelFetch(gbuffer_normal, pixel, 0).xyz);
         float view_depth = -(frame.view * vec4(p, 1.0)).z;
 #if LIGHT_LISTS

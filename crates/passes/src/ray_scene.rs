@@ -20,6 +20,23 @@ use penumbra_device::ash::vk;
 use penumbra_device::transfer::upload_buffer;
 use penumbra_device::Gpu;
 
+/// How far off the surface, along its normal, shadow rays start: this
+/// fraction of the scene's bounding-box diagonal, the reference's ε
+/// (tools/reference), so that both judge receivers at corners and grazing
+/// light alike.
+pub const RAY_OFFSET_SCALE: f32 = 1e-4;
+
+/// The ray offset ([`RAY_OFFSET_SCALE`]) for `scene`, at least 10⁻⁶.
+pub fn ray_offset(scene: &GpuScene) -> f32 {
+    let b = scene.bounds;
+    let diagonal = if b.is_empty() {
+        0.0
+    } else {
+        (b.max - b.min).length()
+    };
+    (diagonal * RAY_OFFSET_SCALE).max(1e-6)
+}
+
 /// The identity as the top three rows of a row-major matrix.
 const IDENTITY_ROWS: [[f32; 4]; 3] = [
     [1.0, 0.0, 0.0, 0.0],

@@ -442,6 +442,7 @@ fn shadow_passes<'a>(
         contact: settings.shadows.contact,
         moments,
         rays: phase.rays,
+        ray_offset: crate::ray_scene::ray_offset(phase.scene),
     };
     let variant = shadow::resolve::variant(resolve_inputs.key(), output);
     match output {

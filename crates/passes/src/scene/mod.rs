@@ -409,6 +409,20 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// Moves mesh `mesh`'s vertices (and bounds) by `offset`: the scene as
+    /// [`crate::Renderer::set_mesh_transform`] with that translation draws
+    /// it, for references of moved objects. Out-of-range meshes are left.
+    pub fn translate_mesh(&mut self, mesh: usize, offset: Vec3) {
+        let Some(m) = self.meshes.get_mut(mesh) else {
+            return;
+        };
+        for p in &mut m.positions {
+            *p += offset;
+        }
+        m.bounds.min += offset;
+        m.bounds.max += offset;
+    }
+
     /// Loads a `.gltf` (data embedded as data URIs or in files beside it) or
     /// `.glb` file. The format is recognised by content, not by extension.
     pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {

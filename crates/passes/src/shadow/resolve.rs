@@ -155,7 +155,7 @@ pub fn floor_variant() -> ShaderVariant {
 }
 
 /// Bytes of the resolve's push constants (see the shader's `Push`).
-const PUSH_BYTES: u32 = 36;
+const PUSH_BYTES: u32 = 40;
 
 /// The resolve layout (see the shader's bindings) with [`PUSH_BYTES`] of push constants.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
@@ -283,6 +283,9 @@ pub struct ResolveInputs {
     /// filters query ([`crate::ray_scene`]); it is built outside frames and
     /// outlives the frames that read it.
     pub rays: Option<vk::AccelerationStructureKHR>,
+    /// How far off the surface traced rays start
+    /// ([`crate::ray_scene::ray_offset`]).
+    pub ray_offset: f32,
 }
 
 impl ResolveInputs {
@@ -471,6 +474,7 @@ fn resolve_pass<'a>(
             exponents[0].to_bits(),
             exponents[1].to_bits(),
             bleed_reduction.to_bits(),
+            inputs.ray_offset.to_bits(),
         ];
         pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this

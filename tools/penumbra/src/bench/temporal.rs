@@ -140,12 +140,7 @@ pub fn moving_mesh(scene: &Scene, camera: &Camera, (w, h): (u32, u32)) -> Option
 /// `scene` with mesh `mesh` moved by `offset`, for the reference.
 fn translated(scene: &Scene, mesh: usize, offset: Vec3) -> Scene {
     let mut moved = scene.clone();
-    let m = &mut moved.meshes[mesh];
-    for p in &mut m.positions {
-        *p += offset;
-    }
-    m.bounds.min += offset;
-    m.bounds.max += offset;
+    moved.translate_mesh(mesh, offset);
     moved
 }
 

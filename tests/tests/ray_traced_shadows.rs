@@ -1,0 +1,277 @@
+//! Ray-traced shadows (issue 21): the resolve's ray queries against the
+//! scene's acceleration structures, measured against the CPU reference at
+//! the same surface points, on every built-in scene and camera that the
+//! reference can check here.
+//!
+//! - Hard (one ray per light): at most 0.05 % of each scene's lit
+//!   receivers misclassified, all its cameras and lights pooled (issue 21's
+//!   target). Both trace the same triangles from the same snapped points and
+//!   offset, so only rounding differs: rays that graze the smooth-shaded
+//!   poles of `street` and `plaza` toward a nearby lamp (columns of 1 to 10
+//!   pixels, all traced as shadowed) flip with the intersection arithmetic.
+//! - Soft (64 rays per light over its source, the sun 4× its size as the
+//!   benchmark draws it): within the sampling noise of the reference's soft
+//!   truth in the penumbrae.
+//! - A moved mesh: its structure is rebuilt, so the next frame's shadows
+//!   follow it.
+//!
+//! On a device without ray queries the tests say so and check that the
+//! filter is refused with a message naming the missing feature.
+
+use glam::{Mat4, Vec3};
+use penumbra_device::Gpu;
+use penumbra_passes::ao::AoSettings;
+use penumbra_passes::scene::Scene;
+use penumbra_passes::shadow::ShadowFilter;
+use penumbra_passes::{FrameCapture, Renderer};
+use penumbra_reference::{Reference, ReferenceMaps, Request, SoftShadowParams};
+use penumbra_tests::accuracy::{capture, view_settings, SHADOW_SIZE, SHADOW_TARGETS};
+use penumbra_tests::{assert_no_validation_messages, validated_gpu};
+
+/// Hard: the largest misclassified fraction of a view's lit receivers.
+const HARD_LIMIT: f64 = 0.0005;
+/// Soft: rays per light per pixel.
+const SOFT_RAYS: u32 = 64;
+/// Soft: the lights' source radius scale (the benchmark's).
+const SOFT_RADIUS_SCALE: f32 = 4.0;
+/// Soft: the largest mean absolute error against the soft truth over the
+/// penumbra (truth strictly between 0.02 and 0.98). 64 rays in a Hammersley
+/// set have a standard error of at most 1/16 there, and the reference's
+/// 144 samples about 0.04.
+const SOFT_LIMIT: f64 = 0.05;
+
+/// The device, or `None` (with the refusal checked) where it cannot trace.
+fn tracing_gpu() -> Option<Gpu> {
+    let gpu = validated_gpu();
+    if gpu.info().features.ray_query {
+        return Some(gpu);
+    }
+    let scene = Scene::builtin("demo").unwrap();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let settings = view_settings(
+        SHADOW_SIZE,
+        ShadowFilter::RayTraced { rays: 1 },
+        AoSettings::default(),
+    );
+    let error = renderer
+        .capture_frame(&scene.cameras[0], &settings, &SHADOW_TARGETS)
+        .err()
+        .expect("a ray-traced filter is refused without ray queries");
+    assert!(error.to_string().contains("VK_KHR_ray_query"), "{error}");
+    eprintln!(
+        "{} has no ray queries: ray-traced shadows are refused (checked); nothing to trace",
+        gpu.info().name
+    );
+    None
+}
+
+/// Each light's (misclassified lit receivers, receivers) of `traced` against
+/// the hard truth of `maps`.
+fn hard_misses(traced: &FrameCapture, maps: &ReferenceMaps) -> Vec<(usize, usize)> {
+    let exact = maps.hard.as_ref().unwrap();
+    let vis = traced.shadow_visibility.as_ref().unwrap();
+    (0..exact.len())
+        .map(|light| {
+            let scored: Vec<usize> = (0..maps.receives[light].len())
+                .filter(|&i| maps.foreground[i] && maps.receives[light][i])
+                .collect();
+            let wrong = scored
+                .iter()
+                .filter(|&&i| (vis[light][i] > 0.5) != (exact[light][i] > 0.5))
+                .count();
+
+            (wrong, scored.len())
+        })
+        .collect()
+}
+
+/// Traces every camera of `name` with one ray per light and checks each
+/// light's misclassified fraction.
+fn hard_shadows_match_the_reference(name: &str) {
+    let Some(gpu) = tracing_gpu() else {
+        return;
+    };
+    let scene = Scene::builtin(name).unwrap();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let reference = Reference::new(&scene).unwrap();
+    let settings = view_settings(
+        SHADOW_SIZE,
+        ShadowFilter::RayTraced { rays: 1 },
+        AoSettings::default(),
+    );
+    let (mut scene_wrong, mut scene_receivers) = (0usize, 0usize);
+    for camera in 0..scene.cameras.len() {
+        let traced = capture(
+            &gpu,
+            &mut renderer,
+            &scene,
+            camera,
+            &settings,
+            &SHADOW_TARGETS,
+        );
+        let maps = reference.evaluate(&traced, &Request::hard()).unwrap();
+        let misses = hard_misses(&traced, &maps);
+        for (light, &(wrong, receivers)) in misses.iter().enumerate() {
+            if wrong > 0 {
+                eprintln!(
+                    "{name} camera {camera} light {light} ({}): {wrong} of {receivers} lit \
+                     receivers misclassified",
+                    scene.lights[light].name
+                );
+            }
+        }
+        let wrong: usize = misses.iter().map(|m| m.0).sum();
+        let receivers: usize = misses.iter().map(|m| m.1).sum();
+        eprintln!(
+            "{name} camera {camera}: {wrong} of {receivers} lit receivers misclassified \
+             ({:.3} %)",
+            100.0 * wrong as f64 / receivers.max(1) as f64
+        );
+        scene_wrong += wrong;
+        scene_receivers += receivers;
+    }
+    let fraction = scene_wrong as f64 / scene_receivers.max(1) as f64;
+    eprintln!(
+        "{name}: {scene_wrong} of {scene_receivers} lit receivers misclassified ({:.3} %)",
+        100.0 * fraction
+    );
+    assert!(
+        fraction <= HARD_LIMIT,
+        "{name}: {:.3} % misclassified (limit {:.3} %)",
+        100.0 * fraction,
+        100.0 * HARD_LIMIT
+    );
+    assert_no_validation_messages(&gpu);
+}
+
+#[test]
+fn hard_bench() {
+    hard_shadows_match_the_reference("bench");
+}
+
+#[test]
+fn hard_demo() {
+    hard_shadows_match_the_reference("demo");
+}
+
+#[test]
+fn hard_crevices() {
+    hard_shadows_match_the_reference("crevices");
+}
+
+#[test]
+fn hard_room() {
+    hard_shadows_match_the_reference("room");
+}
+
+#[test]
+fn hard_street() {
+    hard_shadows_match_the_reference("street");
+}
+
+#[test]
+fn hard_plaza() {
+    hard_shadows_match_the_reference("plaza");
+}
+
+/// Soft shadows from 64 rays over each light's source against the
+/// reference's soft truth (12×12 samples), on the scenes with sized lights.
+#[test]
+fn soft_shadows_agree_within_sampling_noise() {
+    let Some(gpu) = tracing_gpu() else {
+        return;
+    };
+    for name in ["bench", "crevices", "demo"] {
+        let mut scene = Scene::builtin(name).unwrap();
+        for light in &mut scene.lights {
+            light.source_radius *= SOFT_RADIUS_SCALE;
+        }
+        let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+        let reference = Reference::new(&scene).unwrap();
+        let settings = view_settings(
+            SHADOW_SIZE,
+            ShadowFilter::RayTraced { rays: SOFT_RAYS },
+            AoSettings::default(),
+        );
+        let traced = capture(&gpu, &mut renderer, &scene, 0, &settings, &SHADOW_TARGETS);
+        let request = Request::hard().with_soft(SoftShadowParams {
+            samples_per_axis: 12,
+        });
+        let maps = reference.evaluate(&traced, &request).unwrap();
+        let soft = maps.soft.as_ref().unwrap();
+        let vis = traced.shadow_visibility.as_ref().unwrap();
+        for (light, l) in scene.lights.iter().enumerate() {
+            let penumbra: Vec<usize> = (0..maps.receives[light].len())
+                .filter(|&i| maps.foreground[i] && maps.receives[light][i])
+                .filter(|&i| soft[light][i] > 0.02 && soft[light][i] < 0.98)
+                .collect();
+            if penumbra.len() < 100 || l.source_radius <= 0.0 {
+                continue;
+            }
+            let mae = penumbra
+                .iter()
+                .map(|&i| f64::from((vis[light][i] - soft[light][i]).abs()))
+                .sum::<f64>()
+                / penumbra.len() as f64;
+            let bias = penumbra
+                .iter()
+                .map(|&i| f64::from(vis[light][i] - soft[light][i]))
+                .sum::<f64>()
+                / penumbra.len() as f64;
+            eprintln!(
+                "{name} light {light} ({}): penumbra MAE {mae:.4}, signed {bias:+.4}, over {} \
+                 pixels",
+                l.name,
+                penumbra.len()
+            );
+            assert!(mae <= SOFT_LIMIT, "{name} light {light}: MAE {mae:.4}");
+        }
+    }
+    assert_no_validation_messages(&gpu);
+}
+
+/// A mesh moved between frames: the next frame's traced shadows match the
+/// reference of the moved scene, not the old one.
+#[test]
+fn a_moved_mesh_moves_its_traced_shadow() {
+    let Some(gpu) = tracing_gpu() else {
+        return;
+    };
+    let scene = Scene::builtin("demo").unwrap();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let settings = view_settings(
+        SHADOW_SIZE,
+        ShadowFilter::RayTraced { rays: 1 },
+        AoSettings::default(),
+    );
+    // The first frame builds the structures; then the largest mesh but the
+    // ground moves.
+    capture(&gpu, &mut renderer, &scene, 0, &settings, &SHADOW_TARGETS);
+    let mesh = (1..scene.meshes.len())
+        .max_by_key(|&m| scene.meshes[m].indices.len())
+        .expect("demo has props");
+    let offset = Vec3::new(0.6, 0.0, 0.4);
+    renderer
+        .set_mesh_transform(mesh, Mat4::from_translation(offset))
+        .unwrap();
+    let traced = capture(&gpu, &mut renderer, &scene, 0, &settings, &SHADOW_TARGETS);
+    let mut moved = scene.clone();
+    moved.translate_mesh(mesh, offset);
+    let now = Reference::new(&moved).unwrap();
+    let before = Reference::new(&scene).unwrap();
+    let misses = |reference: &Reference| -> usize {
+        let maps = reference.evaluate(&traced, &Request::hard()).unwrap();
+        hard_misses(&traced, &maps).iter().map(|m| m.0).sum()
+    };
+    let (against_now, against_before) = (misses(&now), misses(&before));
+    eprintln!(
+        "moved mesh {mesh}: {against_now} pixels disagree with the moved scene, \
+         {against_before} with the scene before"
+    );
+    assert!(
+        against_before > 50 * (against_now + 1),
+        "the traced shadow did not follow the mesh: {against_now} misses against the moved \
+         scene, {against_before} against the old one"
+    );
+    assert_no_validation_messages(&gpu);
+}
