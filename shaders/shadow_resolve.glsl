@@ -10,6 +10,9 @@
 //                7 ray traced: RAYS rays per light through the scene's
 //                acceleration structure (binding 13, ray queries; see
 //                traced_light), no map
+//   HYBRID_RAYS  > 0 with pcss: where the map cannot decide (map_unsure),
+//                HYBRID_RAYS rays are traced instead (see light_shadow);
+//                the counters then hold traced and all lookups
 //   TAPS         filter taps (poisson, jittered, pcss); GRID_SIZE for grid
 //   BLOCKER_TAPS pcss blocker-search taps
 //   ADAPTIVE     1: poisson: four probe taps first, the full kernel only where
@@ -48,7 +51,15 @@
 #ifndef FILTER_MODE
 #define FILTER_MODE 0
 #endif
-#if FILTER_MODE == 7
+#ifndef HYBRID_RAYS
+#define HYBRID_RAYS 0
+#endif
+// Whether the variant traces rays, and with how many per lookup.
+#define TRACES_RAYS (FILTER_MODE == 7 || HYBRID_RAYS > 0)
+#if HYBRID_RAYS > 0
+#define RAYS HYBRID_RAYS
+#endif
+#if TRACES_RAYS
 #extension GL_EXT_ray_query : require
 #endif
 #include "common/frame.glsl"
@@ -78,7 +89,7 @@ layout(set = 0, binding = 8) readonly buffer Poisson { vec2 poisson[]; };
 #if FILTER_MODE == 6
 layout(set = 0, binding = 12) uniform sampler2D moment_atlas;
 #endif
-#if FILTER_MODE == 7
+#if TRACES_RAYS
 layout(set = 0, binding = 13) uniform accelerationStructureEXT scene_rays;
 #endif
 layout(set = 0, binding = 9) buffer Counters { uint full_kernel; uint evaluations; } counters;
@@ -140,7 +151,10 @@ layout(push_constant) uniform Push {
 #define MAX_KERNEL_TEXELS 24.0
 #endif
 
-#if ADAPTIVE && !SUBGROUP_COUNTING
+// Whether lookups are counted: adaptive filters count those that took the
+// full kernel, the hybrid those it traced.
+#define COUNTING (ADAPTIVE || HYBRID_RAYS > 0)
+#if COUNTING && !SUBGROUP_COUNTING
 shared uint group_full;
 shared uint group_evaluations;
 #endif
@@ -152,6 +166,9 @@ uint invocation_evaluations = 0u;
 // occluder the map found for the current light (1e30: none), the nearest
 // over the views looked up (shadow_visibility sets it, light_shadow resets it).
 float map_blocker = 1e30;
+// Set by a lookup the map cannot decide (pcss: some blockers but not all,
+// or a visibility strictly between 0 and 1): the hybrid traces there.
+bool map_unsure = false;
 
 // Where the lookup happens: atlas uv and depth of the receiver, the depth
 // slope of its plane per atlas uv (receiver-plane bias), the clamp window
@@ -356,7 +373,9 @@ float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
         return 1.0;
     }
     float radius = penumbra_radius(params, source, d_receiver, blocker_depth / blockers, max_kernel);
-    return poisson_taps(k, radius, 0u, uint(TAPS), rot) / float(TAPS);
+    float vis = poisson_taps(k, radius, 0u, uint(TAPS), rot) / float(TAPS);
+    map_unsure = map_unsure || blockers < float(BLOCKER_TAPS) || (vis > 0.0 && vis < 1.0);
+    return vis;
 }
 
 #if FILTER_MODE == 6
@@ -630,7 +649,7 @@ float with_contact(float vis, vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
     return vis;
 }
 
-#if FILTER_MODE == 7
+#if TRACES_RAYS
 #ifndef RAYS
 #define RAYS 1
 #endif
@@ -749,8 +768,8 @@ float traced_light(uint index, uint kind, vec3 p, vec3 n, vec2 pixel) {
 #endif
 
 // Visibility of shadowed light `index` at p: its map's, times the contact
-// shadow where contact shadows are on.
-float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
+// shadow where contact shadows are on (or traced: FILTER_MODE 7).
+float map_light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
     map_blocker = 1e30;
     uvec4 info = shadow_lights[index].info;
     uint kind = info.z;
@@ -809,10 +828,37 @@ float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
     return with_contact(vis, p, n, l, reach, pixel);
 }
 
+#if HYBRID_RAYS > 0
+// The pixel's surface point snapped by a camera ray (snapped_to_surface),
+// made once per pixel when its first lookup is traced.
+bool hybrid_snapped = false;
+vec3 hybrid_point;
+#endif
+
+// Visibility of shadowed light `index` at p (view depth `view_depth`,
+// normal n) seen through `pixel`: the map's, and with the hybrid, where
+// the map cannot decide, HYBRID_RAYS traced rays' instead.
+float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
+    map_unsure = false;
+    float vis = map_light_shadow(index, p, n, view_depth, pixel);
+#if HYBRID_RAYS > 0
+    invocation_evaluations += 1u;
+    if (map_unsure) {
+        invocation_full += 1u;
+        if (!hybrid_snapped) {
+            hybrid_point = snapped_to_surface((pixel + 0.5) * frame.viewport.zw, p);
+            hybrid_snapped = true;
+        }
+        vis = traced_light(index, shadow_lights[index].info.z, hybrid_point, n, pixel);
+    }
+#endif
+    return vis;
+}
+
 void main() {
     ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
     uint layer = gl_GlobalInvocationID.z;
-#if ADAPTIVE && !SUBGROUP_COUNTING
+#if COUNTING && !SUBGROUP_COUNTING
     if (gl_LocalInvocationIndex == 0u) {
         group_full = 0u;
         group_evaluations = 0u;
@@ -878,7 +924,7 @@ void main() {
         imageStore(shadow_mask, ivec3(pixel, int(layer)), result);
     }
 #endif
-#if ADAPTIVE && SUBGROUP_COUNTING
+#if COUNTING && SUBGROUP_COUNTING
     // One global atomic per subgroup: the fraction of lookups that took the full kernel.
     uint subgroup_full = subgroupAdd(invocation_full);
     uint subgroup_evaluations = subgroupAdd(invocation_evaluations);
@@ -886,7 +932,7 @@ void main() {
         atomicAdd(counters.full_kernel, subgroup_full);
         atomicAdd(counters.evaluations, subgroup_evaluations);
     }
-#elif ADAPTIVE
+#elif COUNTING
     // One global atomic per workgroup: the fraction of lookups that took the full kernel.
     atomicAdd(group_full, invocation_full);
     atomicAdd(group_evaluations, invocation_evaluations);

@@ -275,3 +275,65 @@ fn a_moved_mesh_moves_its_traced_shadow() {
     );
     assert_no_validation_messages(&gpu);
 }
+
+/// The hybrid (PCSS 16×16, 16 rays where it cannot decide) against the soft
+/// truth, beside plain PCSS at the same points, on the scenes issue 21
+/// names: its error is at most a quarter of PCSS's, and it traces only a
+/// small fraction of its lookups (the rest it leaves to the map).
+#[test]
+fn the_hybrid_traces_where_the_map_is_unsure() {
+    let Some(gpu) = tracing_gpu() else {
+        return;
+    };
+    for name in ["bench", "crevices"] {
+        let mut scene = Scene::builtin(name).unwrap();
+        for light in &mut scene.lights {
+            light.source_radius *= SOFT_RADIUS_SCALE;
+        }
+        let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+        let reference = Reference::new(&scene).unwrap();
+        let camera = &scene.cameras[0];
+        let render = |renderer: &mut Renderer, filter| {
+            let settings = view_settings(SHADOW_SIZE, filter, AoSettings::default());
+            renderer.reset_shadow_history();
+            let submission = renderer.render(camera, &settings, &SHADOW_TARGETS).unwrap();
+            let counts = renderer.shadow_kernel_counts(submission).unwrap();
+            (renderer.read_capture(submission).unwrap(), counts)
+        };
+        let (hybrid, (traced, lookups)) = render(&mut renderer, ShadowFilter::Hybrid { rays: 16 });
+        let (pcss, _) = render(&mut renderer, penumbra_tests::accuracy::PCSS);
+        let request = Request::hard().with_soft(SoftShadowParams {
+            samples_per_axis: 12,
+        });
+        let maps = reference.evaluate(&hybrid, &request).unwrap();
+        let soft = &maps.soft.as_ref().unwrap()[0];
+        let scored: Vec<usize> = (0..maps.receives[0].len())
+            .filter(|&i| maps.foreground[i] && maps.receives[0][i])
+            .collect();
+        let mae = |capture: &FrameCapture| {
+            let vis = &capture.shadow_visibility.as_ref().unwrap()[0];
+            scored
+                .iter()
+                .map(|&i| f64::from((vis[i] - soft[i]).abs()))
+                .sum::<f64>()
+                / scored.len() as f64
+        };
+        let (hybrid_mae, pcss_mae) = (mae(&hybrid), mae(&pcss));
+        let fraction = f64::from(traced) / f64::from(lookups.max(1));
+        eprintln!(
+            "{name}: hybrid MAE {hybrid_mae:.5} against PCSS {pcss_mae:.5} ({:.2}x), {:.1} % of \
+             {lookups} lookups traced",
+            hybrid_mae / pcss_mae,
+            100.0 * fraction
+        );
+        assert!(
+            hybrid_mae <= 0.25 * pcss_mae,
+            "{name}: hybrid MAE {hybrid_mae:.5} is more than a quarter of PCSS's {pcss_mae:.5}"
+        );
+        assert!(
+            lookups > 0 && fraction > 0.0 && fraction < 0.25,
+            "{name}: {traced} of {lookups} lookups traced"
+        );
+    }
+    assert_no_validation_messages(&gpu);
+}

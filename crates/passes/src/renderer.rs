@@ -391,7 +391,7 @@ fn shadow_passes<'a>(
     let floors = settings.measure_floors.then_some(shadows.atlas_size);
     // Traced rays read no map: the resolve's atlas bindings get the
     // G-buffer depth, which it reads anyway.
-    let atlas = if phase.rays.is_some() {
+    let atlas = if settings.shadows.filter.map_free() {
         gbuf.depth
     } else {
         shadow::render::render_atlas(
@@ -1611,11 +1611,11 @@ impl Renderer {
         };
         // Floors time every tile, so they are drawn afresh; traced rays
         // read no tile at all.
-        let traced = settings.shadows.filter.traces_rays();
-        if let Some(shadows) = shadow_frame.as_mut().filter(|_| traced) {
+        let map_free = settings.shadows.filter.map_free();
+        if let Some(shadows) = shadow_frame.as_mut().filter(|_| map_free) {
             shadows.tiles.clear();
         }
-        let cache_tiles = settings.shadows.cache_tiles && !settings.measure_floors && !traced;
+        let cache_tiles = settings.shadows.cache_tiles && !settings.measure_floors && !map_free;
         if let Some(shadows) = shadow_frame.as_mut().filter(|_| cache_tiles) {
             self.shadow_atlas.ensure(
                 &self.gpu,

@@ -108,6 +108,8 @@ enum ShadowArg {
     Msm,
     /// Rays traced with ray queries, no map (--rays per light; 1: hard).
     RayTraced,
+    /// PCSS 16x16, with --rays rays traced where it cannot decide.
+    Hybrid,
 }
 
 /// Depth-bias modes.
@@ -274,7 +276,8 @@ struct RenderArgs {
     #[arg(long, default_value_t = 16)]
     taps: u32,
     /// Rays per light per pixel of `--shadows ray-traced` (1: the hard
-    /// shadow; more: soft, over the light's source).
+    /// shadow; more: soft, over the light's source), and per traced lookup
+    /// of `--shadows hybrid`.
     #[arg(long, default_value_t = 1)]
     rays: u32,
     /// Blocker-search taps (pcss).
@@ -637,6 +640,7 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
         ShadowArg::Evsm4 => moments(MomentKind::Evsm4),
         ShadowArg::Msm => moments(MomentKind::Msm),
         ShadowArg::RayTraced => ShadowFilter::RayTraced { rays: args.rays },
+        ShadowArg::Hybrid => ShadowFilter::Hybrid { rays: args.rays },
     });
     s.moments = MomentSettings {
         blur: args.moment_blur,

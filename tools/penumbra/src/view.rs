@@ -247,7 +247,7 @@ fn family(filter: ShadowFilter) -> Option<usize> {
         ShadowFilter::Pcss { adaptive: true, .. } => 7,
         ShadowFilter::Moments { .. } => 8,
         // Not on a key: the viewer's device may not trace rays.
-        ShadowFilter::RayTraced { .. } => return None,
+        ShadowFilter::RayTraced { .. } | ShadowFilter::Hybrid { .. } => return None,
     })
 }
 

@@ -68,7 +68,7 @@ pub fn filter_reach_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
         ShadowFilter::Poisson { .. }
         | ShadowFilter::Jittered { .. }
         | ShadowFilter::Adaptive { .. } => filter_radius.max(0.0),
-        ShadowFilter::Pcss { .. } => MAX_KERNEL_TEXELS,
+        ShadowFilter::Pcss { .. } | ShadowFilter::Hybrid { .. } => MAX_KERNEL_TEXELS,
         // One bilinear lookup; the prefilter stays inside the tile.
         ShadowFilter::Moments { .. } => 0.0,
         // No map is read.
@@ -89,7 +89,9 @@ pub fn filter_reach_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
 /// widened by its reach).
 pub fn cube_face_guard_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
     match filter {
-        ShadowFilter::Pcss { .. } => filter_reach_texels(filter, filter_radius),
+        ShadowFilter::Pcss { .. } | ShadowFilter::Hybrid { .. } => {
+            filter_reach_texels(filter, filter_radius)
+        }
         _ => 2.0,
     }
 }

@@ -71,6 +71,17 @@ pub enum ShadowFilter {
         /// Rays per light per pixel (1..=64).
         rays: u32,
     },
+    /// Shadow maps with rays where they cannot decide (issue 21): PCSS
+    /// 16×16 everywhere, and where its blocker search finds some blockers
+    /// but not all, or its filter a visibility strictly between 0 and 1
+    /// (penumbrae, edges, partial occluders), `rays` rays over the light's
+    /// source as [`ShadowFilter::RayTraced`] traces them instead. Needs ray
+    /// queries; its counters hold the traced lookups
+    /// ([`crate::Renderer::shadow_kernel_counts`]).
+    Hybrid {
+        /// Rays per traced lookup (1..=64).
+        rays: u32,
+    },
 }
 
 /// What a filterable shadow map stores, and how visibility is bounded from it.
@@ -161,6 +172,9 @@ impl MomentSettings {
     }
 }
 
+/// Blocker-search and filter taps of the hybrid's PCSS.
+pub const HYBRID_PCSS_TAPS: u32 = 16;
+
 /// Largest tap count of any kernel (the Poisson disk's size).
 pub const MAX_TAPS: u32 = 64;
 
@@ -203,6 +217,13 @@ impl ShadowFilter {
                 ("ADAPTIVE", u32::from(adaptive).to_string()),
             ],
             ShadowFilter::RayTraced { rays } => vec![mode(7), ("RAYS", rays.to_string())],
+            ShadowFilter::Hybrid { rays } => vec![
+                mode(5),
+                ("TAPS", HYBRID_PCSS_TAPS.to_string()),
+                ("BLOCKER_TAPS", HYBRID_PCSS_TAPS.to_string()),
+                ("ADAPTIVE", "0".into()),
+                ("HYBRID_RAYS", rays.to_string()),
+            ],
             ShadowFilter::Moments { kind, bits } => vec![
                 mode(6),
                 ("MOMENT_KIND", kind.define().to_string()),
@@ -243,13 +264,29 @@ impl ShadowFilter {
                 format!("{}{}", kind.name(), if bits == 16 { "-16" } else { "" })
             }
             ShadowFilter::RayTraced { rays } => format!("rays{rays}"),
+            ShadowFilter::Hybrid { rays } => format!("hybrid{rays}"),
         }
     }
 
-    /// Whether the filter traces rays instead of reading shadow maps (no
-    /// tile is rendered for it).
+    /// Whether the filter traces rays (it needs ray queries and the
+    /// scene's acceleration structures).
     pub fn traces_rays(self) -> bool {
+        matches!(
+            self,
+            ShadowFilter::RayTraced { .. } | ShadowFilter::Hybrid { .. }
+        )
+    }
+
+    /// Whether the filter reads no shadow map at all (no tile is rendered
+    /// for it).
+    pub fn map_free(self) -> bool {
         matches!(self, ShadowFilter::RayTraced { .. })
+    }
+
+    /// Whether the filter counts its lookups: adaptive filters those that
+    /// took the full kernel, the hybrid those it traced.
+    pub fn counts_lookups(self) -> bool {
+        self.adaptive() || matches!(self, ShadowFilter::Hybrid { .. })
     }
 
     /// Every variant the benchmark compares.
@@ -302,7 +339,9 @@ impl ShadowFilter {
             ShadowFilter::Moments { bits, .. } if bits != 16 && bits != 32 => {
                 Err(format!("moments of {bits} bits: 16 or 32"))
             }
-            ShadowFilter::RayTraced { rays } if !(1..=MAX_TAPS).contains(&rays) => {
+            ShadowFilter::RayTraced { rays } | ShadowFilter::Hybrid { rays }
+                if !(1..=MAX_TAPS).contains(&rays) =>
+            {
                 Err(format!("{rays} rays must be 1..={MAX_TAPS}"))
             }
             _ => Ok(()),

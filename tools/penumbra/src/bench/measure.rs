@@ -401,7 +401,7 @@ pub fn measure_errors(
     let (full, lookups) = renderer.shadow_kernel_counts(submission)?;
     let frame = renderer.read_capture(submission)?;
     let mut errors = Errors {
-        full_kernel_fraction: (settings.shadows.filter.adaptive() && lookups > 0)
+        full_kernel_fraction: (settings.shadows.filter.counts_lookups() && lookups > 0)
             .then(|| f64::from(full) / f64::from(lookups)),
         ..Errors::default()
     };

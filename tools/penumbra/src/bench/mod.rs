@@ -322,6 +322,7 @@ pub fn run(
         notes: Vec::new(),
         budget: args.budget,
     };
+    let variants = skip_untraceable(variants, &device, &mut info.notes);
 
     let total = (scenes.len() * variants.len()) as u64;
     let bar = if progress.mode() == crate::progress::Mode::Quiet {
@@ -619,4 +620,30 @@ fn print_table(rows: &[Row]) {
             if r.pareto { "*" } else { "" }
         );
     }
+}
+
+/// `variants` less the ray-traced ones where `device` has no ray queries;
+/// a note in `notes` (and on stderr) says which were skipped and why.
+fn skip_untraceable(
+    variants: Vec<variants::Variant>,
+    device: &penumbra_device::DeviceInfo,
+    notes: &mut Vec<String>,
+) -> Vec<variants::Variant> {
+    if device.features.ray_query {
+        return variants;
+    }
+    let (kept, skipped): (Vec<_>, Vec<_>) = variants
+        .into_iter()
+        .partition(|v| !v.settings.shadows.filter.traces_rays());
+    if !skipped.is_empty() {
+        let labels: Vec<&str> = skipped.iter().map(|v| v.label.as_str()).collect();
+        let note = format!(
+            "skipped {}: ray-traced variants need ray queries (VK_KHR_ray_query), which {} lacks",
+            labels.join(", "),
+            device.name
+        );
+        eprintln!("penumbra: {note}");
+        notes.push(note);
+    }
+    kept
 }

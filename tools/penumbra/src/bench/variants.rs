@@ -7,7 +7,7 @@
 //!
 //! | family | variants | label |
 //! |---|---|---|
-//! | `shadows` | [`ShadowFilter::all_variants`], [`CONTACT_FILTERS`] with contact shadows and [`TEMPORAL_FILTERS`] accumulated over frames | [`ShadowFilter::label`], e.g. `pcss16x16-adaptive`; `-contact` appended with contact shadows, `-temporal` accumulated |
+//! | `shadows` | [`ShadowFilter::all_variants`], [`CONTACT_FILTERS`] with contact shadows, [`TEMPORAL_FILTERS`] accumulated over frames and [`RAY_TRACED_FILTERS`] (on devices with ray queries) | [`ShadowFilter::label`], e.g. `pcss16x16-adaptive`; `-contact` appended with contact shadows, `-temporal` accumulated |
 //! | `bias` | [`BiasMode::ALL`] with the hard filter | `bias-<mode>`, e.g. `bias-receiver-plane` |
 //! | `cascades` | fit stable/tight × 1, 2, 4, 8 cascades, hw2x2 | `<fit>-c<count>`, e.g. `tight-c4` |
 //! | `atlas` | resolution scale 0.25, 0.5, 1, 2, hw2x2 | `res<scale>`, e.g. `res0.5` |
@@ -206,6 +206,16 @@ pub fn temporal_shadow_variant(filter: ShadowFilter, options: &Options) -> Varia
     )
 }
 
+/// The ray-traced filters the `shadows` family also lists: the exact hard
+/// shadow (`rays1`), a soft one (`rays16`) and PCSS traced where it is
+/// unsure (`hybrid16`). Devices without ray queries
+/// skip them, and the report says so.
+pub const RAY_TRACED_FILTERS: [ShadowFilter; 3] = [
+    ShadowFilter::RayTraced { rays: 1 },
+    ShadowFilter::RayTraced { rays: 16 },
+    ShadowFilter::Hybrid { rays: 16 },
+];
+
 /// The filters the `shadows` family also lists with contact shadows.
 pub const CONTACT_FILTERS: [ShadowFilter; 2] = [
     ShadowFilter::Hard,
@@ -316,6 +326,7 @@ pub fn family_variants(family: Family, options: &Options) -> Vec<Variant> {
             .map(|f| filter_variant(f, options))
             .chain(CONTACT_FILTERS.map(|f| contact_variant(f, options)))
             .chain(TEMPORAL_FILTERS.map(|f| temporal_shadow_variant(f, options)))
+            .chain(RAY_TRACED_FILTERS.map(|f| filter_variant(f, options)))
             .collect(),
         Family::Bias => BiasMode::ALL
             .into_iter()
@@ -401,6 +412,8 @@ pub fn parse_filter(label: &str) -> Option<ShadowFilter> {
                 ShadowFilter::Adaptive { taps: number(n)? }
             } else if let Some(n) = label.strip_prefix("rays") {
                 ShadowFilter::RayTraced { rays: number(n)? }
+            } else if let Some(n) = label.strip_prefix("hybrid") {
+                ShadowFilter::Hybrid { rays: number(n)? }
             } else if let Some(rest) = label.strip_prefix("pcss") {
                 let (rest, adaptive) = match rest.strip_suffix("-adaptive") {
                     Some(r) => (r, true),
