@@ -10,7 +10,8 @@
 //                7 ray traced: RAYS rays per light through the scene's
 //                acceleration structure (binding 13, ray queries; see
 //                traced_light), no map
-//   HYBRID_RAYS  > 0 with pcss: where the map cannot decide (map_unsure),
+//   HYBRID_RAYS  > 0 with pcss: where the map cannot decide (map_unsure: a
+//                penumbra),
 //                HYBRID_RAYS rays are traced instead (see light_shadow);
 //                the counters then hold traced and all lookups
 //   TAPS         filter taps (poisson, jittered, pcss); GRID_SIZE for grid
@@ -166,8 +167,8 @@ uint invocation_evaluations = 0u;
 // occluder the map found for the current light (1e30: none), the nearest
 // over the views looked up (shadow_visibility sets it, light_shadow resets it).
 float map_blocker = 1e30;
-// Set by a lookup the map cannot decide (pcss: some blockers but not all,
-// or a visibility strictly between 0 and 1): the hybrid traces there.
+// Set by a lookup the map cannot decide (pcss: a visibility strictly
+// between 0 and 1, a penumbra): the hybrid traces there.
 bool map_unsure = false;
 
 // Where the lookup happens: atlas uv and depth of the receiver, the depth
@@ -374,7 +375,10 @@ float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
     }
     float radius = penumbra_radius(params, source, d_receiver, blocker_depth / blockers, max_kernel);
     float vis = poisson_taps(k, radius, 0u, uint(TAPS), rot) / float(TAPS);
-    map_unsure = map_unsure || blockers < float(BLOCKER_TAPS) || (vis > 0.0 && vis < 1.0);
+    // Tracing also where only some blockers were found (the search region
+    // is wider than the penumbra) traced 2-3x as many lookups for a
+    // quarter less error on bench and crevices (issue 21's note).
+    map_unsure = map_unsure || (vis > 0.0 && vis < 1.0);
     return vis;
 }
 

@@ -72,10 +72,10 @@ pub enum ShadowFilter {
         rays: u32,
     },
     /// Shadow maps with rays where they cannot decide (issue 21): PCSS
-    /// 16×16 everywhere, and where its blocker search finds some blockers
-    /// but not all, or its filter a visibility strictly between 0 and 1
-    /// (penumbrae, edges, partial occluders), `rays` rays over the light's
-    /// source as [`ShadowFilter::RayTraced`] traces them instead. Needs ray
+    /// 16×16 everywhere, and where its filter finds a visibility strictly
+    /// between 0 and 1 (a penumbra: 1–3 % of lookups on the built-in
+    /// scenes), `rays` rays over the light's source as
+    /// [`ShadowFilter::RayTraced`] traces them instead. Needs ray
     /// queries; its counters hold the traced lookups
     /// ([`crate::Renderer::shadow_kernel_counts`]).
     Hybrid {

@@ -208,11 +208,12 @@ pub fn temporal_shadow_variant(filter: ShadowFilter, options: &Options) -> Varia
 
 /// The ray-traced filters the `shadows` family also lists: the exact hard
 /// shadow (`rays1`), a soft one (`rays16`) and PCSS traced where it is
-/// unsure (`hybrid16`). Devices without ray queries
+/// unsure (`hybrid8`, `hybrid16`). Devices without ray queries
 /// skip them, and the report says so.
-pub const RAY_TRACED_FILTERS: [ShadowFilter; 3] = [
+pub const RAY_TRACED_FILTERS: [ShadowFilter; 4] = [
     ShadowFilter::RayTraced { rays: 1 },
     ShadowFilter::RayTraced { rays: 16 },
+    ShadowFilter::Hybrid { rays: 8 },
     ShadowFilter::Hybrid { rays: 16 },
 ];
 
