@@ -15,6 +15,8 @@
 //   5 light lists  the number of lights in each pixel's tiled light list
 //                  (light_lists.glsl) as grey: count / frame lights, white:
 //                  every light; sky pixels, listing none, are black
+//   6 traced       the hybrid's classification of one light: its visibility
+//                  as grey, red where the lookup was traced
 // Values are written so that the stored sRGB bytes equal the value shown
 // (0.5 grey stores 128).
 #version 460
@@ -39,8 +41,12 @@ layout(set = 0, binding = 4) uniform sampler2D gbuffer_normal;
 #if DEBUG_VIEW == 1 || DEBUG_VIEW == 3 || DEBUG_VIEW == 4
 layout(set = 0, binding = 5) uniform sampler2D source;
 #endif
-#if DEBUG_VIEW == 2
+#if DEBUG_VIEW == 2 || DEBUG_VIEW == 6
 layout(set = 0, binding = 6) uniform sampler2DArray shadow_mask;
+#endif
+#if DEBUG_VIEW == 6
+// The hybrid's traced lookups, laid out like the mask (1: traced).
+layout(set = 0, binding = 5) uniform sampler2DArray traced_lookups;
 #endif
 #if DEBUG_VIEW == 5
 #define LIGHT_LISTS_BINDING 7
@@ -140,6 +146,11 @@ void main() {
 #elif DEBUG_VIEW == 2
     float v = texelFetch(shadow_mask, ivec3(pixel, int(pc.light / 4u)), 0)[pc.light % 4u];
     c = vec3(v);
+#elif DEBUG_VIEW == 6
+    ivec3 at = ivec3(pixel, int(pc.light / 4u));
+    float v = texelFetch(shadow_mask, at, 0)[pc.light % 4u];
+    bool traced = texelFetch(traced_lookups, at, 0)[pc.light % 4u] > 0.5;
+    c = traced ? mix(vec3(v), vec3(1.0, 0.1, 0.05), 0.7) : vec3(v);
 #elif DEBUG_VIEW == 3
     c = vec3(texture(source, v_uv).r);
 #elif DEBUG_VIEW == 5

@@ -80,6 +80,13 @@ layout(set = 0, binding = 6) uniform sampler2D atlas_depth;
 #ifndef OUTPUT_DIRECT
 #define OUTPUT_DIRECT 0
 #endif
+#ifndef TRACED_OUTPUT
+#define TRACED_OUTPUT 0
+#endif
+#if TRACED_OUTPUT
+// The hybrid's classification, laid out like the mask: 1 where traced.
+layout(set = 0, binding = 14, rgba8) uniform writeonly image2DArray traced_mask;
+#endif
 #if OUTPUT_DIRECT
 layout(set = 0, binding = 7, rgba16f) uniform writeonly image2D direct_light;
 layout(set = 0, binding = 11) readonly buffer FrameLights { GpuLight lights[]; };
@@ -170,6 +177,8 @@ float map_blocker = 1e30;
 // Set by a lookup the map cannot decide (pcss: a visibility strictly
 // between 0 and 1, a penumbra): the hybrid traces there.
 bool map_unsure = false;
+// Whether the latest light_shadow traced (the hybrid), for TRACED_OUTPUT.
+bool lookup_traced = false;
 
 // Where the lookup happens: atlas uv and depth of the receiver, the depth
 // slope of its plane per atlas uv (receiver-plane bias), the clamp window
@@ -844,9 +853,11 @@ vec3 hybrid_point;
 // the map cannot decide, HYBRID_RAYS traced rays' instead.
 float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
     map_unsure = false;
+    lookup_traced = false;
     float vis = map_light_shadow(index, p, n, view_depth, pixel);
 #if HYBRID_RAYS > 0
     invocation_evaluations += 1u;
+    lookup_traced = map_unsure;
     if (map_unsure) {
         invocation_full += 1u;
         if (!hybrid_snapped) {
@@ -895,6 +906,7 @@ void main() {
     }
 #else
     vec4 result = vec4(1.0);
+    vec4 traced = vec4(0.0);
 #if FLOOR
     // The benchmark's floor: the same reads and writes, no lookup.
     if (depth < 1.0) {
@@ -920,12 +932,16 @@ void main() {
             uint index = layer * 4u + c;
             if (index < pc.light_count && (listed & (1u << c)) != 0u) {
                 result[c] = light_shadow(index, p, n, view_depth, vec2(pixel));
+                traced[c] = lookup_traced ? 1.0 : 0.0;
             }
         }
     }
 #endif
     if (inside) {
         imageStore(shadow_mask, ivec3(pixel, int(layer)), result);
+#if TRACED_OUTPUT
+        imageStore(traced_mask, ivec3(pixel, int(layer)), traced);
+#endif
     }
 #endif
 #if COUNTING && SUBGROUP_COUNTING

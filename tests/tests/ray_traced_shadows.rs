@@ -21,9 +21,10 @@
 use glam::{Mat4, Vec3};
 use penumbra_device::Gpu;
 use penumbra_passes::ao::AoSettings;
+use penumbra_passes::debug_view::DebugView;
 use penumbra_passes::scene::Scene;
 use penumbra_passes::shadow::ShadowFilter;
-use penumbra_passes::{FrameCapture, Renderer};
+use penumbra_passes::{CaptureTarget, FrameCapture, Renderer};
 use penumbra_reference::{Reference, ReferenceMaps, Request, SoftShadowParams};
 use penumbra_tests::accuracy::{capture, view_settings, SHADOW_SIZE, SHADOW_TARGETS};
 use penumbra_tests::{assert_no_validation_messages, validated_gpu};
@@ -335,5 +336,48 @@ fn the_hybrid_traces_where_the_map_is_unsure() {
             "{name}: {traced} of {lookups} lookups traced"
         );
     }
+    assert_no_validation_messages(&gpu);
+}
+
+/// The `traced` debug view shows the hybrid's classification: exactly the
+/// lookups its counters report as traced are red, the rest is the light's
+/// visibility in grey; without the hybrid the view is refused by name.
+#[test]
+fn the_traced_view_shows_what_the_hybrid_traced() {
+    let Some(gpu) = tracing_gpu() else {
+        return;
+    };
+    let scene = Scene::builtin("bench").unwrap();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let mut settings = view_settings(
+        SHADOW_SIZE,
+        ShadowFilter::Hybrid { rays: 8 },
+        AoSettings::default(),
+    );
+    settings.debug_view = Some(DebugView::Traced { light: 0 });
+    let submission = renderer
+        .render(&scene.cameras[0], &settings, &[CaptureTarget::Display])
+        .unwrap();
+    let (traced, lookups) = renderer.shadow_kernel_counts(submission).unwrap();
+    let frame = renderer.read_capture(submission).unwrap();
+    let display = frame.display.as_ref().unwrap();
+    let red = display
+        .chunks_exact(4)
+        .filter(|p| i32::from(p[0]) - i32::from(p[1]) > 100)
+        .count();
+    let grey = display.chunks_exact(4).filter(|p| p[0] == p[1]).count();
+    eprintln!("{red} red pixels, {traced} of {lookups} lookups traced, {grey} grey");
+    assert!(traced > 0, "the hybrid traced nothing");
+    assert_eq!(
+        red, traced as usize,
+        "red pixels are not the traced lookups"
+    );
+    assert_eq!(red + grey, display.len() / 4, "pixels neither red nor grey");
+    settings.shadows.filter = penumbra_tests::accuracy::PCSS;
+    let error = renderer
+        .capture(&scene.cameras[0], &settings)
+        .err()
+        .expect("the traced view needs the hybrid");
+    assert!(error.to_string().contains("--shadows hybrid"), "{error}");
     assert_no_validation_messages(&gpu);
 }

@@ -48,6 +48,14 @@ pub enum DebugView {
     /// ([`crate::light_lists`]) as grey: the count over the frame's lights
     /// (white: every light; black: none, the sky). Needs light lists on.
     LightLists,
+    /// The hybrid's classification for one light
+    /// ([`crate::shadow::ShadowFilter::Hybrid`]): its visibility as grey,
+    /// red where the lookup was traced instead of trusting the map. Needs
+    /// the hybrid filter; not in the viewer's cycle ([`Self::ALL`]).
+    Traced {
+        /// Index of the light in the scene's light list.
+        light: u32,
+    },
 }
 
 impl DebugView {
@@ -71,10 +79,11 @@ impl DebugView {
             DebugView::Ao => "ao",
             DebugView::BentNormals => "bent-normals",
             DebugView::LightLists => "light-lists",
+            DebugView::Traced { .. } => "traced",
         }
     }
 
-    /// Parses [`Self::name`]; `light` is used by `visibility`.
+    /// Parses [`Self::name`]; `light` is used by `visibility` and `traced`.
     pub fn from_name(name: &str, light: u32) -> Option<Self> {
         Some(match name {
             "cascades" => DebugView::Cascades,
@@ -83,6 +92,7 @@ impl DebugView {
             "ao" => DebugView::Ao,
             "bent-normals" | "bent_normals" => DebugView::BentNormals,
             "light-lists" | "light_lists" => DebugView::LightLists,
+            "traced" => DebugView::Traced { light },
             _ => return None,
         })
     }
@@ -96,6 +106,7 @@ impl DebugView {
             DebugView::Ao => 3,
             DebugView::BentNormals => 4,
             DebugView::LightLists => 5,
+            DebugView::Traced { .. } => 6,
         }
     }
 
@@ -113,6 +124,7 @@ impl fmt::Display for DebugView {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             DebugView::Visibility { light } => write!(f, "visibility (light {light})"),
+            DebugView::Traced { light } => write!(f, "traced (light {light})"),
             v => f.write_str(v.name()),
         }
     }
@@ -129,6 +141,9 @@ pub struct ShadowDebugInputs {
     pub lights: Handle<Buffer>,
     /// Number of shadow views.
     pub view_count: u32,
+    /// The hybrid's traced lookups, laid out like the shadow mask (1:
+    /// traced), when the frame recorded them.
+    pub traced: Option<Handle<Image>>,
 }
 
 /// What the frame has for the debug views (`None`: not computed this frame).
@@ -227,8 +242,19 @@ pub fn debug_view<'a>(
             "a directional light (cascades exist only for the sun)",
         ));
     }
+    let traced = match view {
+        DebugView::Traced { .. } => {
+            Some(inputs.shadow.and_then(|s| s.traced).ok_or_else(|| {
+                missing(
+                    view,
+                    "the hybrid's traced lookups (use the hybrid filter: --shadows hybrid)",
+                )
+            })?)
+        }
+        _ => None,
+    };
     let mask = match view {
-        DebugView::Visibility { light } => {
+        DebugView::Visibility { light } | DebugView::Traced { light } => {
             let mask = inputs
                 .shadow_mask
                 .ok_or_else(|| missing(view, NO_SHADOWS))?;
@@ -297,6 +323,9 @@ pub fn debug_view<'a>(
     if let Some(m) = mask {
         pass.read(m, sampled);
     }
+    if let Some(t) = traced {
+        pass.read(t, sampled);
+    }
     if let Some(a) = ambient {
         pass.read(a, sampled);
     }
@@ -308,7 +337,7 @@ pub fn debug_view<'a>(
     let uniforms = frame.uniforms;
     let variant = variant(view);
     let light = match view {
-        DebugView::Visibility { light } => light,
+        DebugView::Visibility { light } | DebugView::Traced { light } => light,
         _ => 0,
     };
     let push = [
@@ -360,6 +389,9 @@ pub fn debug_view<'a>(
         }
         if let Some(a) = ambient {
             writer = writer.sampled(5, ctx.image_view(a, None)?, nearest, ctx.layout(a)?);
+        }
+        if let Some(t) = traced {
+            writer = writer.sampled(5, ctx.image_array_view(t)?, nearest, ctx.layout(t)?);
         }
         if let Some(lists) = light_lists {
             let storage = vk::DescriptorType::STORAGE_BUFFER;

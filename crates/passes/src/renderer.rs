@@ -443,11 +443,13 @@ fn shadow_passes<'a>(
         moments,
         rays: phase.rays,
         ray_offset: crate::ray_scene::ray_offset(phase.scene),
+        traced_output: settings.records_traced_lookups(),
     };
     let variant = shadow::resolve::variant(resolve_inputs.key(), output);
+    let mut traced_lookups = None;
     match output {
         shadow::resolve::ResolveOutput::Mask => {
-            let mask = shadow::resolve::resolve(
+            let (mask, traced) = shadow::resolve::resolve(
                 g,
                 frame,
                 gbuf,
@@ -455,6 +457,7 @@ fn shadow_passes<'a>(
                 phase.pipelines,
                 settings.measure_floors,
             );
+            traced_lookups = traced;
             inputs.shadow_mask = Some(match phase.history {
                 Some(history) => shadow::temporal::accumulate(
                     g,
@@ -483,6 +486,7 @@ fn shadow_passes<'a>(
         views,
         lights,
         view_count: shadows.views.len() as u32,
+        traced: traced_lookups,
     };
     Some((debug, variant))
 }
@@ -1862,6 +1866,7 @@ impl Renderer {
                 subgroups: shadow::resolve::Subgroups::of(&self.gpu),
                 light_lists: settings.uses_light_lists(self.lights.len() as u32),
                 contact_steps: shadows.contact.shader_steps(),
+                traced_output: settings.records_traced_lookups(),
             };
             shadow::resolve::ensure_pipeline(&mut self.pipelines, &self.resolve_layout, key)?;
         }

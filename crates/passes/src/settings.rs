@@ -84,6 +84,18 @@ impl RenderSettings {
         self.ao.accumulates() || self.shadows.accumulates()
     }
 
+    /// Whether the resolve records which lookups the hybrid traced: for
+    /// the `traced` debug view of a hybrid frame.
+    pub fn records_traced_lookups(&self) -> bool {
+        matches!(
+            self.debug_view,
+            Some(crate::debug_view::DebugView::Traced { .. })
+        ) && matches!(
+            self.shadows.filter,
+            crate::shadow::ShadowFilter::Hybrid { .. }
+        )
+    }
+
     /// Whether a frame with `light_count` lights uses tiled light lists:
     /// when they are on and the lights fit in a list.
     pub fn uses_light_lists(&self, light_count: u32) -> bool {

@@ -72,6 +72,9 @@ pub enum ViewArg {
     BentNormals,
     /// Lights in each pixel's tiled light list (grey: count / all lights).
     LightLists,
+    /// Where the hybrid traced one light (`--view-light`; red) instead of
+    /// trusting its map (needs `--shadows hybrid`).
+    Traced,
 }
 
 impl ViewArg {
@@ -84,6 +87,7 @@ impl ViewArg {
             ViewArg::Ao => DebugView::Ao,
             ViewArg::BentNormals => DebugView::BentNormals,
             ViewArg::LightLists => DebugView::LightLists,
+            ViewArg::Traced => DebugView::Traced { light },
         }
     }
 }
@@ -274,6 +278,12 @@ fn view_available(view: DebugView, s: &RenderSettings) -> bool {
         DebugView::Ao => s.ao.method != AoMethod::Off,
         DebugView::BentNormals => s.ao.ambient_params().bent_normal,
         DebugView::LightLists => s.light_lists,
+        DebugView::Traced { .. } => {
+            matches!(
+                s.shadows.filter,
+                penumbra_passes::shadow::ShadowFilter::Hybrid { .. }
+            )
+        }
     }
 }
 

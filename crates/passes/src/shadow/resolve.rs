@@ -109,6 +109,9 @@ pub struct ResolveKey {
     pub light_lists: bool,
     /// Samples of the contact-shadow march (0: none).
     pub contact_steps: u32,
+    /// Whether the hybrid also writes which lookups it traced (the
+    /// `traced` debug view).
+    pub traced_output: bool,
 }
 
 /// The resolve variant of `key` writing `output`.
@@ -119,6 +122,7 @@ pub fn variant(key: ResolveKey, output: ResolveOutput) -> ShaderVariant {
         subgroups,
         light_lists,
         contact_steps,
+        traced_output,
     } = key;
     let mut defines: Vec<(String, String)> = filter
         .defines()
@@ -144,6 +148,8 @@ pub fn variant(key: ResolveKey, output: ResolveOutput) -> ShaderVariant {
     }
     if output == ResolveOutput::Direct {
         defines.push(("OUTPUT_DIRECT".into(), "1".into()));
+    } else if traced_output {
+        defines.push(("TRACED_OUTPUT".into(), "1".into()));
     }
     ShaderVariant {
         file: "shadow_resolve.glsl",
@@ -178,6 +184,7 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
         binding(10, storage, c),
         binding(11, storage, c),
         binding(12, sampler, c),
+        binding(14, vk::DescriptorType::STORAGE_IMAGE, c),
     ];
     // The scene's acceleration structure (ray-traced filters), a type that
     // exists only where ray queries do.
@@ -288,6 +295,8 @@ pub struct ResolveInputs {
     /// How far off the surface traced rays start
     /// ([`crate::ray_scene::ray_offset`]).
     pub ray_offset: f32,
+    /// Whether the hybrid writes which lookups it traced.
+    pub traced_output: bool,
 }
 
 impl ResolveInputs {
@@ -299,12 +308,15 @@ impl ResolveInputs {
             subgroups: self.subgroups,
             light_lists: self.light_lists.is_some(),
             contact_steps: self.contact.shader_steps(),
+            traced_output: self.traced_output,
         }
     }
 }
 
 /// Adds the resolve pass (and with `floor` its floor, `shadow.resolve.floor`,
-/// writing a mask of its own); returns the shadow mask.
+/// writing a mask of its own); returns the shadow mask and, with
+/// [`ResolveInputs::traced_output`], the hybrid's traced lookups (laid out
+/// like the mask, 1 where traced).
 pub fn resolve<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
@@ -312,9 +324,9 @@ pub fn resolve<'a>(
     inputs: ResolveInputs,
     pipelines: &'a PipelineSet,
     floor: bool,
-) -> Handle<Image> {
+) -> (Handle<Image>, Option<Handle<Image>>) {
     if floor {
-        let floor_mask = resolve_pass(g, frame, gbuffer, inputs, pipelines, Pass::Floor);
+        let (floor_mask, _) = resolve_pass(g, frame, gbuffer, inputs, pipelines, Pass::Floor);
         g.mark_output(floor_mask);
     }
     resolve_pass(g, frame, gbuffer, inputs, pipelines, Pass::Mask)
@@ -332,7 +344,7 @@ pub fn resolve_direct<'a>(
     inputs: ResolveInputs,
     pipelines: &'a PipelineSet,
 ) -> Handle<Image> {
-    resolve_pass(g, frame, gbuffer, inputs, pipelines, Pass::Direct)
+    resolve_pass(g, frame, gbuffer, inputs, pipelines, Pass::Direct).0
 }
 
 /// Which of the resolve's passes to add.
@@ -350,7 +362,7 @@ fn resolve_pass<'a>(
     inputs: ResolveInputs,
     pipelines: &'a PipelineSet,
     which: Pass,
-) -> Handle<Image> {
+) -> (Handle<Image>, Option<Handle<Image>>) {
     let (w, h) = frame.size;
     let floor = which == Pass::Floor;
     let filtered = |output| variant(inputs.key(), output);
@@ -383,8 +395,13 @@ fn resolve_pass<'a>(
         ResolveOutput::Direct => "direct",
     };
     let target = g.create_image(format!("{name}.{suffix}"), desc);
+    let traced = (which == Pass::Mask && inputs.traced_output).then(|| {
+        let desc = ImageDesc::d2(MASK_FORMAT, w, h).with_layers(layers);
+        g.create_image(format!("{name}.traced"), desc)
+    });
     let mut pass = g.add_pass(name);
     let target = pass.write(target, Access::ComputeStorageWrite);
+    let traced = traced.map(|t| pass.write(t, Access::ComputeStorageWrite));
     pass.read(gbuffer.depth, Access::ComputeSampled);
     pass.read(gbuffer.normal, Access::ComputeSampled);
     pass.read(inputs.atlas, Access::ComputeSampled);
@@ -433,6 +450,9 @@ fn resolve_pass<'a>(
         }
         if let Some(structure) = inputs.rays.filter(|_| !floor) {
             writer = writer.acceleration_structure(13, structure);
+        }
+        if let Some(traced) = traced {
+            writer = writer.storage_image(14, ctx.image_array_view(traced)?);
         }
         let target_view = match output {
             ResolveOutput::Mask => ctx.image_array_view(target)?,
@@ -486,7 +506,7 @@ fn resolve_pass<'a>(
         unsafe { d.cmd_dispatch(ctx.cmd, w.div_ceil(8), h.div_ceil(8), layers) };
         Ok(())
     });
-    target
+    (target, traced)
 }
 
 /// Layers of the mask for `light_count` lights: four lights per layer.
@@ -523,8 +543,14 @@ mod tests {
             subgroups,
             light_lists,
             contact_steps,
+            traced_output: false,
         };
-        for filter in ShadowFilter::all_variants() {
+        let traced = [
+            ShadowFilter::RayTraced { rays: 1 },
+            ShadowFilter::RayTraced { rays: 16 },
+            ShadowFilter::Hybrid { rays: 8 },
+        ];
+        for filter in ShadowFilter::all_variants().into_iter().chain(traced) {
             let mask = ResolveOutput::Mask;
             variants.extend(support.map(|s| variant(key(filter, s, false, 0), mask)));
             for output in [ResolveOutput::Mask, ResolveOutput::Direct] {
@@ -532,6 +558,11 @@ mod tests {
                 variants.push(variant(key(filter, support[2], true, 12), output));
             }
         }
+        let classified = ResolveKey {
+            traced_output: true,
+            ..key(traced[2], support[2], true, 0)
+        };
+        variants.push(variant(classified, ResolveOutput::Mask));
         for v in variants {
             compiler
                 .compile(v.file, ShaderStage::Compute, &v.define_refs())
