@@ -62,6 +62,7 @@
 #endif
 #if TRACES_RAYS
 #extension GL_EXT_ray_query : require
+#extension GL_EXT_nonuniform_qualifier : require
 #endif
 #include "common/frame.glsl"
 #include "common/shadows.glsl"
@@ -99,6 +100,16 @@ layout(set = 0, binding = 12) uniform sampler2D moment_atlas;
 #endif
 #if TRACES_RAYS
 layout(set = 0, binding = 13) uniform accelerationStructureEXT scene_rays;
+// What alpha-masked hits are tested with (crate::ray_scene::RayMaterials):
+// per mesh (the instance's custom index) its first index, first vertex and
+// material; the scene's indices and attributes (6 words per vertex: normal,
+// uv, packed RGBA8 colour); per material its alpha factor, cutoff and
+// texture (bits; 0xffffffff: none); set 1 the textures.
+layout(set = 0, binding = 15) readonly buffer RayMeshes { uvec4 ray_meshes[]; };
+layout(set = 0, binding = 16) readonly buffer SceneIndices { uint scene_indices[]; };
+layout(set = 0, binding = 17) readonly buffer SceneAttributes { uint scene_attributes[]; };
+layout(set = 0, binding = 18) readonly buffer RayMaterials { vec4 ray_materials[]; };
+layout(set = 1, binding = 0) uniform sampler2D ray_textures[];
 #endif
 layout(set = 0, binding = 9) buffer Counters { uint full_kernel; uint evaluations; } counters;
 #ifndef LIGHT_LISTS
@@ -681,6 +692,47 @@ void shadow_basis(vec3 d, out vec3 t, out vec3 b) {
     b = vec3(c, s + d.y * d.y * a, -d.y);
 }
 
+// Whether the candidate hit of `query` (on an alpha-masked mesh) is
+// solid: alpha = factor x vertex colour x texture at the hit, at least the
+// cutoff, as the shadow maps and the reference cut it out.
+bool candidate_is_solid(rayQueryEXT query) {
+    uvec4 mesh = ray_meshes[rayQueryGetIntersectionInstanceCustomIndexEXT(query, false)];
+    uint first = mesh.x + 3u * uint(rayQueryGetIntersectionPrimitiveIndexEXT(query, false));
+    vec2 b = rayQueryGetIntersectionBarycentricsEXT(query, false);
+    vec3 w = vec3(1.0 - b.x - b.y, b.x, b.y);
+    vec2 uv = vec2(0.0);
+    float vertex_alpha = 0.0;
+    for (uint k = 0u; k < 3u; ++k) {
+        uint base = 6u * (mesh.y + scene_indices[first + k]);
+        uv += w[k] * vec2(uintBitsToFloat(scene_attributes[base + 3u]),
+                          uintBitsToFloat(scene_attributes[base + 4u]));
+        vertex_alpha += w[k] * float(scene_attributes[base + 5u] >> 24u) / 255.0;
+    }
+    vec4 material = ray_materials[mesh.z];
+    float alpha = material.x * vertex_alpha;
+    uint texture_index = floatBitsToUint(material.z);
+    if (texture_index != 0xffffffffu) {
+        alpha *= textureLod(ray_textures[nonuniformEXT(texture_index)], uv, 0.0).a;
+    }
+    return alpha >= material.y;
+}
+
+// Whether the ray origin + t d (d unit) meets a solid triangle for
+// 0 < t < t_max (opaque meshes end the traversal at once; masked ones hand
+// each candidate to candidate_is_solid).
+bool ray_blocked(vec3 origin, vec3 d, float t_max) {
+    rayQueryEXT query;
+    rayQueryInitializeEXT(query, scene_rays, gl_RayFlagsTerminateOnFirstHitEXT, 0xffu, origin, 0.0,
+                          d, t_max);
+    while (rayQueryProceedEXT(query)) {
+        if (rayQueryGetIntersectionTypeEXT(query, false) == gl_RayQueryCandidateIntersectionTriangleEXT
+            && candidate_is_solid(query)) {
+            rayQueryConfirmIntersectionEXT(query);
+        }
+    }
+    return rayQueryGetIntersectionTypeEXT(query, true) != gl_RayQueryCommittedIntersectionNoneEXT;
+}
+
 // The surface point seen through the pixel at uv, where the position
 // rebuilt from depth, p, is: the camera ray's exact hit, where it lies
 // within a rounding tolerance of p (else p). As the reference snaps its
@@ -696,25 +748,19 @@ vec3 snapped_to_surface(vec2 uv, vec3 p) {
     vec3 d = to_p / distance;
     float tolerance = 0.005 * distance + 4.0 * pc.ray_offset;
     rayQueryEXT query;
-    rayQueryInitializeEXT(query, scene_rays, gl_RayFlagsOpaqueEXT, 0xffu, near, 0.0, d,
+    rayQueryInitializeEXT(query, scene_rays, gl_RayFlagsNoneEXT, 0xffu, near, 0.0, d,
                           distance + tolerance);
     while (rayQueryProceedEXT(query)) {
+        if (rayQueryGetIntersectionTypeEXT(query, false) == gl_RayQueryCandidateIntersectionTriangleEXT
+            && candidate_is_solid(query)) {
+            rayQueryConfirmIntersectionEXT(query);
+        }
     }
     if (rayQueryGetIntersectionTypeEXT(query, true) == gl_RayQueryCommittedIntersectionNoneEXT) {
         return p;
     }
     float t = rayQueryGetIntersectionTEXT(query, true);
     return abs(t - distance) <= tolerance ? near + d * t : p;
-}
-
-// Whether the ray origin + t d (d unit) meets a triangle for 0 < t < t_max.
-bool ray_blocked(vec3 origin, vec3 d, float t_max) {
-    rayQueryEXT query;
-    rayQueryInitializeEXT(query, scene_rays, gl_RayFlagsTerminateOnFirstHitEXT | gl_RayFlagsOpaqueEXT,
-                          0xffu, origin, 0.0, d, t_max);
-    while (rayQueryProceedEXT(query)) {
-    }
-    return rayQueryGetIntersectionTypeEXT(query, true) != gl_RayQueryCommittedIntersectionNoneEXT;
 }
 
 // Whether the light reaches `origin` along d (unit) within t_max, from the

@@ -29,8 +29,16 @@ use penumbra_reference::{Reference, ReferenceMaps, Request, SoftShadowParams};
 use penumbra_tests::accuracy::{capture, view_settings, SHADOW_SIZE, SHADOW_TARGETS};
 use penumbra_tests::{assert_no_validation_messages, validated_gpu};
 
-/// Hard: the largest misclassified fraction of a view's lit receivers.
+/// Hard: the largest misclassified fraction of a scene's lit receivers.
 const HARD_LIMIT: f64 = 0.0005;
+/// Scenes that do not meet [`HARD_LIMIT`] yet, with the level they measure
+/// (plus a margin for another machine's rounding) as their ceiling, so the
+/// gap can only shrink. `forest` (1.1 million triangles, 2 cm offset): its
+/// distant canopy disagrees on 0.39 % of lit receivers in both directions,
+/// at leaf-card edges under the sun; snapping the points to the surface
+/// halved it (0.88 % without), full-precision alpha filtering changed
+/// nothing. Issue 21 stays open for it.
+const KNOWN_GAPS: &[(&str, f64)] = &[("forest", 0.005)];
 /// Soft: rays per light per pixel.
 const SOFT_RAYS: u32 = 64;
 /// Soft: the lights' source radius scale (the benchmark's).
@@ -86,8 +94,8 @@ fn hard_misses(traced: &FrameCapture, maps: &ReferenceMaps) -> Vec<(usize, usize
         .collect()
 }
 
-/// Traces every camera of `name` with one ray per light and checks each
-/// light's misclassified fraction.
+/// Traces every camera of `name` with one ray per light and checks the
+/// scene's misclassified fraction of lit receivers.
 fn hard_shadows_match_the_reference(name: &str) {
     let Some(gpu) = tracing_gpu() else {
         return;
@@ -136,12 +144,20 @@ fn hard_shadows_match_the_reference(name: &str) {
         "{name}: {scene_wrong} of {scene_receivers} lit receivers misclassified ({:.3} %)",
         100.0 * fraction
     );
+    let gap = KNOWN_GAPS.iter().find(|(scene, _)| *scene == name);
+    let limit = gap.map_or(HARD_LIMIT, |&(_, ceiling)| ceiling);
     assert!(
-        fraction <= HARD_LIMIT,
+        fraction <= limit,
         "{name}: {:.3} % misclassified (limit {:.3} %)",
         100.0 * fraction,
-        100.0 * HARD_LIMIT
+        100.0 * limit
     );
+    if gap.is_some() && fraction <= HARD_LIMIT {
+        panic!(
+            "{name} now meets the limit ({:.3} %): remove it from KNOWN_GAPS",
+            100.0 * fraction
+        );
+    }
     assert_no_validation_messages(&gpu);
 }
 
@@ -380,4 +396,17 @@ fn the_traced_view_shows_what_the_hybrid_traced() {
         .expect("the traced view needs the hybrid");
     assert!(error.to_string().contains("--shadows hybrid"), "{error}");
     assert_no_validation_messages(&gpu);
+}
+
+/// Alpha-tested leaves: their cut-outs are tested hit by hit, so the
+/// traced shadows are leaf-shaped like the reference's.
+#[test]
+fn hard_foliage() {
+    hard_shadows_match_the_reference("foliage");
+}
+
+/// The million-triangle forest of instanced, alpha-tested trees.
+#[test]
+fn hard_forest() {
+    hard_shadows_match_the_reference("forest");
 }

@@ -174,10 +174,14 @@ pub struct TriangleGeometry<'a> {
     pub index_offset: u64,
     /// Number of triangles.
     pub triangle_count: u32,
+    /// Whether every triangle blocks rays (else the traversal hands each
+    /// candidate hit to the shader, which confirms it or not: alpha
+    /// cut-outs).
+    pub opaque: bool,
 }
 
-/// Builds a bottom-level structure over `geometry` (opaque triangles,
-/// optimised for tracing) and compacts it, with one-shot submissions.
+/// Builds a bottom-level structure over `geometry` (optimised for
+/// tracing) and compacts it, with one-shot submissions.
 pub fn build_bottom_level(
     gpu: &Gpu,
     name: &str,
@@ -198,7 +202,11 @@ pub fn build_bottom_level(
     let geometries = [vk::AccelerationStructureGeometryKHR::default()
         .geometry_type(vk::GeometryTypeKHR::TRIANGLES)
         .geometry(vk::AccelerationStructureGeometryDataKHR { triangles })
-        .flags(vk::GeometryFlagsKHR::OPAQUE)];
+        .flags(if geometry.opaque {
+            vk::GeometryFlagsKHR::OPAQUE
+        } else {
+            vk::GeometryFlagsKHR::NO_DUPLICATE_ANY_HIT_INVOCATION
+        })];
     let mut build = vk::AccelerationStructureBuildGeometryInfoKHR::default()
         .ty(vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL)
         .flags(

@@ -157,6 +157,24 @@ pub struct BindlessMaterials {
     _white: Option<(penumbra_device::Image, penumbra_device::ImageView)>,
 }
 
+/// A 1×1 white texture: what a texture array holds where a scene has no
+/// texture, so that every descriptor is valid.
+pub(crate) fn white_texel(
+    gpu: &Gpu,
+    name: &str,
+) -> Result<(penumbra_device::Image, penumbra_device::ImageView), PassesError> {
+    let info = ImageInfo::d2(
+        vk::Format::R8G8B8A8_UNORM,
+        1,
+        1,
+        vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+    );
+    let image = penumbra_device::Image::new(gpu, name, info)?;
+    penumbra_device::transfer::upload_image(gpu, &image, 0, &[255; 4])?;
+    let view = penumbra_device::ImageView::of(gpu, &image)?;
+    Ok((image, view))
+}
+
 /// Most textures the device path binds at once; a scene with more is
 /// drawn by the CPU path.
 pub const MAX_BINDLESS_TEXTURES: usize = 1024;
@@ -205,16 +223,7 @@ impl BindlessMaterials {
         // The array holds at least one texture: a scene without any binds
         // one white texel there, never read, so every descriptor is valid.
         let white = if textured.is_empty() {
-            let info = ImageInfo::d2(
-                vk::Format::R8G8B8A8_UNORM,
-                1,
-                1,
-                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
-            );
-            let image = penumbra_device::Image::new(gpu, "gbuffer.white", info)?;
-            penumbra_device::transfer::upload_image(gpu, &image, 0, &[255; 4])?;
-            let view = penumbra_device::ImageView::of(gpu, &image)?;
-            Some((image, view))
+            Some(white_texel(gpu, "gbuffer.white")?)
         } else {
             None
         };

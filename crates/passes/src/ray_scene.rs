@@ -10,15 +10,19 @@
 //! from the new positions it was given (the frame copies them into the
 //! scene's buffer only later), then the top level over all meshes again.
 //! The old structures are destroyed once the frames that read them are
-//! done. Alpha-masked materials are traced as opaque: their cut-outs do
-//! not shadow yet.
+//! done. Meshes of alpha-masked materials are not opaque to the traversal:
+//! each candidate hit is tested against the material's alpha at the hit
+//! ([`RayMaterials`]), as the shadow maps and the reference cut them out.
 
 use crate::gpu_scene::{GpuScene, MeshUpload, POSITION_STRIDE};
 use crate::PassesError;
 use penumbra_device::accel::{self, AccelerationStructure, Instance, TriangleGeometry};
 use penumbra_device::ash::vk;
 use penumbra_device::transfer::upload_buffer;
-use penumbra_device::Gpu;
+use penumbra_device::{
+    Buffer, DescriptorArena, DescriptorWriter, Gpu, Image, ImageView, PipelineLayout,
+};
+use std::sync::Arc;
 
 /// How far off the surface, along its normal, shadow rays start: this
 /// fraction of the scene's bounding-box diagonal, the reference's ε
@@ -141,8 +145,14 @@ fn mesh_structure(
             u64::from(record.first_vertex) * u64::from(POSITION_STRIDE),
         ),
     };
+    // Alpha-masked meshes are tested hit by hit (shadow_resolve.glsl).
+    let opaque = scene
+        .materials
+        .get(first.material)
+        .is_none_or(|m| m.alpha_cutoff.is_none());
     // A mesh's clusters hold consecutive ranges of the index buffer.
     let geometry = TriangleGeometry {
+        opaque,
         vertices,
         vertex_offset,
         vertex_stride: u64::from(POSITION_STRIDE),
@@ -171,4 +181,107 @@ fn top_level(
         })
         .collect();
     Ok(accel::build_top_level(gpu, "ray.scene", &instances)?)
+}
+
+/// What traced rays test alpha-masked casters with
+/// ([`crate::shadow::resolve::traced_layout`]): per mesh its first index,
+/// first vertex and material; per material its alpha factor, cutoff (0: opaque) and
+/// texture; the textures' descriptor set. Made once per scene.
+pub struct RayMaterials {
+    /// `uvec4` per mesh: first index, first vertex, material, 0.
+    pub meshes: Buffer,
+    /// `vec4` per material: alpha factor, cutoff, texture index (as bits;
+    /// `u32::MAX`: none), 0.
+    pub materials: Buffer,
+    /// Set 1 of the traced layout: the scene's textures in order.
+    pub textures: vk::DescriptorSet,
+    /// The layout of the resolve variants that trace rays.
+    pub layout: Arc<PipelineLayout>,
+    _arena: DescriptorArena,
+    _white: Option<(Image, ImageView)>,
+}
+
+impl RayMaterials {
+    /// The tables of `scene`, its textures sampled with `sampler`.
+    pub fn new(gpu: &Gpu, scene: &GpuScene, sampler: vk::Sampler) -> Result<Self, PassesError> {
+        let meshes: Vec<[u32; 4]> = scene
+            .meshes
+            .iter()
+            .map(|m| {
+                let draw = scene.draws.get(m.first_draw);
+                [
+                    draw.map_or(0, |d| d.first_index),
+                    m.first_vertex,
+                    draw.map_or(0, |d| d.material as u32),
+                    0,
+                ]
+            })
+            .chain(std::iter::once([0; 4]))
+            .collect();
+        let mut next_texture = 0u32;
+        let materials: Vec<[f32; 4]> = scene
+            .materials
+            .iter()
+            .map(|m| {
+                let texture = match m.texture {
+                    Some(_) => {
+                        next_texture += 1;
+                        next_texture - 1
+                    }
+                    None => u32::MAX,
+                };
+                [
+                    m.base_color.w,
+                    m.alpha_cutoff.unwrap_or(0.0),
+                    f32::from_bits(texture),
+                    0.0,
+                ]
+            })
+            .collect();
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let meshes = upload_buffer(gpu, "ray.meshes", bytemuck::cast_slice(&meshes), storage)?;
+        let materials = upload_buffer(
+            gpu,
+            "ray.materials",
+            bytemuck::cast_slice(&materials),
+            storage,
+        )?;
+        // The array holds at least one texture: a scene without any binds
+        // one white texel, never read, so every descriptor is valid.
+        let white = if next_texture == 0 {
+            Some(crate::gbuffer::white_texel(gpu, "ray.white")?)
+        } else {
+            None
+        };
+        let views: Vec<&ImageView> = match &white {
+            Some((_, view)) => vec![view],
+            None => scene
+                .materials
+                .iter()
+                .filter_map(|m| m.texture.as_ref().map(|(_, v)| v))
+                .collect(),
+        };
+        let layout = crate::shadow::resolve::traced_layout(gpu, views.len() as u32)?;
+        let mut arena = DescriptorArena::new(gpu, "ray.textures");
+        let textures = arena.allocate(layout.set_layouts()[1])?;
+        let mut writer = DescriptorWriter::new();
+        for (i, view) in views.iter().enumerate() {
+            writer = writer.sampled_element(
+                0,
+                i as u32,
+                view.raw(),
+                sampler,
+                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+            );
+        }
+        writer.write(gpu.device(), textures);
+        Ok(Self {
+            meshes,
+            materials,
+            textures,
+            layout,
+            _arena: arena,
+            _white: white,
+        })
+    }
 }

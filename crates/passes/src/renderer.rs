@@ -332,8 +332,8 @@ struct ShadowPhase<'a> {
     moment_atlas: Option<Handle<Image>>,
     /// The shadow history, when the mask accumulates over frames.
     history: Option<shadow::temporal::TemporalFrame>,
-    /// The scene's top-level acceleration structure, when rays are traced.
-    rays: Option<vk::AccelerationStructureKHR>,
+    /// What traced rays read, when they are traced.
+    rays: Option<shadow::resolve::RayBindings>,
 }
 
 /// A frame's index in each history (0 where it does not accumulate).
@@ -700,6 +700,9 @@ pub struct Renderer {
     /// The scene's acceleration structures, from the first frame that
     /// traces rays on ([`crate::ray_scene`]).
     ray_scene: Option<crate::ray_scene::RayScene>,
+    /// The alpha tables and layout of the resolve variants that trace
+    /// rays, where the device has ray queries.
+    ray_materials: Option<crate::ray_scene::RayMaterials>,
     /// The moment atlas kept beside it for filterable maps.
     moment_atlas: shadow::moments::MomentAtlas,
     moment_layout: Arc<PipelineLayout>,
@@ -798,6 +801,14 @@ impl Renderer {
             )?,
             compare: Sampler::comparison(gpu, "sampler.compare", vk::Filter::LINEAR)?,
         };
+        let ray_materials = gpu
+            .info()
+            .features
+            .ray_query
+            .then(|| {
+                crate::ray_scene::RayMaterials::new(gpu, &gpu_scene, samplers.linear_repeat.raw())
+            })
+            .transpose()?;
         let mut material_arena = DescriptorArena::new(gpu, "materials");
         let texture_layout = gbuffer_layout.set_layouts()[1];
         let mut material_sets = Vec::new();
@@ -919,6 +930,7 @@ impl Renderer {
             shadow_planner: None,
             shadow_atlas: shadow::cache::PersistentAtlas::default(),
             ray_scene: None,
+            ray_materials,
             moment_atlas: Default::default(),
             moment_layout,
             moved_meshes: Vec::new(),
@@ -1223,11 +1235,19 @@ impl Renderer {
                     .then(|| self.moment_atlas.import(&mut g))
                     .flatten(),
                 history,
-                rays: self
-                    .ray_scene
-                    .as_ref()
-                    .filter(|_| settings.shadows.filter.traces_rays())
-                    .map(|r| r.top_level()),
+                rays: match (&self.ray_scene, &self.ray_materials) {
+                    (Some(scene), Some(materials)) if settings.shadows.filter.traces_rays() => {
+                        Some(shadow::resolve::RayBindings {
+                            structure: scene.top_level(),
+                            meshes: materials.meshes.raw(),
+                            materials: materials.materials.raw(),
+                            textures: materials.textures,
+                            indices: frame.indices,
+                            attributes: frame.attributes,
+                        })
+                    }
+                    _ => None,
+                },
             };
             // The mask is kept for whoever reads it (captures, debug views,
             // the benchmark); otherwise the resolve sums the direct light
@@ -1868,7 +1888,11 @@ impl Renderer {
                 contact_steps: shadows.contact.shader_steps(),
                 traced_output: settings.records_traced_lookups(),
             };
-            shadow::resolve::ensure_pipeline(&mut self.pipelines, &self.resolve_layout, key)?;
+            let layout = match (&self.ray_materials, shadows.filter.traces_rays()) {
+                (Some(materials), true) => &materials.layout,
+                _ => &self.resolve_layout,
+            };
+            shadow::resolve::ensure_pipeline(&mut self.pipelines, layout, key)?;
         }
         if let Some(key) = shadow::moments::MomentKey::of(shadows) {
             shadow::moments::ensure_pipelines(

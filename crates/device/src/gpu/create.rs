@@ -306,10 +306,13 @@ impl Gpu {
         let core = f2.features;
         let features = OptionalFeatures {
             descriptor_indexing: f12.descriptor_indexing != 0 && f12.runtime_descriptor_array != 0,
+            // Traced alpha cut-outs index the scene's textures.
             ray_query: ray_extensions
                 && accel.acceleration_structure != 0
                 && query.ray_query != 0
-                && f12.buffer_device_address != 0,
+                && f12.buffer_device_address != 0
+                && f12.runtime_descriptor_array != 0
+                && f12.shader_sampled_image_array_non_uniform_indexing != 0,
             push_descriptor: has_extension(&exts, ash::khr::push_descriptor::NAME),
             buffer_device_address: f12.buffer_device_address != 0,
             geometry_shader: core.geometry_shader != 0,
@@ -434,8 +437,10 @@ impl Gpu {
         let mut e12 = vk::PhysicalDeviceVulkan12Features::default()
             .timeline_semaphore(true)
             .draw_indirect_count(features.indirect_draws)
-            .runtime_descriptor_array(features.indirect_draws)
-            .shader_sampled_image_array_non_uniform_indexing(features.indirect_draws);
+            .runtime_descriptor_array(features.indirect_draws || features.ray_query)
+            .shader_sampled_image_array_non_uniform_indexing(
+                features.indirect_draws || features.ray_query,
+            );
         // Ray queries need device addresses for their build inputs.
         e12 = e12.buffer_device_address(features.ray_query);
         let mut e13 = vk::PhysicalDeviceVulkan13Features::default()

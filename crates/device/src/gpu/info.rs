@@ -9,7 +9,8 @@ pub struct OptionalFeatures {
     /// Descriptor indexing with runtime-sized arrays (Vulkan 1.2 feature).
     pub descriptor_indexing: bool,
     /// `VK_KHR_ray_query` with acceleration structures (and
-    /// `VK_KHR_deferred_host_operations`, buffer device addresses): the
+    /// `VK_KHR_deferred_host_operations`, buffer device addresses, runtime
+    /// descriptor arrays with non-uniform sampled-image indexing): the
     /// context enables them all where the device has them; an application
     /// handing in its own device ([`crate::RawDevice`]) must have enabled
     /// them all to set this.

@@ -96,6 +96,26 @@ pub fn cube_face_guard_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
     }
 }
 
+/// What the resolve variants that trace rays bind besides set 0's usual
+/// inputs: the scene's top-level structure and the alpha tables (built
+/// outside frames, outliving the frames that read them), and the scene's
+/// index and attribute buffers of the frame (alpha-masked hits read uvs).
+#[derive(Debug, Clone, Copy)]
+pub struct RayBindings {
+    /// The top-level acceleration structure.
+    pub structure: vk::AccelerationStructureKHR,
+    /// [`crate::ray_scene::RayMaterials::meshes`].
+    pub meshes: vk::Buffer,
+    /// [`crate::ray_scene::RayMaterials::materials`].
+    pub materials: vk::Buffer,
+    /// Set 1: the textures.
+    pub textures: vk::DescriptorSet,
+    /// The scene's indices.
+    pub indices: Handle<Buffer>,
+    /// The scene's vertex attributes.
+    pub attributes: Handle<Buffer>,
+}
+
 /// What selects a resolve variant besides its output.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ResolveKey {
@@ -167,6 +187,36 @@ const PUSH_BYTES: u32 = 40;
 
 /// The resolve layout (see the shader's bindings) with [`PUSH_BYTES`] of push constants.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
+    Ok(Arc::new(PipelineLayout::new(
+        gpu,
+        "shadow_resolve.layout",
+        &[&set0_bindings(gpu)],
+        PUSH_BYTES,
+    )?))
+}
+
+/// The layout of the variants that trace rays ([`ShadowFilter::traces_rays`]):
+/// the resolve's set 0 with what alpha-masked casters are tested with
+/// (bindings 15–18: the meshes' and materials' records, the scene's indices
+/// and attributes), and set 1, the scene's `texture_count` textures.
+pub fn traced_layout(gpu: &Gpu, texture_count: u32) -> Result<Arc<PipelineLayout>, PassesError> {
+    let c = vk::ShaderStageFlags::COMPUTE;
+    let storage = vk::DescriptorType::STORAGE_BUFFER;
+    let mut set0 = set0_bindings(gpu);
+    set0.extend((15..=18).map(|b| binding(b, storage, c)));
+    let textures = [
+        binding(0, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, c).descriptor_count(texture_count)
+    ];
+    Ok(Arc::new(PipelineLayout::new(
+        gpu,
+        "shadow_resolve.traced.layout",
+        &[&set0, &textures],
+        PUSH_BYTES,
+    )?))
+}
+
+/// Set 0 of the resolve (see the shader's bindings).
+fn set0_bindings(gpu: &Gpu) -> Vec<vk::DescriptorSetLayoutBinding<'static>> {
     let c = vk::ShaderStageFlags::COMPUTE;
     let sampler = vk::DescriptorType::COMBINED_IMAGE_SAMPLER;
     let storage = vk::DescriptorType::STORAGE_BUFFER;
@@ -196,12 +246,7 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
             c,
         ));
     }
-    Ok(Arc::new(PipelineLayout::new(
-        gpu,
-        "shadow_resolve.layout",
-        &[&bindings],
-        PUSH_BYTES,
-    )?))
+    bindings
 }
 
 /// Builds the variants of `key` unless they exist, both outputs, and the
@@ -288,10 +333,8 @@ pub struct ResolveInputs {
     pub contact: ContactShadowSettings,
     /// The moment atlas a filterable map reads, with its settings.
     pub moments: Option<(Handle<Image>, MomentSettings)>,
-    /// The scene's top-level acceleration structure, which ray-traced
-    /// filters query ([`crate::ray_scene`]); it is built outside frames and
-    /// outlives the frames that read it.
-    pub rays: Option<vk::AccelerationStructureKHR>,
+    /// What filters that trace rays read ([`crate::ray_scene`]).
+    pub rays: Option<RayBindings>,
     /// How far off the surface traced rays start
     /// ([`crate::ray_scene::ray_offset`]).
     pub ray_offset: f32,
@@ -423,6 +466,11 @@ fn resolve_pass<'a>(
     if let Some(lights) = frame_lights {
         pass.read(lights, Access::ComputeStorageRead);
     }
+    let rays = inputs.rays.filter(|_| !floor);
+    if let Some(r) = rays {
+        pass.read(r.indices, Access::ComputeStorageRead);
+        pass.read(r.attributes, Access::ComputeStorageRead);
+    }
     let arena = frame.arena;
     let nearest = frame.samplers.nearest.raw();
     let compare = frame.samplers.compare.raw();
@@ -448,8 +496,14 @@ fn resolve_pass<'a>(
             let view = ctx.image_view(moment_atlas, None)?;
             writer = writer.sampled(12, view, linear, ctx.layout(moment_atlas)?);
         }
-        if let Some(structure) = inputs.rays.filter(|_| !floor) {
-            writer = writer.acceleration_structure(13, structure);
+        if let Some(r) = rays {
+            let whole = vk::WHOLE_SIZE;
+            writer = writer
+                .acceleration_structure(13, r.structure)
+                .buffer(15, storage, r.meshes, 0, whole)
+                .buffer(16, storage, ctx.buffer(r.indices)?, 0, whole)
+                .buffer(17, storage, ctx.buffer(r.attributes)?, 0, whole)
+                .buffer(18, storage, r.materials, 0, whole);
         }
         if let Some(traced) = traced {
             writer = writer.storage_image(14, ctx.image_array_view(traced)?);
@@ -481,7 +535,10 @@ fn resolve_pass<'a>(
             .buffer(8, storage, ctx.buffer(inputs.poisson)?, 0, vk::WHOLE_SIZE)
             .write(d, set);
         pipeline.bind(d, ctx.cmd);
-        pipeline.bind_sets(d, ctx.cmd, &[set]);
+        match rays {
+            Some(r) => pipeline.bind_sets(d, ctx.cmd, &[set, r.textures]),
+            None => pipeline.bind_sets(d, ctx.cmd, &[set]),
+        }
         let (exponents, bleed_reduction) = match (moments, inputs.filter.moments()) {
             (Some((_, m)), Some((_, bits))) => (m.clamped_exponents(bits), m.bleed_reduction),
             _ => ([0.0; 2], 0.0),
