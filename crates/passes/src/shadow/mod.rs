@@ -31,6 +31,7 @@ use serde::Serialize;
 pub use settings::{
     BiasMode, BiasSettings, CascadeFit, CascadeSettings, ContactShadowSettings, MomentKind,
     MomentSettings, ShadowFilter, ShadowSettings, EVSM_MAX_EXPONENT_16, EVSM_MAX_EXPONENT_32,
+    MAX_RAYS,
 };
 use views::{CascadeCamera, CascadeParams, ProjectionKind, ShadowView};
 

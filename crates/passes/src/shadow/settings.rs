@@ -68,7 +68,7 @@ pub enum ShadowFilter {
     /// for the sun its cone of directions), stratified and rotated per
     /// pixel, for the soft one.
     RayTraced {
-        /// Rays per light per pixel (1..=64).
+        /// Rays per light per pixel (1..=[`MAX_RAYS`]).
         rays: u32,
     },
     /// Shadow maps with rays where they cannot decide (issue 21): PCSS
@@ -79,7 +79,7 @@ pub enum ShadowFilter {
     /// queries; its counters hold the traced lookups
     /// ([`crate::Renderer::shadow_kernel_counts`]).
     Hybrid {
-        /// Rays per traced lookup (1..=64).
+        /// Rays per traced lookup (1..=[`MAX_RAYS`]).
         rays: u32,
     },
 }
@@ -171,6 +171,10 @@ impl MomentSettings {
         self.exponents.map(|e| e.min(max))
     }
 }
+
+/// Most rays per light per pixel of the ray-traced filters (the
+/// benchmark's traced truth uses up to 32×32).
+pub const MAX_RAYS: u32 = 1024;
 
 /// Blocker-search and filter taps of the hybrid's PCSS.
 pub const HYBRID_PCSS_TAPS: u32 = 16;
@@ -340,9 +344,9 @@ impl ShadowFilter {
                 Err(format!("moments of {bits} bits: 16 or 32"))
             }
             ShadowFilter::RayTraced { rays } | ShadowFilter::Hybrid { rays }
-                if !(1..=MAX_TAPS).contains(&rays) =>
+                if !(1..=MAX_RAYS).contains(&rays) =>
             {
-                Err(format!("{rays} rays must be 1..={MAX_TAPS}"))
+                Err(format!("{rays} rays must be 1..={MAX_RAYS}"))
             }
             _ => Ok(()),
         }

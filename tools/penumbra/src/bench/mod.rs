@@ -36,6 +36,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use measure::ScoredReference;
 use penumbra_device::{DeviceOptions, Gpu};
 use penumbra_passes::scene::{Camera, Scene};
+use penumbra_passes::shadow::{ShadowFilter, ShadowSettings};
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
 use penumbra_reference::{AoParams, Reference, Request, SoftShadowParams};
 use report::{Compile, Row, RunInfo};
@@ -75,6 +76,12 @@ pub struct BenchArgs {
     /// Reference samples per axis per point: K×K rays for soft shadows and AO (16 = 256).
     #[arg(long, default_value_t = 16)]
     pub reference_samples: u32,
+    /// Where the shadow truth is traced: `cpu` (the reference crate), or
+    /// `gpu` (ray queries at the same surface points: one ray for the hard
+    /// truth, K×K for the soft one; AO stays on the CPU). Without ray
+    /// queries `gpu` falls back to `cpu`, and the report says so.
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub reference: ReferenceSource,
     /// Scale of every light's source radius, in the renderer and the reference (PCSS penumbrae).
     #[arg(long, default_value_t = 4.0)]
     pub light_radius_scale: f32,
@@ -139,6 +146,14 @@ fn check(args: &BenchArgs) -> Result<()> {
             "--rounds {} must be 1..=--frames ({})",
             args.rounds,
             args.frames
+        );
+    }
+    let traced_max = penumbra_passes::shadow::MAX_RAYS;
+    if args.reference == ReferenceSource::Gpu && args.reference_samples.pow(2) > traced_max {
+        bail!(
+            "--reference-samples {} with --reference gpu traces {} rays per point: at most {traced_max}",
+            args.reference_samples,
+            args.reference_samples.pow(2)
         );
     }
     if !(1..=penumbra_reference::MAX_SAMPLES_PER_AXIS).contains(&args.reference_samples) {
@@ -323,6 +338,27 @@ pub fn run(
         budget: args.budget,
     };
     let variants = skip_untraceable(variants, &device, &mut info.notes);
+    let reference_source = match args.reference {
+        ReferenceSource::Gpu if !device.features.ray_query => {
+            let note = format!(
+                "--reference gpu needs ray queries (VK_KHR_ray_query), which {} lacks: the CPU \
+                 reference was used",
+                device.name
+            );
+            eprintln!("penumbra: {note}");
+            info.notes.push(note);
+            ReferenceSource::Cpu
+        }
+        ReferenceSource::Gpu => {
+            info.notes.push(
+                "shadow truth traced on the device with ray queries (--reference gpu); AO's on \
+                 the CPU"
+                    .into(),
+            );
+            ReferenceSource::Gpu
+        }
+        ReferenceSource::Cpu => ReferenceSource::Cpu,
+    };
 
     let total = (scenes.len() * variants.len()) as u64;
     let bar = if progress.mode() == crate::progress::Mode::Quiet {
@@ -368,8 +404,15 @@ pub fn run(
         });
 
         bar.set_message(format!("{name}: reference"));
-        let reference = scene_reference(&mut renderer, &scene, &camera, &variants, args, &bar)
-            .with_context(|| format!("computing the reference of `{name}`"))?;
+        let reference = scene_reference(
+            &mut renderer,
+            &scene,
+            &camera,
+            &variants,
+            (args, reference_source),
+            &bar,
+        )
+        .with_context(|| format!("computing the reference of `{name}`"))?;
         let mut export = args
             .images
             .as_ref()
@@ -531,14 +574,24 @@ fn scaling_geometry_run(options: &DeviceOptions, args: &BenchArgs, quiet: bool) 
     Ok(())
 }
 
+/// Where the benchmark's shadow truth is traced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReferenceSource {
+    /// The reference crate, on the CPU.
+    Cpu,
+    /// Ray queries on the device, at the same surface points.
+    Gpu,
+}
+
 /// Captures depth and normals with the base settings and evaluates what
-/// `variants` need at those points.
+/// `variants` need at those points: the shadow truth from `source`, AO's
+/// on the CPU.
 fn scene_reference(
     renderer: &mut Renderer,
     scene: &Scene,
     camera: &Camera,
     variants: &[Variant],
-    args: &BenchArgs,
+    (args, source): (&BenchArgs, ReferenceSource),
     bar: &ProgressBar,
 ) -> Result<ScoredReference> {
     let base = RenderSettings {
@@ -562,12 +615,14 @@ fn scene_reference(
     let points = reference.surface_points(&frame)?;
     let k = args.reference_samples;
     let shadows = variants.iter().any(|v| v.family.is_shadow());
+    let traced = shadows && source == ReferenceSource::Gpu;
     let mut request = Request {
-        hard: shadows,
+        hard: shadows && !traced,
         ..Request::default()
     };
+    let soft = shadows && lights.iter().any(measure::has_size);
     // The soft map is the truth of every light with a size, whatever filter is scored.
-    if shadows && lights.iter().any(measure::has_size) {
+    if soft && !traced {
         request = request.with_soft(SoftShadowParams {
             samples_per_axis: k,
         });
@@ -576,8 +631,49 @@ fn scene_reference(
         request =
             request.with_ambient(AoParams::new(v.settings.ao.radius).with_samples_per_axis(k));
     }
-    let maps = bar.suspend(|| reference.evaluate_points(&points, &request))?;
+    let mut maps = bar.suspend(|| reference.evaluate_points(&points, &request))?;
+    if traced {
+        let mut trace = |rays| traced_truth(renderer, camera, args, rays, &maps.foreground);
+        maps.hard = Some(trace(1)?);
+        if soft {
+            maps.soft = Some(trace(k * k)?);
+        }
+    }
     ScoredReference::new(maps, lights)
+}
+
+/// Each light's visibility traced with `rays` rays per pixel (at the
+/// surface points the CPU reference uses: the camera ray's exact hits),
+/// NaN where `foreground` has no surface, as the reference fills them.
+fn traced_truth(
+    renderer: &mut Renderer,
+    camera: &Camera,
+    args: &BenchArgs,
+    rays: u32,
+    foreground: &[bool],
+) -> Result<Vec<Vec<f32>>> {
+    let settings = RenderSettings {
+        width: args.size.0,
+        height: args.size.1,
+        shadows: ShadowSettings {
+            light_radius_scale: args.light_radius_scale,
+            ..ShadowSettings::with_filter(ShadowFilter::RayTraced { rays })
+        },
+        ..RenderSettings::default()
+    };
+    renderer.reset_shadow_history();
+    let frame = renderer.capture_frame(camera, &settings, &[CaptureTarget::ShadowMask])?;
+    let mut lights = frame
+        .shadow_visibility
+        .context("the traced truth has no shadow mask")?;
+    for light in &mut lights {
+        for (v, &surface) in light.iter_mut().zip(foreground) {
+            if !surface {
+                *v = f32::NAN;
+            }
+        }
+    }
+    Ok(lights)
 }
 
 fn print_table(rows: &[Row]) {
