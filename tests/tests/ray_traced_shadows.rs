@@ -62,10 +62,9 @@ fn tracing_gpu() -> Option<Gpu> {
         ShadowFilter::RayTraced { rays: 1 },
         AoSettings::default(),
     );
-    let error = renderer
-        .capture_frame(&scene.cameras[0], &settings, &SHADOW_TARGETS)
-        .err()
-        .expect("a ray-traced filter is refused without ray queries");
+    let Err(error) = renderer.capture_frame(&scene.cameras[0], &settings, &SHADOW_TARGETS) else {
+        panic!("a ray-traced filter is refused without ray queries");
+    };
     assert!(error.to_string().contains("VK_KHR_ray_query"), "{error}");
     eprintln!(
         "{} has no ray queries: ray-traced shadows are refused (checked); nothing to trace",
@@ -390,10 +389,9 @@ fn the_traced_view_shows_what_the_hybrid_traced() {
     );
     assert_eq!(red + grey, display.len() / 4, "pixels neither red nor grey");
     settings.shadows.filter = penumbra_tests::accuracy::PCSS;
-    let error = renderer
-        .capture(&scene.cameras[0], &settings)
-        .err()
-        .expect("the traced view needs the hybrid");
+    let Err(error) = renderer.capture(&scene.cameras[0], &settings) else {
+        panic!("the traced view needs the hybrid");
+    };
     assert!(error.to_string().contains("--shadows hybrid"), "{error}");
     assert_no_validation_messages(&gpu);
 }
