@@ -8,6 +8,7 @@
 #ifndef AO_COMMON_GLSL
 #define AO_COMMON_GLSL
 #include "common/frame.glsl"
+#include "common/sampling.glsl"
 
 const float AO_PI = 3.14159265358979;
 
@@ -118,22 +119,13 @@ vec2 ao_time_offset() {
     return fract(float(frame.counts.y) * vec2(0.7548776662, 0.5698402910));
 }
 
-// Van der Corput radical inverse in base 2 (the second Hammersley coordinate).
-float ao_radical_inverse(uint i) {
-    i = (i << 16u) | (i >> 16u);
-    i = ((i & 0x55555555u) << 1u) | ((i & 0xAAAAAAAAu) >> 1u);
-    i = ((i & 0x33333333u) << 2u) | ((i & 0xCCCCCCCCu) >> 2u);
-    i = ((i & 0x0F0F0F0Fu) << 4u) | ((i & 0xF0F0F0F0u) >> 4u);
-    i = ((i & 0x00FF00FFu) << 8u) | ((i & 0xFF00FF00u) >> 8u);
-    return float(i) * 2.3283064365386963e-10;
-}
 
 // The azimuth rotation that goes with ao_bayer4: the bit-reversed 4x4
 // index, so over each 4x4 block the (stratum offset, rotation) pairs form a
 // 16-point Hammersley set and the blur's 4x4 average sees the block's
 // samples as one stratified set.
 float ao_block_rotation(ivec2 p) {
-    return ao_radical_inverse(uint(ao_bayer4(p) * 16.0));
+    return radical_inverse(uint(ao_bayer4(p) * 16.0));
 }
 
 // The azimuth direction (cos, sin) of Hammersley sample i rotated by
@@ -144,21 +136,13 @@ float ao_block_rotation(ivec2 p) {
 // per sample.
 vec2 ao_azimuth(uint i, float rotation, inout vec2 group) {
     if ((i & 3u) == 0u) {
-        float phi = 2.0 * AO_PI * (ao_radical_inverse(i) + rotation);
+        float phi = 2.0 * AO_PI * (radical_inverse(i) + rotation);
         group = vec2(cos(phi), sin(phi));
     }
     vec2 d = (i & 2u) != 0u ? vec2(-group.y, group.x) : group;
     return (i & 1u) != 0u ? -d : d;
 }
 
-// Orthonormal tangent frame around unit n (Duff et al. 2017, branch-free).
-void ao_basis(vec3 n, out vec3 t, out vec3 b) {
-    float s = n.z >= 0.0 ? 1.0 : -1.0;
-    float a = -1.0 / (s + n.z);
-    float c = n.x * n.y * a;
-    t = vec3(1.0 + s * n.x * n.x * a, s * c, -s * n.x);
-    b = vec3(c, s + n.y * n.y * a, -n.y);
-}
 
 bool ao_on_screen(vec2 uv) {
     return all(greaterThanEqual(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0)));

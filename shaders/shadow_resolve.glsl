@@ -68,6 +68,7 @@
 #include "common/shadows.glsl"
 #include "common/lights.glsl"
 #include "common/moments.glsl"
+#include "common/sampling.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 
@@ -678,20 +679,6 @@ float with_contact(float vis, vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
 #define RAYS 1
 #endif
 
-// Van der Corput radical inverse in base 2 (Hammersley's second coordinate).
-float radical_inverse(uint i) {
-    return float(bitfieldReverse(i)) * 2.3283064365386963e-10;
-}
-
-// An orthonormal pair perpendicular to unit d (Duff et al. 2017).
-void shadow_basis(vec3 d, out vec3 t, out vec3 b) {
-    float s = d.z >= 0.0 ? 1.0 : -1.0;
-    float a = -1.0 / (s + d.z);
-    float c = d.x * d.y * a;
-    t = vec3(1.0 + s * d.x * d.x * a, s * c, -s * d.x);
-    b = vec3(c, s + d.y * d.y * a, -d.y);
-}
-
 // Whether the candidate hit of `query` (on an alpha-masked mesh) is
 // solid: alpha = factor x vertex colour x texture at the hit, at least the
 // cutoff, as the shadow maps and the reference cut it out.
@@ -800,7 +787,7 @@ float traced_light(uint index, uint kind, vec3 p, vec3 n, vec2 pixel) {
         return ray_open(origin, n, centre, t_max);
     }
     vec3 t, b;
-    shadow_basis(centre, t, b);
+    orthonormal_basis(centre, t, b);
     vec2 shift = vec2(pattern_noise(pixel), pattern_noise(pixel + vec2(17.0, 59.0)));
     float cos_max = cos(min(radius, 1.5));
     float open = 0.0;

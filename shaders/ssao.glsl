@@ -44,7 +44,7 @@ vec3 view_vector(vec3 p) {
 #ifdef AO_HEMISPHERE
 float hemisphere(vec3 p, vec3 n, ivec2 pixel, out vec3 bent) {
     vec3 t, b;
-    ao_basis(n, t, b);
+    orthonormal_basis(n, t, b);
     vec2 time = ao_time_offset();
     float rotation = fract(ao_block_rotation(pixel) + time.x);
     vec2 group = vec2(1.0, 0.0);

@@ -52,7 +52,7 @@ void main() {
     vec3 p = ao_view_position((vec2(pixel) + 0.5) / vec2(pc.size), surface.w);
     vec3 n = ao_view_normal(surface.xyz);
     vec3 t, b;
-    ao_basis(n, t, b);
+    orthonormal_basis(n, t, b);
     vec2 time = ao_time_offset();
     float rotation = fract(ao_block_rotation(pixel) + time.x);
     vec2 group = vec2(1.0, 0.0);

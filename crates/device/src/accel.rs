@@ -102,6 +102,39 @@ fn loader<'a>(gpu: &'a Gpu, what: &str) -> Result<&'a ash::khr::acceleration_str
         })
 }
 
+/// Sizes the build `build` of one geometry of `count` primitives, creates
+/// its destination structure (named `name`, of the build's type) and
+/// scratch buffer, and points the build at them; returns both (the scratch
+/// must live until the build has run).
+fn prepare_build(
+    gpu: &Gpu,
+    name: &str,
+    build: &mut vk::AccelerationStructureBuildGeometryInfoKHR<'_>,
+    count: u32,
+) -> Result<(AccelerationStructure, Buffer)> {
+    let loader = loader(gpu, name)?;
+    let counts = [count];
+    let mut sizes = vk::AccelerationStructureBuildSizesInfoKHR::default();
+    // SAFETY: ray queries are enabled; `build` describes one geometry and `counts` holds its
+    // one primitive count; the call only reads them.
+    unsafe {
+        loader.get_acceleration_structure_build_sizes(
+            vk::AccelerationStructureBuildTypeKHR::DEVICE,
+            build,
+            &counts,
+            &mut sizes,
+        )
+    };
+    let structure =
+        AccelerationStructure::new(gpu, name, build.ty, sizes.acceleration_structure_size)?;
+    let (scratch, scratch_address) = scratch(gpu, name, sizes.build_scratch_size)?;
+    build.dst_acceleration_structure = structure.raw;
+    build.scratch_data = vk::DeviceOrHostAddressKHR {
+        device_address: scratch_address,
+    };
+    Ok((structure, scratch))
+}
+
 /// A scratch buffer of at least `size` bytes whose device address suits
 /// the device's scratch alignment; returns it with that address.
 fn scratch(gpu: &Gpu, name: &str, size: u64) -> Result<(Buffer, u64)> {
@@ -215,30 +248,12 @@ pub fn build_bottom_level(
         )
         .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
         .geometries(&geometries);
-    let counts = [geometry.triangle_count];
-    let mut sizes = vk::AccelerationStructureBuildSizesInfoKHR::default();
-    // SAFETY: ray queries are enabled; `build` describes one triangle geometry with
-    // `counts.len()` == 1 primitive count; the call only reads them.
-    unsafe {
-        loader.get_acceleration_structure_build_sizes(
-            vk::AccelerationStructureBuildTypeKHR::DEVICE,
-            &build,
-            &counts,
-            &mut sizes,
-        )
-    };
-    let full = AccelerationStructure::new(
+    let (full, _scratch) = prepare_build(
         gpu,
         &format!("{name}.uncompacted"),
-        vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL,
-        sizes.acceleration_structure_size,
+        &mut build,
+        geometry.triangle_count,
     )?;
-    let (_scratch, scratch_address) = scratch(gpu, name, sizes.build_scratch_size)?;
-    build = build
-        .dst_acceleration_structure(full.raw)
-        .scratch_data(vk::DeviceOrHostAddressKHR {
-            device_address: scratch_address,
-        });
     let ranges = [vk::AccelerationStructureBuildRangeInfoKHR::default()
         .primitive_count(geometry.triangle_count)];
     let query_info = vk::QueryPoolCreateInfo::default()
@@ -369,30 +384,9 @@ pub fn build_top_level(
         .flags(vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_TRACE)
         .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
         .geometries(&geometries);
-    let counts = [instances.len() as u32];
-    let mut sizes = vk::AccelerationStructureBuildSizesInfoKHR::default();
-    // SAFETY: ray queries are enabled; `build` describes one instance geometry with one count.
-    unsafe {
-        loader.get_acceleration_structure_build_sizes(
-            vk::AccelerationStructureBuildTypeKHR::DEVICE,
-            &build,
-            &counts,
-            &mut sizes,
-        )
-    };
-    let structure = AccelerationStructure::new(
-        gpu,
-        name,
-        vk::AccelerationStructureTypeKHR::TOP_LEVEL,
-        sizes.acceleration_structure_size,
-    )?;
-    let (_scratch, scratch_address) = scratch(gpu, name, sizes.build_scratch_size)?;
-    build = build
-        .dst_acceleration_structure(structure.raw)
-        .scratch_data(vk::DeviceOrHostAddressKHR {
-            device_address: scratch_address,
-        });
-    let ranges = [vk::AccelerationStructureBuildRangeInfoKHR::default().primitive_count(counts[0])];
+    let count = instances.len() as u32;
+    let (structure, _scratch) = prepare_build(gpu, name, &mut build, count)?;
+    let ranges = [vk::AccelerationStructureBuildRangeInfoKHR::default().primitive_count(count)];
     gpu.run_once(name, |d, cmd| {
         // SAFETY: `cmd` is recording; `build` names a live destination and scratch sized by the
         // build-sizes query for this count, and the host-written instance buffer (host writes

@@ -157,6 +157,30 @@ pub struct BindlessMaterials {
     _white: Option<(penumbra_device::Image, penumbra_device::ImageView)>,
 }
 
+/// Allocates from `arena` a set of `layout` whose binding 0 is an array of
+/// `views` in order, sampled with `sampler`.
+pub(crate) fn texture_array_set(
+    gpu: &Gpu,
+    arena: &mut penumbra_device::DescriptorArena,
+    layout: vk::DescriptorSetLayout,
+    views: &[&penumbra_device::ImageView],
+    sampler: vk::Sampler,
+) -> Result<vk::DescriptorSet, PassesError> {
+    let set = arena.allocate(layout)?;
+    let mut writer = DescriptorWriter::new();
+    for (i, view) in views.iter().enumerate() {
+        writer = writer.sampled_element(
+            0,
+            i as u32,
+            view.raw(),
+            sampler,
+            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+        );
+    }
+    writer.write(gpu.device(), set);
+    Ok(set)
+}
+
 /// A 1×1 white texture: what a texture array holds where a scene has no
 /// texture, so that every descriptor is valid.
 pub(crate) fn white_texel(
@@ -233,18 +257,8 @@ impl BindlessMaterials {
         };
         let layout = indirect_layout(gpu, textured.len() as u32)?;
         let mut arena = penumbra_device::DescriptorArena::new(gpu, "gbuffer.textures");
-        let textures = arena.allocate(layout.set_layouts()[1])?;
-        let mut writer = DescriptorWriter::new();
-        for (i, view) in textured.iter().enumerate() {
-            writer = writer.sampled_element(
-                0,
-                i as u32,
-                view.raw(),
-                sampler,
-                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-            );
-        }
-        writer.write(gpu.device(), textures);
+        let textures =
+            texture_array_set(gpu, &mut arena, layout.set_layouts()[1], &textured, sampler)?;
         crate::shadow::render::build_indirect_pipelines(pipelines, &layout)?;
         for list in 0..4 {
             add_pipeline(pipelines, indirect_variant(list), &layout)?;

@@ -19,9 +19,7 @@ use crate::PassesError;
 use penumbra_device::accel::{self, AccelerationStructure, Instance, TriangleGeometry};
 use penumbra_device::ash::vk;
 use penumbra_device::transfer::upload_buffer;
-use penumbra_device::{
-    Buffer, DescriptorArena, DescriptorWriter, Gpu, Image, ImageView, PipelineLayout,
-};
+use penumbra_device::{Buffer, DescriptorArena, Gpu, Image, ImageView, PipelineLayout};
 use std::sync::Arc;
 
 /// How far off the surface, along its normal, shadow rays start: this
@@ -263,18 +261,13 @@ impl RayMaterials {
         };
         let layout = crate::shadow::resolve::traced_layout(gpu, views.len() as u32)?;
         let mut arena = DescriptorArena::new(gpu, "ray.textures");
-        let textures = arena.allocate(layout.set_layouts()[1])?;
-        let mut writer = DescriptorWriter::new();
-        for (i, view) in views.iter().enumerate() {
-            writer = writer.sampled_element(
-                0,
-                i as u32,
-                view.raw(),
-                sampler,
-                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-            );
-        }
-        writer.write(gpu.device(), textures);
+        let textures = crate::gbuffer::texture_array_set(
+            gpu,
+            &mut arena,
+            layout.set_layouts()[1],
+            &views,
+            sampler,
+        )?;
         Ok(Self {
             meshes,
             materials,
