@@ -721,18 +721,20 @@ bool ray_blocked(vec3 origin, vec3 d, float t_max) {
 }
 
 // The surface point seen through the pixel at uv, where the position
-// rebuilt from depth, p, is: the camera ray's exact hit, where it lies
-// within a rounding tolerance of p (else p). As the reference snaps its
-// points: from far off, depth rounding moves p by a centimetre, which
-// would decide grazing rays differently.
+// rebuilt from depth, p, is: the hit of the ray through the pixel's centre,
+// where it lies within a rounding tolerance of p (else p). As the reference
+// snaps its points: from far off, depth rounding moves p by centimetres,
+// sideways too, which would decide grazing rays differently. The ray runs
+// from the near plane through depth 0.5 (a few near distances away), two
+// points that 32-bit arithmetic rebuilds precisely, not toward p.
 vec3 snapped_to_surface(vec2 uv, vec3 p) {
     vec3 near = world_from_depth(frame.inv_view_proj, uv, 0.0);
-    vec3 to_p = p - near;
-    float distance = length(to_p);
-    if (!(distance > 0.0)) {
+    vec3 d = world_from_depth(frame.inv_view_proj, uv, 0.5) - near;
+    float distance = length(p - near);
+    if (!(distance > 0.0) || !(length(d) > 0.0)) {
         return p;
     }
-    vec3 d = to_p / distance;
+    d = normalize(d);
     float tolerance = 0.005 * distance + 4.0 * pc.ray_offset;
     rayQueryEXT query;
     rayQueryInitializeEXT(query, scene_rays, gl_RayFlagsNoneEXT, 0xffu, near, 0.0, d,

@@ -8,7 +8,12 @@
 //!   target). Both trace the same triangles from the same snapped points and
 //!   offset, so only rounding differs: rays that graze the smooth-shaded
 //!   poles of `street` and `plaza` toward a nearby lamp (columns of 1 to 10
-//!   pixels, all traced as shadowed) flip with the intersection arithmetic.
+//!   pixels, all traced as shadowed) flip with the intersection arithmetic;
+//!   so do single pixels in `forest`'s canopy, where a sun ray crosses
+//!   dozens of leaf cards (moving the reference's points by 10⁻⁶ of their
+//!   distance flips as many). Both snap their points along the pixel
+//!   centre's ray: snapped toward the point rebuilt from depth, whose
+//!   rounding moves it sideways by millimetres, `forest` disagreed on 0.39 %.
 //! - Soft (64 rays per light over its source, the sun 4× its size as the
 //!   benchmark draws it): within the sampling noise of the reference's soft
 //!   truth in the penumbrae.
@@ -26,19 +31,13 @@ use penumbra_passes::scene::Scene;
 use penumbra_passes::shadow::ShadowFilter;
 use penumbra_passes::{CaptureTarget, FrameCapture, Renderer};
 use penumbra_reference::{Reference, ReferenceMaps, Request, SoftShadowParams};
-use penumbra_tests::accuracy::{capture, view_settings, SHADOW_SIZE, SHADOW_TARGETS};
+use penumbra_tests::accuracy::{
+    capture, save_comparison, view_settings, SHADOW_SIZE, SHADOW_TARGETS,
+};
 use penumbra_tests::{assert_no_validation_messages, validated_gpu};
 
 /// Hard: the largest misclassified fraction of a scene's lit receivers.
 const HARD_LIMIT: f64 = 0.0005;
-/// Scenes that do not meet [`HARD_LIMIT`] yet, with the level they measure
-/// (plus a margin for another machine's rounding) as their ceiling, so the
-/// gap can only shrink. `forest` (1.1 million triangles, 2 cm offset): its
-/// distant canopy disagrees on 0.39 % of lit receivers in both directions,
-/// at leaf-card edges under the sun; snapping the points to the surface
-/// halved it (0.88 % without), full-precision alpha filtering changed
-/// nothing. Issue 21 stays open for it.
-const KNOWN_GAPS: &[(&str, f64)] = &[("forest", 0.005)];
 /// Soft: rays per light per pixel.
 const SOFT_RAYS: u32 = 64;
 /// Soft: the lights' source radius scale (the benchmark's).
@@ -93,6 +92,31 @@ fn hard_misses(traced: &FrameCapture, maps: &ReferenceMaps) -> Vec<(usize, usize
         .collect()
 }
 
+/// Writes each light's traced | exact | difference images of one view as
+/// `traced-{scene}-{camera}-{light}` (see [`save_comparison`]).
+fn save_traced_views(name: &str, camera: usize, traced: &FrameCapture, maps: &ReferenceMaps) {
+    let exact = maps.hard.as_ref().unwrap();
+    let vis = traced.shadow_visibility.as_ref().unwrap();
+    for (light, exact) in exact.iter().enumerate() {
+        let masked: Vec<f32> = (0..exact.len())
+            .map(|i| {
+                if maps.foreground[i] {
+                    exact[i]
+                } else {
+                    f32::NAN
+                }
+            })
+            .collect();
+        save_comparison(
+            &format!("traced-{name}-{camera}-{light}"),
+            &vis[light],
+            &masked,
+            traced.width,
+            traced.height,
+        );
+    }
+}
+
 /// Traces every camera of `name` with one ray per light and checks the
 /// scene's misclassified fraction of lit receivers.
 fn hard_shadows_match_the_reference(name: &str) {
@@ -119,6 +143,7 @@ fn hard_shadows_match_the_reference(name: &str) {
         );
         let maps = reference.evaluate(&traced, &Request::hard()).unwrap();
         let misses = hard_misses(&traced, &maps);
+        save_traced_views(name, camera, &traced, &maps);
         for (light, &(wrong, receivers)) in misses.iter().enumerate() {
             if wrong > 0 {
                 eprintln!(
@@ -143,20 +168,12 @@ fn hard_shadows_match_the_reference(name: &str) {
         "{name}: {scene_wrong} of {scene_receivers} lit receivers misclassified ({:.3} %)",
         100.0 * fraction
     );
-    let gap = KNOWN_GAPS.iter().find(|(scene, _)| *scene == name);
-    let limit = gap.map_or(HARD_LIMIT, |&(_, ceiling)| ceiling);
     assert!(
-        fraction <= limit,
+        fraction <= HARD_LIMIT,
         "{name}: {:.3} % misclassified (limit {:.3} %)",
         100.0 * fraction,
-        100.0 * limit
+        100.0 * HARD_LIMIT
     );
-    if gap.is_some() && fraction <= HARD_LIMIT {
-        panic!(
-            "{name} now meets the limit ({:.3} %): remove it from KNOWN_GAPS",
-            100.0 * fraction
-        );
-    }
     assert_no_validation_messages(&gpu);
 }
 

@@ -586,20 +586,28 @@ impl Reference {
             .for_each(|(index, point)| {
                 let Some(point) = point else { return };
                 let (x, y) = ((index % width) as f32, (index / width) as f32);
-                let near = inverse.project_point3(Vec3::new(
-                    (x + 0.5) / w * 2.0 - 1.0,
-                    (y + 0.5) / h * 2.0 - 1.0,
-                    0.0,
-                ));
-                let to_point = point.position - near;
-                let distance = to_point.length();
+                let ndc = |depth: f32| {
+                    inverse.project_point3(Vec3::new(
+                        (x + 0.5) / w * 2.0 - 1.0,
+                        (y + 0.5) / h * 2.0 - 1.0,
+                        depth,
+                    ))
+                };
+                // The pixel centre's ray, from two points that 32-bit
+                // arithmetic rebuilds precisely (the near plane and depth
+                // 0.5, a few near distances away), not toward the rebuilt
+                // point: its rounding moves it sideways too.
+                let near = ndc(0.0);
+                let Some(direction) = (ndc(0.5) - near).try_normalize() else {
+                    return;
+                };
+                let distance = (point.position - near).length();
                 if !(distance.is_finite() && distance > 0.0) {
                     return;
                 }
                 // 32-bit depth is good to far better than 0.5 % of the
                 // distance in every built-in scene.
                 let tolerance = 0.005 * distance + 4.0 * epsilon;
-                let direction = to_point / distance;
                 if let Some(t) = self
                     .tracer
                     .closest_hit(near, direction, distance + tolerance)
