@@ -263,8 +263,9 @@ fn soft_shadows_agree_within_sampling_noise() {
     assert_no_validation_messages(&gpu);
 }
 
-/// A mesh moved between frames: the next frame's traced shadows match the
-/// reference of the moved scene, not the old one.
+/// A mesh moved between frames: the next frames' traced shadows match the
+/// reference of the moved scene, not the old one, in every frame slot (each
+/// rebuilds its own top level), and again the old one once it moves back.
 #[test]
 fn a_moved_mesh_moves_its_traced_shadow() {
     let Some(gpu) = tracing_gpu() else {
@@ -278,34 +279,42 @@ fn a_moved_mesh_moves_its_traced_shadow() {
         AoSettings::default(),
     );
     // The first frame builds the structures; then the largest mesh but the
-    // ground moves.
+    // ground moves, and back.
     capture(&gpu, &mut renderer, &scene, 0, &settings, &SHADOW_TARGETS);
     let mesh = (1..scene.meshes.len())
         .max_by_key(|&m| scene.meshes[m].indices.len())
         .expect("demo has props");
     let offset = Vec3::new(0.6, 0.0, 0.4);
-    renderer
-        .set_mesh_transform(mesh, Mat4::from_translation(offset))
-        .unwrap();
-    let traced = capture(&gpu, &mut renderer, &scene, 0, &settings, &SHADOW_TARGETS);
     let mut moved = scene.clone();
     moved.translate_mesh(mesh, offset);
-    let now = Reference::new(&moved).unwrap();
-    let before = Reference::new(&scene).unwrap();
-    let misses = |reference: &Reference| -> usize {
-        let maps = reference.evaluate(&traced, &Request::hard()).unwrap();
-        hard_misses(&traced, &maps).iter().map(|m| m.0).sum()
+    let moved = Reference::new(&moved).unwrap();
+    let unmoved = Reference::new(&scene).unwrap();
+    let misses = |traced: &FrameCapture, reference: &Reference| -> usize {
+        let maps = reference.evaluate(traced, &Request::hard()).unwrap();
+        hard_misses(traced, &maps).iter().map(|m| m.0).sum()
     };
-    let (against_now, against_before) = (misses(&now), misses(&before));
-    eprintln!(
-        "moved mesh {mesh}: {against_now} pixels disagree with the moved scene, \
-         {against_before} with the scene before"
-    );
-    assert!(
-        against_before > 50 * (against_now + 1),
-        "the traced shadow did not follow the mesh: {against_now} misses against the moved \
-         scene, {against_before} against the old one"
-    );
+    for (translation, now, before, what) in [
+        (offset, &moved, &unmoved, "moved"),
+        (Vec3::ZERO, &unmoved, &moved, "moved back"),
+    ] {
+        renderer
+            .set_mesh_transform(mesh, Mat4::from_translation(translation))
+            .unwrap();
+        for frame in 0..3 {
+            let traced = capture(&gpu, &mut renderer, &scene, 0, &settings, &SHADOW_TARGETS);
+            let (against_now, against_before) = (misses(&traced, now), misses(&traced, before));
+            eprintln!(
+                "mesh {mesh} {what}, frame {frame}: {against_now} pixels disagree with the \
+                 scene as it is, {against_before} with the scene before"
+            );
+            assert!(
+                against_before > 50 * (against_now + 1),
+                "{what}, frame {frame}: the traced shadow did not follow the mesh: \
+                 {against_now} misses against the scene as it is, {against_before} against \
+                 the scene before"
+            );
+        }
+    }
     assert_no_validation_messages(&gpu);
 }
 

@@ -1,11 +1,16 @@
 //! Acceleration structures for ray queries (`VK_KHR_acceleration_structure`,
 //! issue 21): bottom-level structures over triangle geometry, built once and
-//! compacted, and a top-level structure over instances of them.
+//! compacted, and top-level structures over instances of them, rebuilt in
+//! place.
 //!
-//! Builds run as one-shot submissions that end in a barrier making the
-//! structure visible to every later shader read, so frames only read them.
-//! Their memory (the structures' storage, scratch and instance buffers)
-//! comes from gpu-allocator like every other buffer.
+//! A bottom-level build is resource creation: a one-shot submission (the
+//! compaction needs the built size read back) that ends in a barrier making
+//! the structure visible to every later command, so frames only read it. A
+//! [`TopLevel`] is rebuilt by a frame's own pass: it only records the
+//! build, and the frame graph derives its barriers from the accesses the
+//! pass declares on the three buffers it exposes. All their memory (the
+//! structures' storage, scratch and instance buffers) comes from
+//! gpu-allocator like every other buffer.
 
 use crate::error::{DeviceError, Result, VkResultExt};
 use crate::gpu::{Garbage, Gpu, Shared};
@@ -46,6 +51,12 @@ impl AccelerationStructure {
     /// Its device address, which instances of a top-level structure name.
     pub fn device_address(&self) -> u64 {
         self.address
+    }
+
+    /// The buffer that stores it: what a frame graph tracks for its builds
+    /// and reads.
+    pub fn storage(&self) -> &Buffer {
+        &self._storage
     }
 
     /// Creates an (unbuilt) structure of `ty` with `size` bytes of storage.
@@ -352,50 +363,145 @@ impl Instance {
     }
 }
 
-/// Builds a top-level structure over `instances` with a one-shot
-/// submission (at load, and again when an instance moved); with none it
-/// holds nothing and every ray misses.
-pub fn build_top_level(
-    gpu: &Gpu,
-    name: &str,
-    instances: &[Instance],
-) -> Result<AccelerationStructure> {
-    let loader = loader(gpu, name)?;
-    let bytes: Vec<u8> = instances.iter().flat_map(|i| i.bytes()).collect();
-    // Buffers cannot be empty.
-    let mut instance_buffer = Buffer::new(
-        gpu,
-        &format!("{name}.instances"),
-        bytes.len().max(INSTANCE_BYTES) as u64,
-        BUILD_INPUT_USAGE,
-        Memory::CpuToGpu,
-    )?;
-    instance_buffer.write(0, &bytes)?;
+/// The geometry of a top-level build over the instances at `address`.
+fn instance_geometry(address: u64) -> vk::AccelerationStructureGeometryKHR<'static> {
     let data = vk::AccelerationStructureGeometryInstancesDataKHR::default().data(
         vk::DeviceOrHostAddressConstKHR {
-            device_address: instance_buffer.device_address(),
+            device_address: address,
         },
     );
-    let geometries = [vk::AccelerationStructureGeometryKHR::default()
+    vk::AccelerationStructureGeometryKHR::default()
         .geometry_type(vk::GeometryTypeKHR::INSTANCES)
-        .geometry(vk::AccelerationStructureGeometryDataKHR { instances: data })];
-    let mut build = vk::AccelerationStructureBuildGeometryInfoKHR::default()
-        .ty(vk::AccelerationStructureTypeKHR::TOP_LEVEL)
-        .flags(vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_TRACE)
-        .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
-        .geometries(&geometries);
-    let count = instances.len() as u32;
-    let (structure, _scratch) = prepare_build(gpu, name, &mut build, count)?;
-    let ranges = [vk::AccelerationStructureBuildRangeInfoKHR::default().primitive_count(count)];
-    gpu.run_once(name, |d, cmd| {
-        // SAFETY: `cmd` is recording; `build` names a live destination and scratch sized by the
-        // build-sizes query for this count, and the host-written instance buffer (host writes
-        // before a submission are visible to it), whose instances name built structures.
-        unsafe {
-            barrier_after_build(d, cmd, true);
-            loader.cmd_build_acceleration_structures(cmd, &[build], &[&ranges]);
-            barrier_after_build(d, cmd, false);
+        .geometry(vk::AccelerationStructureGeometryDataKHR { instances: data })
+}
+
+/// A top-level structure for up to a fixed number of instances, with its
+/// scratch and host-visible instance buffers, rebuilt in place by
+/// [`TopLevel::record_build`] inside a frame. Until its first build it
+/// holds nothing; with no instances every ray misses.
+pub struct TopLevel {
+    name: String,
+    structure: AccelerationStructure,
+    scratch: Buffer,
+    scratch_address: u64,
+    instances: Buffer,
+    capacity: u32,
+    count: u32,
+}
+
+impl std::fmt::Debug for TopLevel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TopLevel")
+            .field("capacity", &self.capacity)
+            .field("count", &self.count)
+            .finish()
+    }
+}
+
+impl TopLevel {
+    /// Creates an unbuilt structure sized for `capacity` instances.
+    pub fn new(gpu: &Gpu, name: &str, capacity: u32) -> Result<Self> {
+        // Buffers cannot be empty.
+        let instances = Buffer::new(
+            gpu,
+            &format!("{name}.instances"),
+            (capacity.max(1) as usize * INSTANCE_BYTES) as u64,
+            BUILD_INPUT_USAGE,
+            Memory::CpuToGpu,
+        )?;
+        let geometries = [instance_geometry(instances.device_address())];
+        let mut build = Self::build_info(&geometries);
+        let (structure, scratch) = prepare_build(gpu, name, &mut build, capacity)?;
+        // SAFETY: `prepare_build` wrote the device address variant of the union.
+        let scratch_address = unsafe { build.scratch_data.device_address };
+        Ok(Self {
+            name: name.to_owned(),
+            structure,
+            scratch,
+            scratch_address,
+            instances,
+            capacity,
+            count: 0,
+        })
+    }
+
+    fn build_info<'a>(
+        geometries: &'a [vk::AccelerationStructureGeometryKHR<'a>],
+    ) -> vk::AccelerationStructureBuildGeometryInfoKHR<'a> {
+        vk::AccelerationStructureBuildGeometryInfoKHR::default()
+            .ty(vk::AccelerationStructureTypeKHR::TOP_LEVEL)
+            .flags(vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_TRACE)
+            .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
+            .geometries(geometries)
+    }
+
+    /// Writes the instances the next build reads (from the host: no build
+    /// that reads this buffer may be in flight). Fails where there are more
+    /// than the structure was made for.
+    pub fn write_instances(&mut self, instances: &[Instance]) -> Result<()> {
+        if instances.len() > self.capacity as usize {
+            return Err(DeviceError::InvalidDescription {
+                name: self.name.clone(),
+                reason: format!(
+                    "{} instances for a top-level structure made for {}",
+                    instances.len(),
+                    self.capacity
+                ),
+            });
         }
-    })?;
-    Ok(structure)
+        let bytes: Vec<u8> = instances.iter().flat_map(|i| i.bytes()).collect();
+        self.instances.write(0, &bytes)?;
+        self.count = instances.len() as u32;
+        Ok(())
+    }
+
+    /// Records the build over the instances last written.
+    ///
+    /// # Safety
+    /// `cmd` is a recording command buffer of this device, and barriers
+    /// recorded before make the instance buffer readable
+    /// (`AccelerationStructureBuildInput`), and the storage and scratch
+    /// buffers writable (after every earlier read and build), by the build
+    /// stage; every instance names a live, built bottom-level structure.
+    pub unsafe fn record_build(&self, cmd: vk::CommandBuffer) -> Result<()> {
+        let loader = self.structure.shared.acceleration.as_ref().ok_or_else(|| {
+            DeviceError::MissingFeature {
+                feature: "ray query (VK_KHR_ray_query with acceleration structures)",
+                on: format!("this device (needed by `{}`)", self.name),
+            }
+        })?;
+        let geometries = [instance_geometry(self.instances.device_address())];
+        let mut build = Self::build_info(&geometries);
+        build.dst_acceleration_structure = self.structure.raw;
+        build.scratch_data = vk::DeviceOrHostAddressKHR {
+            device_address: self.scratch_address,
+        };
+        let ranges =
+            [vk::AccelerationStructureBuildRangeInfoKHR::default().primitive_count(self.count)];
+        // SAFETY: the caller's contract: `cmd` records, and the barriers are in place; the
+        // destination and scratch were sized by the build-sizes query for `capacity` >= `count`
+        // instances of this very geometry.
+        unsafe { loader.cmd_build_acceleration_structures(cmd, &[build], &[&ranges]) };
+        Ok(())
+    }
+
+    /// The Vulkan handle, for descriptors.
+    pub fn raw(&self) -> vk::AccelerationStructureKHR {
+        self.structure.raw
+    }
+
+    /// The structure's storage, which builds write and ray queries read.
+    pub fn storage(&self) -> &Buffer {
+        self.structure.storage()
+    }
+
+    /// The scratch memory builds use.
+    pub fn scratch(&self) -> &Buffer {
+        &self.scratch
+    }
+
+    /// The host-written instances builds read.
+    pub fn instances(&self) -> &Buffer {
+        &self.instances
+    }
 }

@@ -69,6 +69,17 @@ pub enum Access {
     FragmentUniformBuffer,
     /// Uniform buffer read in a compute shader.
     ComputeUniformBuffer,
+    /// Read by an acceleration-structure build: its vertices, indices or
+    /// instances.
+    AccelerationStructureBuildInput,
+    /// The storage of an acceleration structure a build writes from scratch
+    /// (build mode `BUILD`: nothing of the old contents is kept).
+    AccelerationStructureWrite,
+    /// An acceleration-structure build's scratch memory (read and written
+    /// by the build, contents not needed before or after it).
+    AccelerationStructureScratch,
+    /// An acceleration structure traced by ray queries in a compute shader.
+    ComputeAccelerationStructureRead,
     /// Read by the host after the frame's fence (readback). As a pass access it
     /// makes the graph emit the device-to-host barrier before that pass.
     HostRead,
@@ -124,12 +135,13 @@ pub const WRITE_ACCESS_MASK: vk::AccessFlags2 = vk::AccessFlags2::from_raw(
         | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE.as_raw()
         | vk::AccessFlags2::TRANSFER_WRITE.as_raw()
         | vk::AccessFlags2::HOST_WRITE.as_raw()
+        | vk::AccessFlags2::ACCELERATION_STRUCTURE_WRITE_KHR.as_raw()
         | vk::AccessFlags2::MEMORY_WRITE.as_raw(),
 );
 
 impl Access {
     /// Every access kind, for exhaustive tests and tools.
-    pub const ALL: [Access; 26] = [
+    pub const ALL: [Access; 30] = [
         Access::VertexShaderSampled,
         Access::FragmentShaderSampled,
         Access::ComputeSampled,
@@ -152,6 +164,10 @@ impl Access {
         Access::VertexUniformBuffer,
         Access::FragmentUniformBuffer,
         Access::ComputeUniformBuffer,
+        Access::AccelerationStructureBuildInput,
+        Access::AccelerationStructureWrite,
+        Access::AccelerationStructureScratch,
+        Access::ComputeAccelerationStructureRead,
         Access::HostRead,
         Access::HostWrite,
         Access::General,
@@ -392,6 +408,44 @@ impl Access {
                 true,
                 false,
             ),
+            // Builds read their inputs as shader reads (the Vulkan spec's
+            // rule for geometry and instance buffers).
+            Access::AccelerationStructureBuildInput => (
+                S::ACCELERATION_STRUCTURE_BUILD_KHR,
+                A::SHADER_READ,
+                L::UNDEFINED,
+                IU::empty(),
+                BU::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR,
+                true,
+                false,
+            ),
+            Access::AccelerationStructureWrite => (
+                S::ACCELERATION_STRUCTURE_BUILD_KHR,
+                A::ACCELERATION_STRUCTURE_WRITE_KHR,
+                L::UNDEFINED,
+                IU::empty(),
+                BU::ACCELERATION_STRUCTURE_STORAGE_KHR,
+                false,
+                true,
+            ),
+            Access::AccelerationStructureScratch => (
+                S::ACCELERATION_STRUCTURE_BUILD_KHR,
+                A::ACCELERATION_STRUCTURE_READ_KHR | A::ACCELERATION_STRUCTURE_WRITE_KHR,
+                L::UNDEFINED,
+                IU::empty(),
+                BU::STORAGE_BUFFER,
+                false,
+                true,
+            ),
+            Access::ComputeAccelerationStructureRead => (
+                S::COMPUTE_SHADER,
+                A::ACCELERATION_STRUCTURE_READ_KHR,
+                L::UNDEFINED,
+                IU::empty(),
+                BU::ACCELERATION_STRUCTURE_STORAGE_KHR,
+                true,
+                false,
+            ),
             Access::HostRead => (
                 S::HOST,
                 A::HOST_READ,
@@ -471,6 +525,10 @@ impl Access {
             | Access::FragmentUniformBuffer
             | Access::ComputeUniformBuffer
             | Access::VertexStorageRead
+            | Access::AccelerationStructureBuildInput
+            | Access::AccelerationStructureWrite
+            | Access::AccelerationStructureScratch
+            | Access::ComputeAccelerationStructureRead
             | Access::HostRead
             | Access::HostWrite => AccessTarget::Buffer,
             Access::ComputeStorageRead

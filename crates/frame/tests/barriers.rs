@@ -942,3 +942,93 @@ fn vk_conversion() {
     assert_eq!((v.offset, v.size), (0, vk::WHOLE_SIZE));
     assert_eq!(v.dst_stage_mask, S::HOST);
 }
+
+/// A top-level acceleration structure rebuilt in a frame and traced by a
+/// compute pass: its storage, last traced by the slot's previous frame,
+/// waits for that trace (write after read) and is made visible to the
+/// trace; the scratch waits for its previous build; the host-written
+/// instances are made visible to the build.
+#[test]
+fn acceleration_structure_build_then_ray_query() {
+    let imported = |g: &mut Graph<'static>, name: &str, initial: Access| {
+        g.import_buffer(
+            name,
+            BufferDesc::new(4096),
+            ImportedBuffer {
+                raw: vk::Buffer::null(),
+                initial: initial.into(),
+                final_state: None,
+            },
+        )
+    };
+    let mut g = Graph::new();
+    let instances = imported(&mut g, "instances", Access::HostWrite);
+    let scratch = imported(&mut g, "scratch", Access::AccelerationStructureScratch);
+    let tlas = imported(&mut g, "tlas", Access::ComputeAccelerationStructureRead);
+    let out = g.create_image("out", ImageDesc::d2(COLOR, 8, 8));
+    let mut build = g.add_pass("build");
+    build.read(instances, Access::AccelerationStructureBuildInput);
+    let _ = build.write(scratch, Access::AccelerationStructureScratch);
+    let tlas = build.write(tlas, Access::AccelerationStructureWrite);
+    let mut trace = g.add_pass("trace");
+    trace.read(tlas, Access::ComputeAccelerationStructureRead);
+    let out = trace.write(out, Access::ComputeStorageWrite);
+    g.mark_output(out);
+    let plan = compile(g);
+    assert_eq!(plan.pass_names(), ["build", "trace"]);
+    const BUILD: S = S::ACCELERATION_STRUCTURE_BUILD_KHR;
+    assert_eq!(
+        bmasks(&one_buffer_barrier(&plan, "build", "instances")),
+        (S::HOST, A::HOST_WRITE, BUILD, A::SHADER_READ)
+    );
+    assert_eq!(
+        bmasks(&one_buffer_barrier(&plan, "build", "tlas")),
+        (
+            S::COMPUTE_SHADER,
+            A::NONE,
+            BUILD,
+            A::ACCELERATION_STRUCTURE_WRITE_KHR
+        )
+    );
+    assert_eq!(
+        bmasks(&one_buffer_barrier(&plan, "build", "scratch")),
+        (
+            BUILD,
+            A::ACCELERATION_STRUCTURE_WRITE_KHR,
+            BUILD,
+            A::ACCELERATION_STRUCTURE_READ_KHR | A::ACCELERATION_STRUCTURE_WRITE_KHR
+        )
+    );
+    assert_eq!(
+        bmasks(&one_buffer_barrier(&plan, "trace", "tlas")),
+        (
+            BUILD,
+            A::ACCELERATION_STRUCTURE_WRITE_KHR,
+            S::COMPUTE_SHADER,
+            A::ACCELERATION_STRUCTURE_READ_KHR
+        )
+    );
+}
+
+/// A frame that traces the structure without rebuilding it: read after
+/// read, no barrier.
+#[test]
+fn acceleration_structure_traced_again_needs_no_barrier() {
+    let mut g = Graph::new();
+    let tlas = g.import_buffer(
+        "tlas",
+        BufferDesc::new(4096),
+        ImportedBuffer {
+            raw: vk::Buffer::null(),
+            initial: Access::ComputeAccelerationStructureRead.into(),
+            final_state: None,
+        },
+    );
+    let out = g.create_image("out", ImageDesc::d2(COLOR, 8, 8));
+    let mut trace = g.add_pass("trace");
+    trace.read(tlas, Access::ComputeAccelerationStructureRead);
+    let out = trace.write(out, Access::ComputeStorageWrite);
+    g.mark_output(out);
+    let plan = compile(g);
+    assert!(buffer_barriers(&plan, "trace", "tlas").is_empty());
+}

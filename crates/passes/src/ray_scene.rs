@@ -1,25 +1,29 @@
 //! The scene's acceleration structures, which ray-traced shadows
 //! ([`crate::shadow::ShadowFilter::RayTraced`], issue 21) query: one
 //! compacted bottom-level structure per mesh over its triangles as they lie
-//! in the scene's position buffer (moved meshes are stored moved, so every
-//! instance has the identity transform), and one top-level structure over
-//! them.
+//! in the scene's position buffer when it is built, and per frame slot a
+//! top-level structure over them.
 //!
-//! Built on the first frame that traces rays. A mesh moved since then
-//! ([`RayScene::mark_moved`]) is rebuilt before the next frame that traces:
-//! from the new positions it was given (the frame copies them into the
-//! scene's buffer only later), then the top level over all meshes again.
-//! The old structures are destroyed once the frames that read them are
-//! done. Meshes of alpha-masked materials are not opaque to the traversal:
-//! each candidate hit is tested against the material's alpha at the hit
+//! The bottom levels are built once, on the first frame that traces rays
+//! (resource creation, outside the frame: compaction reads the built size
+//! back). A mesh moved after that keeps its structure: its instance carries
+//! the move (its transform now after the inverse of the one it was built
+//! at), so a move costs a top-level rebuild, which the frame itself runs as
+//! a graph pass before its ray queries ([`RayScene::top_level_pass`]). Each
+//! frame slot has its own top level, rebuilt when the scene moved since its
+//! last build, so no frame rebuilds what a frame in flight reads. Meshes of
+//! alpha-masked materials are not opaque to the traversal: each candidate
+//! hit is tested against the material's alpha at the hit
 //! ([`RayMaterials`]), as the shadow maps and the reference cut them out.
 
 use crate::gpu_scene::{GpuScene, MeshUpload, POSITION_STRIDE};
 use crate::PassesError;
-use penumbra_device::accel::{self, AccelerationStructure, Instance, TriangleGeometry};
+use glam::Mat4;
+use penumbra_device::accel::{self, AccelerationStructure, Instance, TopLevel, TriangleGeometry};
 use penumbra_device::ash::vk;
 use penumbra_device::transfer::upload_buffer;
 use penumbra_device::{Buffer, DescriptorArena, Gpu, Image, ImageView, PipelineLayout};
+use penumbra_frame::{Access, BufferDesc, Graph, Handle, ImportedBuffer, ResourceState};
 use std::sync::Arc;
 
 /// How far off the surface, along its normal, shadow rays start: this
@@ -39,70 +43,169 @@ pub fn ray_offset(scene: &GpuScene) -> f32 {
     (diagonal * RAY_OFFSET_SCALE).max(1e-6)
 }
 
-/// The identity as the top three rows of a row-major matrix.
-const IDENTITY_ROWS: [[f32; 4]; 3] = [
-    [1.0, 0.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0, 0.0],
-    [0.0, 0.0, 1.0, 0.0],
-];
+/// A mesh's bottom level and the mesh transform its triangles had when it
+/// was built.
+struct MeshStructure {
+    structure: AccelerationStructure,
+    built_at: Mat4,
+}
+
+/// A frame slot's top level and the scene version it was last built for.
+struct SlotTopLevel {
+    top: TopLevel,
+    built: Option<u64>,
+    /// Whether this slot's current frame rebuilds it.
+    rebuild: bool,
+}
 
 /// The acceleration structures of a [`GpuScene`].
 pub struct RayScene {
     /// One per scene mesh (`None`: a mesh without triangles).
-    meshes: Vec<Option<AccelerationStructure>>,
-    top: AccelerationStructure,
-    /// Meshes moved since their structure was built.
-    stale: Vec<usize>,
+    meshes: Vec<Option<MeshStructure>>,
+    /// One per frame slot, made on its first frame that traces.
+    tops: Vec<Option<SlotTopLevel>>,
+    /// Counts the moves: a top level built for an older version is stale.
+    version: u64,
 }
 
 impl RayScene {
-    /// Builds every mesh's structure and the top level over `scene`.
-    pub fn build(gpu: &Gpu, scene: &GpuScene) -> Result<Self, PassesError> {
-        let meshes = (0..scene.meshes.len())
-            .map(|m| mesh_structure(gpu, scene, m, None))
-            .collect::<Result<Vec<_>, _>>()?;
-        let top = top_level(gpu, &meshes)?;
-        Ok(Self {
-            meshes,
-            top,
-            stale: Vec::new(),
-        })
-    }
-
-    /// Notes that mesh `mesh` moved: its structure is rebuilt by the next
-    /// [`Self::refresh`].
-    pub fn mark_moved(&mut self, mesh: usize) {
-        if !self.stale.contains(&mesh) {
-            self.stale.push(mesh);
-        }
-    }
-
-    /// Rebuilds the structures of the meshes moved since they were built,
-    /// and then the top level. `uploads` holds the new vertex data of
-    /// meshes whose copy into the scene's buffers has not run yet; the
-    /// others are read from the buffers.
-    pub fn refresh(
-        &mut self,
+    /// Builds every mesh's structure over `scene` for `slots` frame slots.
+    /// `uploads` holds the new vertex data of meshes whose copy into the
+    /// scene's buffers has not run yet; the others are read from the
+    /// buffers.
+    pub fn build(
         gpu: &Gpu,
         scene: &GpuScene,
         uploads: &[(usize, MeshUpload)],
+        slots: usize,
+    ) -> Result<Self, PassesError> {
+        let meshes = (0..scene.meshes.len())
+            .map(|m| {
+                let upload = uploads.iter().find(|(u, _)| *u == m).map(|(_, u)| u);
+                mesh_structure(gpu, scene, m, upload)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            meshes,
+            tops: (0..slots).map(|_| None).collect(),
+            version: 0,
+        })
+    }
+
+    /// Notes that a mesh moved: every slot's top level is rebuilt on its
+    /// next frame that traces.
+    pub fn mark_moved(&mut self) {
+        self.version += 1;
+    }
+
+    /// Forgets what every slot's top level holds (after a frame that may
+    /// not have run its build): each is rebuilt on its next frame.
+    pub fn invalidate(&mut self) {
+        for top in self.tops.iter_mut().flatten() {
+            top.built = None;
+        }
+    }
+
+    /// Readies slot `slot`'s top level for its frame, whose previous frame
+    /// has finished: where the scene moved since it was built, writes the
+    /// instances at the meshes' current transforms (`scene`), for the
+    /// frame's [`Self::top_level_pass`] to rebuild it.
+    pub fn prepare_slot(
+        &mut self,
+        gpu: &Gpu,
+        scene: &GpuScene,
+        slot: usize,
     ) -> Result<(), PassesError> {
-        if self.stale.is_empty() {
+        let entry = match &mut self.tops[slot] {
+            Some(entry) => entry,
+            empty => empty.insert(SlotTopLevel {
+                top: TopLevel::new(
+                    gpu,
+                    &format!("ray.scene (slot {slot})"),
+                    self.meshes.len() as u32,
+                )?,
+                built: None,
+                rebuild: false,
+            }),
+        };
+        entry.rebuild = entry.built != Some(self.version);
+        if !entry.rebuild {
             return Ok(());
         }
-        for mesh in std::mem::take(&mut self.stale) {
-            let upload = uploads.iter().find(|(m, _)| *m == mesh).map(|(_, u)| u);
-            if let Some(slot) = self.meshes.get_mut(mesh) {
-                *slot = mesh_structure(gpu, scene, mesh, upload)?;
-            }
-        }
-        self.top = top_level(gpu, &self.meshes)?;
+        let instances: Vec<Instance> = self
+            .meshes
+            .iter()
+            .enumerate()
+            .filter_map(|(m, s)| {
+                let s = s.as_ref()?;
+                let now = scene.meshes[m].transform;
+                let moved = now * s.built_at.inverse();
+                let rows = moved.transpose().to_cols_array_2d();
+                Some(Instance {
+                    transform: [rows[0], rows[1], rows[2]],
+                    custom_index: m as u32,
+                    structure: s.structure.device_address(),
+                })
+            })
+            .collect();
+        entry.top.write_instances(&instances)?;
+        entry.built = Some(self.version);
         Ok(())
     }
 
-    /// The top-level structure, for the resolve's descriptor.
-    pub fn top_level(&self) -> vk::AccelerationStructureKHR {
-        self.top.raw()
+    /// Slot `slot`'s top level in frame graph `g`, after
+    /// [`Self::prepare_slot`]: rebuilt by a pass of its own where that
+    /// wrote new instances. Returns its handle (the storage buffer, which
+    /// ray queries declare as [`Access::ComputeAccelerationStructureRead`])
+    /// and the structure for descriptors.
+    pub fn top_level_pass<'a>(
+        &'a self,
+        g: &mut Graph<'a>,
+        slot: usize,
+    ) -> Option<(Handle<penumbra_frame::Buffer>, vk::AccelerationStructureKHR)> {
+        let entry = self.tops.get(slot)?.as_ref()?;
+        let import = |g: &mut Graph<'a>, name: &str, buffer: &Buffer, last: Access| {
+            g.import_buffer(
+                name,
+                BufferDesc::new(buffer.size()),
+                ImportedBuffer {
+                    raw: buffer.raw(),
+                    initial: ResourceState::Access(last),
+                    final_state: None,
+                },
+            )
+        };
+        let top = &entry.top;
+        // Its last use: traced by this slot's previous frame.
+        let storage = import(
+            g,
+            "ray.scene",
+            top.storage(),
+            Access::ComputeAccelerationStructureRead,
+        );
+        if !entry.rebuild {
+            return Some((storage, top.raw()));
+        }
+        let instances = import(g, "ray.instances", top.instances(), Access::HostWrite);
+        let scratch = import(
+            g,
+            "ray.scratch",
+            top.scratch(),
+            Access::AccelerationStructureScratch,
+        );
+        let mut pass = g.add_pass("ray.top_level");
+        pass.read(instances, Access::AccelerationStructureBuildInput);
+        let _ = pass.write(scratch, Access::AccelerationStructureScratch);
+        let storage = pass.write(storage, Access::AccelerationStructureWrite);
+        pass.record(move |ctx| {
+            // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs
+            // this pass after the barriers of its declared accesses (instances as build input,
+            // scratch and storage written by the build); the instances name this scene's
+            // bottom levels, built before any frame and alive as long as the scene.
+            unsafe { top.record_build(ctx.cmd) }?;
+            Ok(())
+        });
+        Some((storage, top.raw()))
     }
 }
 
@@ -113,7 +216,7 @@ fn mesh_structure(
     scene: &GpuScene,
     mesh: usize,
     upload: Option<&MeshUpload>,
-) -> Result<Option<AccelerationStructure>, PassesError> {
+) -> Result<Option<MeshStructure>, PassesError> {
     let record = &scene.meshes[mesh];
     let draws = &scene.draws[record.first_draw..record.first_draw + record.draw_count];
     let (Some(first), index_count) = (
@@ -159,26 +262,12 @@ fn mesh_structure(
         index_offset: u64::from(first.first_index) * 4,
         triangle_count: index_count / 3,
     };
-    Ok(Some(accel::build_bottom_level(gpu, &name, &geometry)?))
-}
-
-/// The top level over every mesh's structure, identity transforms.
-fn top_level(
-    gpu: &Gpu,
-    meshes: &[Option<AccelerationStructure>],
-) -> Result<AccelerationStructure, PassesError> {
-    let instances: Vec<Instance> = meshes
-        .iter()
-        .enumerate()
-        .filter_map(|(m, s)| {
-            s.as_ref().map(|s| Instance {
-                transform: IDENTITY_ROWS,
-                custom_index: m as u32,
-                structure: s.device_address(),
-            })
-        })
-        .collect();
-    Ok(accel::build_top_level(gpu, "ray.scene", &instances)?)
+    Ok(Some(MeshStructure {
+        structure: accel::build_bottom_level(gpu, &name, &geometry)?,
+        // Both the buffer and a pending upload hold the mesh as its
+        // transform places it now.
+        built_at: record.transform,
+    }))
 }
 
 /// What traced rays test alpha-masked casters with

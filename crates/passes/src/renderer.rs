@@ -991,7 +991,7 @@ impl Renderer {
         }
         self.cluster_table = None;
         if let Some(rays) = self.ray_scene.as_mut() {
-            rays.mark_moved(mesh);
+            rays.mark_moved();
         }
         self.moved_meshes.retain(|(m, _)| *m != mesh);
         self.moved_meshes.push((mesh, upload));
@@ -1051,6 +1051,9 @@ impl Renderer {
             self.occlusion_history.invalidate();
             self.ao_history.invalidate_layouts();
             self.shadow_history.invalidate_layouts();
+            if let Some(rays) = self.ray_scene.as_mut() {
+                rays.invalidate();
+            }
         }
         result
     }
@@ -1075,6 +1078,11 @@ impl Renderer {
         self.prepare_ray_scene(settings)?;
         let (w, h) = (settings.width, settings.height);
         let (slot_index, geometry_copies, reduce_depth) = self.begin_slot(settings)?;
+        if let Some(rays) = self.ray_scene.as_mut() {
+            if settings.shadows.filter.traces_rays() {
+                rays.prepare_slot(&self.gpu, &self.scene, slot_index)?;
+            }
+        }
         let temporal_frames = self.prepare_histories(slot_index, settings)?;
         let view_proj = self.upload_frame_data(slot_index, camera, settings, temporal_frames)?;
         let (shadow_frame, cache_tiles) = self.plan_frame_shadows(camera, settings, slot_index)?;
@@ -1237,14 +1245,17 @@ impl Renderer {
                 history,
                 rays: match (&self.ray_scene, &self.ray_materials) {
                     (Some(scene), Some(materials)) if settings.shadows.filter.traces_rays() => {
-                        Some(shadow::resolve::RayBindings {
-                            structure: scene.top_level(),
-                            meshes: materials.meshes.raw(),
-                            materials: materials.materials.raw(),
-                            textures: materials.textures,
-                            indices: frame.indices,
-                            attributes: frame.attributes,
-                        })
+                        scene
+                            .top_level_pass(&mut g, slot_index)
+                            .map(|(top, structure)| shadow::resolve::RayBindings {
+                                top,
+                                structure,
+                                meshes: materials.meshes.raw(),
+                                materials: materials.materials.raw(),
+                                textures: materials.textures,
+                                indices: frame.indices,
+                                attributes: frame.attributes,
+                            })
                     }
                     _ => None,
                 },
@@ -1837,26 +1848,20 @@ impl Renderer {
         &self.environment
     }
 
-    /// Builds the scene's acceleration structures the first time a frame
-    /// traces rays, and again those of meshes moved since (from the new
-    /// positions this frame is about to copy in, where it has them).
+    /// Builds the meshes' acceleration structures the first time a frame
+    /// traces rays (from the new positions this frame is about to copy in,
+    /// where it has them).
     fn prepare_ray_scene(&mut self, settings: &RenderSettings) -> Result<(), PassesError> {
-        if !settings.shadows.filter.traces_rays() {
+        if !settings.shadows.filter.traces_rays() || self.ray_scene.is_some() {
             return Ok(());
         }
-        let rays = match self.ray_scene.take() {
-            Some(rays) => rays,
-            None => {
-                let mut rays = crate::ray_scene::RayScene::build(&self.gpu, &self.scene)?;
-                // Moves whose vertices the buffers do not hold yet.
-                for (mesh, _) in &self.moved_meshes {
-                    rays.mark_moved(*mesh);
-                }
-                rays
-            }
-        };
-        let rays = self.ray_scene.insert(rays);
-        rays.refresh(&self.gpu, &self.scene, &self.moved_meshes)
+        self.ray_scene = Some(crate::ray_scene::RayScene::build(
+            &self.gpu,
+            &self.scene,
+            &self.moved_meshes,
+            self.slots.len(),
+        )?);
+        Ok(())
     }
 
     /// Builds every pipeline `settings` needs that does not exist yet (done

@@ -97,11 +97,14 @@ pub fn cube_face_guard_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
 }
 
 /// What the resolve variants that trace rays bind besides set 0's usual
-/// inputs: the scene's top-level structure and the alpha tables (built
-/// outside frames, outliving the frames that read them), and the scene's
-/// index and attribute buffers of the frame (alpha-masked hits read uvs).
+/// inputs: the frame's top-level structure, the alpha tables (made outside
+/// frames, outliving the frames that read them), and the scene's index and
+/// attribute buffers of the frame (alpha-masked hits read uvs).
 #[derive(Debug, Clone, Copy)]
 pub struct RayBindings {
+    /// The top-level structure's storage in the frame graph
+    /// ([`crate::ray_scene::RayScene::top_level_pass`]).
+    pub top: Handle<Buffer>,
     /// The top-level acceleration structure.
     pub structure: vk::AccelerationStructureKHR,
     /// [`crate::ray_scene::RayMaterials::meshes`].
@@ -468,6 +471,7 @@ fn resolve_pass<'a>(
     }
     let rays = inputs.rays.filter(|_| !floor);
     if let Some(r) = rays {
+        pass.read(r.top, Access::ComputeAccelerationStructureRead);
         pass.read(r.indices, Access::ComputeStorageRead);
         pass.read(r.attributes, Access::ComputeStorageRead);
     }
