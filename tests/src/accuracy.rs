@@ -96,6 +96,23 @@ pub struct AoReport {
     pub band_pixels: [usize; 4],
 }
 
+impl AoReport {
+    /// How much worse than the interior the worst border band with at
+    /// least [`MIN_OCCLUDED`] surface pixels is (0 when none is worse).
+    pub fn worst_band(&self) -> f64 {
+        self.band_mae
+            .iter()
+            .zip(self.band_pixels)
+            .filter(|(_, n)| *n >= MIN_OCCLUDED)
+            .map(|(m, _)| m - self.interior_mae)
+            .fold(0.0f64, f64::max)
+    }
+}
+
+/// AO: views with fewer occluded pixels (or bands with fewer surface
+/// pixels) than this are reported, not judged.
+pub const MIN_OCCLUDED: usize = 100;
+
 /// One camera of one scene.
 #[derive(Debug, Clone)]
 pub struct ViewReport {
@@ -214,7 +231,14 @@ pub fn sweep_scene(name: &str) -> Vec<ViewReport> {
             camera,
             camera_name: scene.cameras[camera].name.clone(),
             lights: shadow_view(&gpu, &mut renderer, &scene, &reference, camera),
-            ao: ao_view(&gpu, &mut renderer, &scene, &reference, camera),
+            ao: ao_view(
+                &gpu,
+                &mut renderer,
+                &scene,
+                &reference,
+                camera,
+                &default_ao(),
+            ),
         })
         .collect()
 }
@@ -314,16 +338,20 @@ fn shadow_view(
     out
 }
 
-fn ao_view(
+/// The AO of `scene`'s camera `camera` with `ao` at [`AO_SIZE`] against the
+/// reference at the same radius; its images (see [`save_comparison`]) are
+/// named after the scene, camera and method.
+pub fn ao_view(
     gpu: &Gpu,
     renderer: &mut Renderer,
     scene: &Scene,
     reference: &Reference,
     camera: usize,
+    ao: &AoSettings,
 ) -> AoReport {
-    let ao = default_ao();
     let radius = ao.radius;
-    let settings = view_settings(AO_SIZE, ShadowFilter::Off, ao);
+    let method = ao.method;
+    let settings = view_settings(AO_SIZE, ShadowFilter::Off, ao.clone());
     let frame = capture(
         gpu,
         renderer,
@@ -345,8 +373,14 @@ fn ao_view(
     let exact = &maps.ambient.as_ref().unwrap().visibility;
     let rendered = frame.ambient_visibility.as_ref().unwrap();
     let (w, h) = (frame.width, frame.height);
+    // The default method's images keep their names.
+    let suffix = if method == default_ao().method {
+        String::new()
+    } else {
+        format!("-{}", method.name())
+    };
     save_comparison(
-        &format!("{}-camera{camera}-ao", scene.name),
+        &format!("{}-camera{camera}-ao{suffix}", scene.name),
         rendered,
         exact,
         w,

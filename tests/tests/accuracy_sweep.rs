@@ -17,7 +17,7 @@
 //! one closes, so that its entry goes. Images of every view (rendered |
 //! exact | signed difference) are written to `target/accuracy`.
 
-use penumbra_tests::accuracy::{sweep_scene, ViewReport, MIN_RECEIVERS};
+use penumbra_tests::accuracy::{sweep_scene, ViewReport, MIN_OCCLUDED, MIN_RECEIVERS};
 
 /// Hard shadows: the largest misclassified fraction of lit receivers.
 const HARD_LIMIT: f64 = 0.005;
@@ -27,8 +27,6 @@ const PCSS_LIMIT: f64 = 0.01;
 const AO_SIGNED_LIMIT: f64 = 0.03;
 /// AO: how much worse than the interior a border band may be.
 const AO_BAND_LIMIT: f64 = 0.01;
-/// AO: fewer occluded pixels than this are reported, not judged.
-const MIN_OCCLUDED: usize = 100;
 
 /// What a limit is about.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -187,13 +185,7 @@ fn check_scene(name: &str) {
                 &mut failures,
             );
         }
-        let worst_band =
-            v.ao.band_mae
-                .iter()
-                .zip(v.ao.band_pixels)
-                .filter(|(_, n)| *n >= MIN_OCCLUDED)
-                .map(|(m, _)| m - v.ao.interior_mae)
-                .fold(0.0f64, f64::max);
+        let worst_band = v.ao.worst_band();
         judge(
             v,
             "AO",

@@ -509,8 +509,11 @@ fn goldens_per_method() {
     let gpu = validated_gpu();
     let scene = Scene::builtin("crevices").unwrap();
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    // Ray-traced AO is measured against the reference instead
+    // (ray_traced_ao.rs): not every device traces rays.
     let mut cases: Vec<(String, AoSettings)> = AoMethod::ALL
         .iter()
+        .filter(|m| !m.traces_rays())
         .map(|&m| {
             (
                 format!("ao-crevices-{}", m.name()),

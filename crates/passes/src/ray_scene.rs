@@ -22,8 +22,11 @@ use glam::Mat4;
 use penumbra_device::accel::{self, AccelerationStructure, Instance, TopLevel, TriangleGeometry};
 use penumbra_device::ash::vk;
 use penumbra_device::transfer::upload_buffer;
+use penumbra_device::DescriptorWriter;
 use penumbra_device::{Buffer, DescriptorArena, Gpu, Image, ImageView, PipelineLayout};
-use penumbra_frame::{Access, BufferDesc, Graph, Handle, ImportedBuffer, ResourceState};
+use penumbra_frame::{
+    Access, BufferDesc, Graph, Handle, ImportedBuffer, PassBuilder, PassContext, ResourceState,
+};
 use std::sync::Arc;
 
 /// How far off the surface, along its normal, shadow rays start: this
@@ -41,6 +44,59 @@ pub fn ray_offset(scene: &GpuScene) -> f32 {
         (b.max - b.min).length()
     };
     (diagonal * RAY_OFFSET_SCALE).max(1e-6)
+}
+
+/// What the passes that trace rays (the shadow resolve's traced filters,
+/// RTAO) bind besides their usual inputs (shaders/common/ray_queries.glsl):
+/// the frame's top-level structure, the alpha tables (made outside frames,
+/// outliving the frames that read them), and the scene's index and
+/// attribute buffers of the frame (alpha-masked hits read uvs).
+#[derive(Debug, Clone, Copy)]
+pub struct RayBindings {
+    /// The top-level structure's storage in the frame graph
+    /// ([`crate::ray_scene::RayScene::top_level_pass`]).
+    pub top: Handle<penumbra_frame::Buffer>,
+    /// The top-level acceleration structure.
+    pub structure: vk::AccelerationStructureKHR,
+    /// [`crate::ray_scene::RayMaterials::meshes`].
+    pub meshes: vk::Buffer,
+    /// [`crate::ray_scene::RayMaterials::materials`].
+    pub materials: vk::Buffer,
+    /// Set 1: the textures.
+    pub textures: vk::DescriptorSet,
+    /// The scene's indices.
+    pub indices: Handle<penumbra_frame::Buffer>,
+    /// The scene's vertex attributes.
+    pub attributes: Handle<penumbra_frame::Buffer>,
+    /// How far off the surface rays start ([`ray_offset`]).
+    pub offset: f32,
+}
+
+impl RayBindings {
+    /// Declares what a pass that traces reads of the frame: the top level
+    /// and the scene's indices and attributes.
+    pub fn declare_reads(&self, pass: &mut PassBuilder<'_, '_>) {
+        pass.read(self.top, Access::ComputeAccelerationStructureRead);
+        pass.read(self.indices, Access::ComputeStorageRead);
+        pass.read(self.attributes, Access::ComputeStorageRead);
+    }
+
+    /// Adds the traced layout's ray bindings of set 0 to `writer`
+    /// (shaders/common/ray_queries.glsl: 13, 15–18).
+    pub fn write(
+        &self,
+        ctx: &PassContext<'_>,
+        writer: DescriptorWriter,
+    ) -> Result<DescriptorWriter, PassesError> {
+        let storage = vk::DescriptorType::STORAGE_BUFFER;
+        let whole = vk::WHOLE_SIZE;
+        Ok(writer
+            .acceleration_structure(13, self.structure)
+            .buffer(15, storage, self.meshes, 0, whole)
+            .buffer(16, storage, ctx.buffer(self.indices)?, 0, whole)
+            .buffer(17, storage, ctx.buffer(self.attributes)?, 0, whole)
+            .buffer(18, storage, self.materials, 0, whole))
+    }
 }
 
 /// A mesh's bottom level and the mesh transform its triangles had when it
@@ -284,6 +340,11 @@ pub struct RayMaterials {
     pub textures: vk::DescriptorSet,
     /// The layout of the resolve variants that trace rays.
     pub layout: Arc<PipelineLayout>,
+    /// The layout of ray-traced AO ([`crate::ao::rtao::layout`]), whose set
+    /// 1 is defined as `layout`'s: `textures` serves both.
+    pub ao_layout: Arc<PipelineLayout>,
+    /// How far off the surface rays start ([`ray_offset`]).
+    pub offset: f32,
     _arena: DescriptorArena,
     _white: Option<(Image, ImageView)>,
 }
@@ -349,6 +410,7 @@ impl RayMaterials {
                 .collect(),
         };
         let layout = crate::shadow::resolve::traced_layout(gpu, views.len() as u32)?;
+        let ao_layout = crate::ao::rtao::layout(gpu, views.len() as u32)?;
         let mut arena = DescriptorArena::new(gpu, "ray.textures");
         let textures = crate::gbuffer::texture_array_set(
             gpu,
@@ -362,6 +424,8 @@ impl RayMaterials {
             materials,
             textures,
             layout,
+            ao_layout,
+            offset: ray_offset(scene),
             _arena: arena,
             _white: white,
         })

@@ -205,6 +205,37 @@ fn copy_moved_meshes<'a>(
     (positions, attributes)
 }
 
+/// This frame's top level of `rays` in `g` ([`crate::ray_scene::RayScene::top_level_pass`])
+/// and what the passes that trace bind with it, where the frame traces.
+fn frame_ray_bindings<'a>(
+    g: &mut Graph<'a>,
+    rays: (
+        &'a Option<crate::ray_scene::RayScene>,
+        &'a Option<crate::ray_scene::RayMaterials>,
+    ),
+    slot: usize,
+    frame: &FrameInputs<'a>,
+    traces: bool,
+) -> Option<crate::ray_scene::RayBindings> {
+    let (Some(scene), Some(materials)) = rays else {
+        return None;
+    };
+    if !traces {
+        return None;
+    }
+    let (top, structure) = scene.top_level_pass(g, slot)?;
+    Some(crate::ray_scene::RayBindings {
+        top,
+        structure,
+        meshes: materials.meshes.raw(),
+        materials: materials.materials.raw(),
+        textures: materials.textures,
+        indices: frame.indices,
+        attributes: frame.attributes,
+        offset: materials.offset,
+    })
+}
+
 /// What the geometry phase of a frame reads from the renderer.
 struct GeometryPhase<'a, 'h> {
     scene: &'a GpuScene,
@@ -333,7 +364,7 @@ struct ShadowPhase<'a> {
     /// The shadow history, when the mask accumulates over frames.
     history: Option<shadow::temporal::TemporalFrame>,
     /// What traced rays read, when they are traced.
-    rays: Option<shadow::resolve::RayBindings>,
+    rays: Option<crate::ray_scene::RayBindings>,
 }
 
 /// A frame's index in each history (0 where it does not accumulate).
@@ -442,7 +473,6 @@ fn shadow_passes<'a>(
         contact: settings.shadows.contact,
         moments,
         rays: phase.rays,
-        ray_offset: crate::ray_scene::ray_offset(phase.scene),
         traced_output: settings.records_traced_lookups(),
     };
     let variant = shadow::resolve::variant(resolve_inputs.key(), output);
@@ -1079,7 +1109,7 @@ impl Renderer {
         let (w, h) = (settings.width, settings.height);
         let (slot_index, geometry_copies, reduce_depth) = self.begin_slot(settings)?;
         if let Some(rays) = self.ray_scene.as_mut() {
-            if settings.shadows.filter.traces_rays() {
+            if settings.traces_rays() {
                 rays.prepare_slot(&self.gpu, &self.scene, slot_index)?;
             }
         }
@@ -1207,6 +1237,13 @@ impl Renderer {
             );
             shadow::depth_range::reduce(&mut g, &frame, &gbuf, result, &self.pipelines);
         }
+        let rays = frame_ray_bindings(
+            &mut g,
+            (&self.ray_scene, &self.ray_materials),
+            slot_index,
+            &frame,
+            settings.traces_rays(),
+        );
         self.resolve_variant = None;
         let mut inputs = LightingInputs {
             light_lists: settings
@@ -1243,22 +1280,7 @@ impl Renderer {
                     .then(|| self.moment_atlas.import(&mut g))
                     .flatten(),
                 history,
-                rays: match (&self.ray_scene, &self.ray_materials) {
-                    (Some(scene), Some(materials)) if settings.shadows.filter.traces_rays() => {
-                        scene
-                            .top_level_pass(&mut g, slot_index)
-                            .map(|(top, structure)| shadow::resolve::RayBindings {
-                                top,
-                                structure,
-                                meshes: materials.meshes.raw(),
-                                materials: materials.materials.raw(),
-                                textures: materials.textures,
-                                indices: frame.indices,
-                                attributes: frame.attributes,
-                            })
-                    }
-                    _ => None,
-                },
+                rays: rays.filter(|_| settings.shadows.filter.traces_rays()),
             };
             // The mask is kept for whoever reads it (captures, debug views,
             // the benchmark); otherwise the resolve sums the direct light
@@ -1304,6 +1326,7 @@ impl Renderer {
             &self.pipelines,
             settings.measure_floors,
             ao_history,
+            rays,
         );
         if let Some(o) = self
             .visibility_override
@@ -1852,7 +1875,7 @@ impl Renderer {
     /// traces rays (from the new positions this frame is about to copy in,
     /// where it has them).
     fn prepare_ray_scene(&mut self, settings: &RenderSettings) -> Result<(), PassesError> {
-        if !settings.shadows.filter.traces_rays() || self.ray_scene.is_some() {
+        if !settings.traces_rays() || self.ray_scene.is_some() {
             return Ok(());
         }
         self.ray_scene = Some(crate::ray_scene::RayScene::build(
@@ -1883,6 +1906,20 @@ impl Renderer {
                     self.gpu.info().name
                 ),
             });
+        }
+        if settings.ao.method.traces_rays() {
+            let Some(materials) = &self.ray_materials else {
+                return Err(PassesError::InvalidSetting {
+                    name: "ao.method".into(),
+                    reason: format!(
+                        "`{}` traces rays, which needs ray queries (VK_KHR_ray_query with \
+                         acceleration structures); {} has none",
+                        settings.ao.method.name(),
+                        self.gpu.info().name
+                    ),
+                });
+            };
+            ao::rtao::ensure_pipelines(&mut self.pipelines, &self.gpu, &materials.ao_layout)?;
         }
         if shadows.filter.enabled() {
             let key = shadow::resolve::ResolveKey {

@@ -84,6 +84,12 @@ impl RenderSettings {
         self.ao.accumulates() || self.shadows.accumulates()
     }
 
+    /// Whether any pass of the frame traces rays: a ray-traced or hybrid
+    /// shadow filter, or ray-traced AO.
+    pub fn traces_rays(&self) -> bool {
+        self.shadows.filter.traces_rays() || self.ao.method == crate::ao::AoMethod::RayTraced
+    }
+
     /// Whether the resolve records which lookups the hybrid traced: for
     /// the `traced` debug view of a hybrid frame.
     pub fn records_traced_lookups(&self) -> bool {

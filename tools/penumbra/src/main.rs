@@ -149,6 +149,8 @@ enum AoArg {
     Horizon,
     /// Directional occlusion of the sky with one indirect bounce.
     Ssdo,
+    /// Cosine-weighted rays traced against the scene (needs ray queries).
+    RayTraced,
 }
 
 /// Sources of the ambient light.
@@ -221,6 +223,7 @@ fn ao_settings(args: &AoArgs) -> AoSettings {
             AoArg::Disc => AoMethod::Disc,
             AoArg::Horizon => AoMethod::Horizon,
             AoArg::Ssdo => AoMethod::Ssdo,
+            AoArg::RayTraced => AoMethod::RayTraced,
         },
         samples: args.ao_samples,
         slices: args.ao_slices,

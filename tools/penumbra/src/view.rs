@@ -117,7 +117,7 @@ pub struct ViewArgs {
     /// Initial debug view.
     #[arg(long, value_enum)]
     view: Option<ViewArg>,
-    /// Initial ambient-occlusion method (off, hemisphere, disc, horizon, ssdo).
+    /// Initial ambient-occlusion method (off, hemisphere, disc, horizon, ssdo, ray-traced).
     #[arg(long, default_value = "off")]
     ao: String,
     /// For tests: ask for this window size half-way through `--frames`; the
@@ -743,7 +743,15 @@ impl App {
                 }
             }
             KeyCode::KeyO => {
-                let all = AoMethod::ALL;
+                // Ray-traced AO only where the device traces rays.
+                let traces = self
+                    .viewer
+                    .as_ref()
+                    .is_some_and(|v| v.gpu.info().features.ray_query);
+                let all: Vec<AoMethod> = AoMethod::ALL
+                    .into_iter()
+                    .filter(|m| traces || !m.traces_rays())
+                    .collect();
                 let i = all.iter().position(|m| *m == s.ao.method).unwrap_or(0);
                 s.ao.method = all[(i + 1) % all.len()];
             }
@@ -897,7 +905,7 @@ pub fn run(
                 .find(|m| m.name() == args.ao)
                 .ok_or_else(|| {
                     anyhow!(
-                        "--ao {}: not one of off, hemisphere, disc, horizon, ssdo",
+                        "--ao {}: not one of off, hemisphere, disc, horizon, ssdo, ray-traced",
                         args.ao
                     )
                 })?;

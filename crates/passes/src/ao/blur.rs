@@ -162,8 +162,8 @@ pub fn blur<'a>(
         &sampled,
         &outputs,
         Dispatch {
-            push,
             pixels_per_group: group,
+            ..push.into()
         },
     );
     (out[0], out.get(1).copied())

@@ -14,6 +14,7 @@
 //! | [`AoMethod::Disc`] | ssao.glsl `AO_DISC` | K taps on the projected disc, Alchemy/SAO-style obscurance with a falloff, rescaled | no |
 //! | [`AoMethod::Horizon`] | ssao.glsl `AO_HORIZON` | GTAO: S slices × T steps per side, analytic cosine-weighted arc | yes |
 //! | [`AoMethod::Ssdo`] | ssdo.glsl | N uniform directions; open ones gather the sky, blocked ones bounce direct light | yes |
+//! | [`AoMethod::RayTraced`] | rtao.glsl | K cosine-weighted rays traced to R against the scene ([`rtao`]; needs ray queries) | yes |
 //!
 //! # Approximations (shared)
 //! - The depth buffer is treated as the boundary of a solid that extends
@@ -81,6 +82,7 @@
 
 pub mod blur;
 pub mod environment;
+pub mod rtao;
 pub mod ssao;
 pub mod ssdo;
 pub mod temporal;
@@ -91,6 +93,7 @@ use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
 use crate::lighting::{AmbientParams, LightingInputs, AMBIENT_VISIBILITY_FORMAT};
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
+use crate::ray_scene::RayBindings;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::{DescriptorWriter, Gpu, PipelineLayout};
@@ -116,19 +119,24 @@ pub enum AoMethod {
     Horizon,
     /// Screen-space directional occlusion with one indirect bounce.
     Ssdo,
+    /// Cosine-weighted rays traced against the scene (needs ray queries):
+    /// the ground truth's own estimator, with nothing screen space misses.
+    RayTraced,
 }
 
 impl AoMethod {
     /// Every method.
-    pub const ALL: [AoMethod; 5] = [
+    pub const ALL: [AoMethod; 6] = [
         AoMethod::Off,
         AoMethod::Hemisphere,
         AoMethod::Disc,
         AoMethod::Horizon,
         AoMethod::Ssdo,
+        AoMethod::RayTraced,
     ];
 
-    /// Every method that produces an ambient visibility.
+    /// Every screen-space method (each produces an ambient visibility on
+    /// any device; [`AoMethod::RayTraced`] needs ray queries).
     pub const ENABLED: [AoMethod; 4] = [
         AoMethod::Hemisphere,
         AoMethod::Disc,
@@ -144,6 +152,7 @@ impl AoMethod {
             AoMethod::Disc => "disc",
             AoMethod::Horizon => "horizon",
             AoMethod::Ssdo => "ssdo",
+            AoMethod::RayTraced => "ray-traced",
         }
     }
 
@@ -151,8 +160,13 @@ impl AoMethod {
     pub fn has_bent_normal(self) -> bool {
         matches!(
             self,
-            AoMethod::Hemisphere | AoMethod::Horizon | AoMethod::Ssdo
+            AoMethod::Hemisphere | AoMethod::Horizon | AoMethod::Ssdo | AoMethod::RayTraced
         )
+    }
+
+    /// Whether the method traces rays (and so needs ray queries).
+    pub fn traces_rays(self) -> bool {
+        self == AoMethod::RayTraced
     }
 }
 
@@ -343,10 +357,20 @@ impl AoPush {
 /// common; each shader uses only the bindings it declares, and only those are
 /// written.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
+    Ok(Arc::new(PipelineLayout::new(
+        gpu,
+        "ao.layout",
+        &[&set0_bindings()],
+        std::mem::size_of::<AoPush>() as u32,
+    )?))
+}
+
+/// Set 0 of [`layout`] (shaders/ao_common.glsl and each shader's header).
+fn set0_bindings() -> [vk::DescriptorSetLayoutBinding<'static>; 11] {
     let c = vk::ShaderStageFlags::COMPUTE;
     let sampler = vk::DescriptorType::COMBINED_IMAGE_SAMPLER;
     let storage = vk::DescriptorType::STORAGE_IMAGE;
-    let bindings = [
+    [
         binding(0, vk::DescriptorType::UNIFORM_BUFFER, c),
         binding(1, sampler, c),
         binding(2, sampler, c),
@@ -358,13 +382,7 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
         binding(8, sampler, c),
         binding(9, sampler, c),
         binding(10, storage, c),
-    ];
-    Ok(Arc::new(PipelineLayout::new(
-        gpu,
-        "ao.layout",
-        &[&bindings],
-        std::mem::size_of::<AoPush>() as u32,
-    )?))
+    ]
 }
 
 /// Builds every AO, SSDO, filter and environment pipeline up front, for
@@ -398,12 +416,14 @@ pub fn build_pipelines(set: &mut PipelineSet, gpu: &Gpu) -> Result<(), PassesErr
 type Sampled = (u32, Handle<Image>, vk::Sampler);
 
 /// What an AO compute pass dispatches: its push constants, whose `size` is
-/// the pixel grid, and the block of it each workgroup covers (8×8 pixels,
-/// one per invocation, unless the shader says otherwise).
+/// the pixel grid, the block of it each workgroup covers (8×8 pixels, one
+/// per invocation, unless the shader says otherwise), and for a pass that
+/// traces rays, what it traces against.
 #[derive(Debug, Clone, Copy)]
 struct Dispatch {
     push: AoPush,
     pixels_per_group: [u32; 2],
+    rays: Option<RayBindings>,
 }
 
 impl From<AoPush> for Dispatch {
@@ -411,6 +431,7 @@ impl From<AoPush> for Dispatch {
         Self {
             push,
             pixels_per_group: [8, 8],
+            rays: None,
         }
     }
 }
@@ -433,6 +454,7 @@ fn compute_pass<'a>(
     let Dispatch {
         push,
         pixels_per_group: [group_w, group_h],
+        rays,
     } = dispatch.into();
     let mut pass = g.add_pass(name);
     let written: Vec<(u32, Handle<Image>)> = outputs
@@ -443,6 +465,9 @@ fn compute_pass<'a>(
         pass.read(image, Access::ComputeSampled);
     }
     pass.read(frame.uniforms, Access::ComputeUniformBuffer);
+    if let Some(r) = rays {
+        r.declare_reads(&mut pass);
+    }
     let sampled = sampled.to_vec();
     let storage = written.clone();
     let uniforms = frame.uniforms;
@@ -466,9 +491,15 @@ fn compute_pass<'a>(
         for &(b, image) in &storage {
             writer = writer.storage_image(b, ctx.image_view(image, None)?);
         }
+        if let Some(r) = rays {
+            writer = r.write(ctx, writer)?;
+        }
         writer.write(d, set);
         pipeline.bind(d, ctx.cmd);
-        pipeline.bind_sets(d, ctx.cmd, &[set]);
+        match rays {
+            Some(r) => pipeline.bind_sets(d, ctx.cmd, &[set, r.textures]),
+            None => pipeline.bind_sets(d, ctx.cmd, &[set]),
+        }
         pipeline.push_constants(d, ctx.cmd, bytemuck::bytes_of(&push));
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
         // pass, and the executor recorded the pass's barriers first; the compute pipeline and its
@@ -513,6 +544,7 @@ pub fn ambient<'a>(
     pipelines: &'a PipelineSet,
     floor: bool,
     history: Option<temporal::TemporalFrame>,
+    rays: Option<RayBindings>,
 ) -> Option<AoOutput> {
     inputs.environment_sh = Some(environment.import_sh(g));
     inputs.ambient = settings.ambient_params();
@@ -526,6 +558,7 @@ pub fn ambient<'a>(
         pipelines,
         floor,
         history,
+        rays,
     )?;
     inputs.ambient_visibility = Some(output.visibility);
     inputs.ssdo_irradiance = output.irradiance;
@@ -536,7 +569,8 @@ pub fn ambient<'a>(
 /// `inputs` gives SSDO's direct-light pass its shadow mask. With `floor`,
 /// also the AO floor ([`ssao::floor`]). With `history` (settings that
 /// [`AoSettings::accumulates`]), the estimate is blended into it before
-/// the blur ([`temporal::accumulate`]).
+/// the blur ([`temporal::accumulate`]). `rays` is what
+/// [`AoMethod::RayTraced`] traces against.
 #[allow(clippy::too_many_arguments)]
 pub fn occlusion<'a>(
     g: &mut Graph<'a>,
@@ -548,6 +582,7 @@ pub fn occlusion<'a>(
     pipelines: &'a PipelineSet,
     floor: bool,
     history: Option<temporal::TemporalFrame>,
+    rays: Option<RayBindings>,
 ) -> Option<AoOutput> {
     if settings.method == AoMethod::Off {
         return None;
@@ -593,6 +628,12 @@ pub fn occlusion<'a>(
             );
             (vis, Some(e))
         }
+        // Refused without ray queries (`Renderer::prepare`): frames that
+        // get here have the bindings.
+        AoMethod::RayTraced => (
+            rtao::rtao(g, frame, work, work_size, settings, pipelines, rays?),
+            None,
+        ),
         method => (
             ssao::ssao(g, frame, work, work_size, method, settings, pipelines),
             None,

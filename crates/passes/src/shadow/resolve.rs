@@ -9,6 +9,7 @@ use super::settings::{BiasMode, ContactShadowSettings, MomentSettings, ShadowFil
 use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
+use crate::ray_scene::RayBindings;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::{DescriptorWriter, Gpu, PipelineLayout};
@@ -94,29 +95,6 @@ pub fn cube_face_guard_texels(filter: ShadowFilter, filter_radius: f32) -> f32 {
         }
         _ => 2.0,
     }
-}
-
-/// What the resolve variants that trace rays bind besides set 0's usual
-/// inputs: the frame's top-level structure, the alpha tables (made outside
-/// frames, outliving the frames that read them), and the scene's index and
-/// attribute buffers of the frame (alpha-masked hits read uvs).
-#[derive(Debug, Clone, Copy)]
-pub struct RayBindings {
-    /// The top-level structure's storage in the frame graph
-    /// ([`crate::ray_scene::RayScene::top_level_pass`]).
-    pub top: Handle<Buffer>,
-    /// The top-level acceleration structure.
-    pub structure: vk::AccelerationStructureKHR,
-    /// [`crate::ray_scene::RayMaterials::meshes`].
-    pub meshes: vk::Buffer,
-    /// [`crate::ray_scene::RayMaterials::materials`].
-    pub materials: vk::Buffer,
-    /// Set 1: the textures.
-    pub textures: vk::DescriptorSet,
-    /// The scene's indices.
-    pub indices: Handle<Buffer>,
-    /// The scene's vertex attributes.
-    pub attributes: Handle<Buffer>,
 }
 
 /// What selects a resolve variant besides its output.
@@ -338,9 +316,6 @@ pub struct ResolveInputs {
     pub moments: Option<(Handle<Image>, MomentSettings)>,
     /// What filters that trace rays read ([`crate::ray_scene`]).
     pub rays: Option<RayBindings>,
-    /// How far off the surface traced rays start
-    /// ([`crate::ray_scene::ray_offset`]).
-    pub ray_offset: f32,
     /// Whether the hybrid writes which lookups it traced.
     pub traced_output: bool,
 }
@@ -471,9 +446,7 @@ fn resolve_pass<'a>(
     }
     let rays = inputs.rays.filter(|_| !floor);
     if let Some(r) = rays {
-        pass.read(r.top, Access::ComputeAccelerationStructureRead);
-        pass.read(r.indices, Access::ComputeStorageRead);
-        pass.read(r.attributes, Access::ComputeStorageRead);
+        r.declare_reads(&mut pass);
     }
     let arena = frame.arena;
     let nearest = frame.samplers.nearest.raw();
@@ -501,13 +474,7 @@ fn resolve_pass<'a>(
             writer = writer.sampled(12, view, linear, ctx.layout(moment_atlas)?);
         }
         if let Some(r) = rays {
-            let whole = vk::WHOLE_SIZE;
-            writer = writer
-                .acceleration_structure(13, r.structure)
-                .buffer(15, storage, r.meshes, 0, whole)
-                .buffer(16, storage, ctx.buffer(r.indices)?, 0, whole)
-                .buffer(17, storage, ctx.buffer(r.attributes)?, 0, whole)
-                .buffer(18, storage, r.materials, 0, whole);
+            writer = r.write(ctx, writer)?;
         }
         if let Some(traced) = traced {
             writer = writer.storage_image(14, ctx.image_array_view(traced)?);
@@ -557,7 +524,7 @@ fn resolve_pass<'a>(
             exponents[0].to_bits(),
             exponents[1].to_bits(),
             bleed_reduction.to_bits(),
-            inputs.ray_offset.to_bits(),
+            rays.map_or(0.0, |r| r.offset).to_bits(),
         ];
         pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this

@@ -730,7 +730,7 @@ fn skip_untraceable(
     }
     let (kept, skipped): (Vec<_>, Vec<_>) = variants
         .into_iter()
-        .partition(|v| !v.settings.shadows.filter.traces_rays());
+        .partition(|v| !v.settings.traces_rays());
     if !skipped.is_empty() {
         let labels: Vec<&str> = skipped.iter().map(|v| v.label.as_str()).collect();
         let note = format!(

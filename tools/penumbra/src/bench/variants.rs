@@ -11,7 +11,7 @@
 //! | `bias` | [`BiasMode::ALL`] with the hard filter | `bias-<mode>`, e.g. `bias-receiver-plane` |
 //! | `cascades` | fit stable/tight × 1, 2, 4, 8 cascades, hw2x2 | `<fit>-c<count>`, e.g. `tight-c4` |
 //! | `atlas` | resolution scale 0.25, 0.5, 1, 2, hw2x2 | `res<scale>`, e.g. `res0.5` |
-//! | `ao` | [`AoMethod::ENABLED`] × 4/8/16/32/64 samples × full/half resolution, and hemisphere, disc and horizon × 4/8 samples accumulated over frames | `<method><samples>[-half][-temporal]`, e.g. `horizon16-half`, `hemisphere4-temporal` |
+//! | `ao` | [`AoMethod::ENABLED`] × 4/8/16/32/64 samples × full/half resolution, hemisphere, disc and horizon × 4/8 samples accumulated over frames, and [`RAY_TRACED_AO`] (on devices with ray queries) | `<method><samples>[-half][-temporal]`, e.g. `horizon16-half`, `hemisphere4-temporal`, `ray-traced16` |
 //!
 //! Beyond the listed ones, any shadow filter label (`poisson24`, `grid5`,
 //! `pcss8x32`, with or without `-contact`) and any AO label (`disc12`) is
@@ -217,6 +217,24 @@ pub const RAY_TRACED_FILTERS: [ShadowFilter; 4] = [
     ShadowFilter::Hybrid { rays: 16 },
 ];
 
+/// Ray-traced AO in the `ao` family (skipped, with a note, on devices
+/// without ray queries): 4 and 16 rays blurred, 4 accumulated over frames.
+pub const RAY_TRACED_AO: [AoConfig; 3] = [
+    ray_traced_ao(4, false),
+    ray_traced_ao(16, false),
+    ray_traced_ao(4, true),
+];
+
+const fn ray_traced_ao(samples: u32, temporal: bool) -> AoConfig {
+    AoConfig {
+        method: AoMethod::RayTraced,
+        samples,
+        half: false,
+        ray_points: None,
+        temporal,
+    }
+}
+
 /// The filters the `shadows` family also lists with contact shadows.
 pub const CONTACT_FILTERS: [ShadowFilter; 2] = [
     ShadowFilter::Hard,
@@ -391,6 +409,7 @@ pub fn family_variants(family: Family, options: &Options) -> Vec<Variant> {
                         ao_variant(c, options)
                     }),
             )
+            .chain(RAY_TRACED_AO.map(|c| ao_variant(c, options)))
             .collect(),
     }
 }
@@ -452,7 +471,8 @@ pub fn parse_ao(label: &str) -> Option<AoConfig> {
         Some((r, p)) => (r, Some(p.parse::<u32>().ok()?)),
         None => (rest, None),
     };
-    AoMethod::ENABLED.into_iter().find_map(|method| {
+    let methods = AoMethod::ENABLED.into_iter().chain([AoMethod::RayTraced]);
+    methods.into_iter().find_map(|method| {
         let samples = rest.strip_prefix(method.name())?.parse::<u32>().ok()?;
         Some(AoConfig {
             method,
@@ -573,6 +593,7 @@ mod tests {
             family_variants(Family::Ao, &options()).len(),
             AoMethod::ENABLED.len() * AO_SAMPLES.len() * 2
                 + (AoMethod::ENABLED.len() - 1) * TEMPORAL_AO_SAMPLES.len()
+                + RAY_TRACED_AO.len()
         );
         assert_eq!(family_variants(Family::Cascades, &options()).len(), 8);
     }
@@ -586,6 +607,8 @@ mod tests {
             "hemisphere4-points3-half",
             "hemisphere4-temporal",
             "disc8-half-temporal",
+            "ray-traced16",
+            "ray-traced4-temporal",
         ] {
             let c = parse_ao(label).unwrap_or_else(|| panic!("{label} does not parse"));
             assert_eq!(ao_label(c), label);
