@@ -8,8 +8,8 @@
 // frame's mask into it: the running mean of up to pc.max_frames frames,
 // weight 1 / n for the n-th, more where the box had to move the history
 // (a shadow moving in or out: the history is stale there) and where the
-// history holds a sharp edge (resampling it would blur the edge; only
-// penumbrae have noise to average). Where the test fails (disocclusion, a cut, an
+// history holds a sharp edge read between texel centres (resampling it
+// would blur the edge; only penumbrae have noise to average). Where the test fails (disocclusion, a cut, an
 // object that moved into the pixel) the pixel starts afresh from this
 // frame's mask. The box bounds what the test cannot see: a shadow moving
 // over a static surface leaves the history where the neighbourhood no
@@ -127,6 +127,13 @@ void main() {
         vec4 t01 = texelFetch(history_mask, ivec3(clamp(corner + ivec2(0, 1), ivec2(0), last), id.z), 0);
         vec4 t11 = texelFetch(history_mask, ivec3(clamp(corner + ivec2(1, 1), ivec2(0), last), id.z), 0);
         spread = max(max(t00, t10), max(t01, t11)) - min(min(t00, t10), min(t01, t11));
+        // Only a read between texel centres blurs: at a centre the filter
+        // returns the texel itself (a still camera), and a history read
+        // there keeps accumulating even where it is still noisy (few
+        // traced rays, whose first frames look as sharp as an edge).
+        vec2 f = fract(uv * vec2(pc.size) - 0.5);
+        vec2 off = min(f, 1.0 - f);
+        spread *= clamp(2.0 * max(off.x, off.y), 0.0, 1.0);
         moved = abs(history - clamped);
         history = clamped;
     }

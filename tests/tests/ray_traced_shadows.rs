@@ -231,34 +231,111 @@ fn soft_shadows_agree_within_sampling_noise() {
             samples_per_axis: 12,
         });
         let maps = reference.evaluate(&traced, &request).unwrap();
-        let soft = maps.soft.as_ref().unwrap();
-        let vis = traced.shadow_visibility.as_ref().unwrap();
         for (light, l) in scene.lights.iter().enumerate() {
-            let penumbra: Vec<usize> = (0..maps.receives[light].len())
-                .filter(|&i| maps.foreground[i] && maps.receives[light][i])
-                .filter(|&i| soft[light][i] > 0.02 && soft[light][i] < 0.98)
-                .collect();
-            if penumbra.len() < 100 || l.source_radius <= 0.0 {
+            let Some(p) = penumbra_error(&traced, &maps, light).filter(|_| l.source_radius > 0.0)
+            else {
                 continue;
-            }
-            let mae = penumbra
-                .iter()
-                .map(|&i| f64::from((vis[light][i] - soft[light][i]).abs()))
-                .sum::<f64>()
-                / penumbra.len() as f64;
-            let bias = penumbra
-                .iter()
-                .map(|&i| f64::from(vis[light][i] - soft[light][i]))
-                .sum::<f64>()
-                / penumbra.len() as f64;
+            };
             eprintln!(
-                "{name} light {light} ({}): penumbra MAE {mae:.4}, signed {bias:+.4}, over {} \
-                 pixels",
-                l.name,
-                penumbra.len()
+                "{name} light {light} ({}): penumbra MAE {:.4}, signed {:+.4}, over {} pixels",
+                l.name, p.mae, p.signed, p.pixels
             );
-            assert!(mae <= SOFT_LIMIT, "{name} light {light}: MAE {mae:.4}");
+            assert!(
+                p.mae <= SOFT_LIMIT,
+                "{name} light {light}: MAE {:.4}",
+                p.mae
+            );
         }
+    }
+    assert_no_validation_messages(&gpu);
+}
+
+/// The error of a traced soft shadow in a light's penumbra.
+struct PenumbraError {
+    mae: f64,
+    signed: f64,
+    pixels: usize,
+}
+
+/// `traced`'s error against the soft truth of `maps` for `light` over its
+/// penumbra (truth strictly between 0.02 and 0.98); `None` where that is
+/// under 100 pixels.
+fn penumbra_error(
+    traced: &FrameCapture,
+    maps: &ReferenceMaps,
+    light: usize,
+) -> Option<PenumbraError> {
+    let soft = &maps.soft.as_ref()?[light];
+    let vis = &traced.shadow_visibility.as_ref()?[light];
+    let penumbra: Vec<usize> = (0..maps.receives[light].len())
+        .filter(|&i| maps.foreground[i] && maps.receives[light][i])
+        .filter(|&i| soft[i] > 0.02 && soft[i] < 0.98)
+        .collect();
+    if penumbra.len() < 100 {
+        return None;
+    }
+    let mean = |f: &dyn Fn(usize) -> f64| {
+        penumbra.iter().map(|&i| f(i)).sum::<f64>() / penumbra.len() as f64
+    };
+    Some(PenumbraError {
+        mae: mean(&|i| f64::from((vis[i] - soft[i]).abs())),
+        signed: mean(&|i| f64::from(vis[i] - soft[i])),
+        pixels: penumbra.len(),
+    })
+}
+
+/// Few rays a frame, accumulated over frames (the shadow history of issue
+/// 19, whose pattern moves every frame): with the camera still, the sun's
+/// traced penumbra after 12 frames of 4 rays is at most 0.6× as far from
+/// the soft truth as one frame's, on the scenes the hybrid is judged on.
+#[test]
+fn accumulated_traced_soft_shadows_converge() {
+    let Some(gpu) = tracing_gpu() else {
+        return;
+    };
+    const FRAMES: usize = 12;
+    for name in ["bench", "crevices"] {
+        let mut scene = Scene::builtin(name).unwrap();
+        for light in &mut scene.lights {
+            light.source_radius *= SOFT_RADIUS_SCALE;
+        }
+        let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+        let reference = Reference::new(&scene).unwrap();
+        let mut settings = view_settings(
+            SHADOW_SIZE,
+            ShadowFilter::RayTraced { rays: 4 },
+            AoSettings::default(),
+        );
+        settings.shadows.temporal = true;
+        let camera = &scene.cameras[0];
+        let frames: Vec<FrameCapture> = (0..FRAMES)
+            .map(|_| {
+                renderer
+                    .capture_frame(camera, &settings, &SHADOW_TARGETS)
+                    .unwrap()
+            })
+            .collect();
+        let request = Request::hard().with_soft(SoftShadowParams {
+            samples_per_axis: 12,
+        });
+        let maps = reference.evaluate(&frames[0], &request).unwrap();
+        let first = penumbra_error(&frames[0], &maps, 0).unwrap();
+        let last = penumbra_error(&frames[FRAMES - 1], &maps, 0).unwrap();
+        eprintln!(
+            "{name}: 4 rays, penumbra MAE {:.4} in the first frame, {:.4} after {FRAMES} \
+             (ratio {:.2}; signed {:+.4} -> {:+.4})",
+            first.mae,
+            last.mae,
+            last.mae / first.mae,
+            first.signed,
+            last.signed
+        );
+        assert!(
+            last.mae <= 0.6 * first.mae,
+            "{name}: accumulating did not converge: MAE {:.4} -> {:.4}",
+            first.mae,
+            last.mae
+        );
     }
     assert_no_validation_messages(&gpu);
 }
