@@ -14,6 +14,13 @@
 //                penumbra),
 //                HYBRID_RAYS rays are traced instead (see light_shadow);
 //                the counters then hold traced and all lookups
+//   DEFER_TRACING 1 (hybrid, mask output): the lookups to trace are listed
+//                (binding 19, counted at 20) instead of traced in place,
+//                so that one traced lane does not hold up its SIMD row;
+//                a full list traces in place
+//   DEFERRED_STAGE 1: the dispatch (binding 21) of stage 2 from the list's
+//                length; 2: traces the listed lookups into the mask, 64
+//                per workgroup
 //   TAPS         filter taps (poisson, jittered, pcss); GRID_SIZE for grid
 //   BLOCKER_TAPS pcss blocker-search taps
 //   ADAPTIVE     1: poisson: four probe taps first, the full kernel only where
@@ -70,7 +77,19 @@
 #include "common/moments.glsl"
 #include "common/sampling.glsl"
 
+#ifndef DEFER_TRACING
+#define DEFER_TRACING 0
+#endif
+#ifndef DEFERRED_STAGE
+#define DEFERRED_STAGE 0
+#endif
+#if DEFERRED_STAGE == 1
+layout(local_size_x = 1) in;
+#elif DEFERRED_STAGE == 2
+layout(local_size_x = 64) in;
+#else
 layout(local_size_x = 8, local_size_y = 8) in;
+#endif
 
 layout(set = 0, binding = 0) uniform Frame { FrameData frame; };
 layout(set = 0, binding = 1) readonly buffer Views { ShadowView views[]; };
@@ -93,7 +112,11 @@ layout(set = 0, binding = 14, rgba8) uniform writeonly image2DArray traced_mask;
 layout(set = 0, binding = 7, rgba16f) uniform writeonly image2D direct_light;
 layout(set = 0, binding = 11) readonly buffer FrameLights { GpuLight lights[]; };
 #else
+#if DEFERRED_STAGE == 2
+layout(set = 0, binding = 7, rgba8) uniform image2DArray shadow_mask;
+#else
 layout(set = 0, binding = 7, rgba8) uniform writeonly image2DArray shadow_mask;
+#endif
 #endif
 layout(set = 0, binding = 8) readonly buffer Poisson { vec2 poisson[]; };
 #if FILTER_MODE == 6
@@ -101,6 +124,19 @@ layout(set = 0, binding = 12) uniform sampler2D moment_atlas;
 #endif
 #if TRACES_RAYS
 #include "common/ray_queries.glsl"
+#endif
+#if DEFER_TRACING || DEFERRED_STAGE > 0
+// The lookups left to trace: per item the pixel (x | y << 16) and its mask
+// layer with the bits of its lights to trace (layer | bits << 16); at most
+// one item per pixel of the viewport (trace_capacity).
+layout(set = 0, binding = 19) buffer TraceList { uvec2 trace_items[]; };
+layout(set = 0, binding = 20) buffer TraceCount { uint trace_count; };
+uint trace_capacity() {
+    return uint(frame.viewport.x) * uint(frame.viewport.y);
+}
+#endif
+#if DEFERRED_STAGE == 1
+layout(set = 0, binding = 21) writeonly buffer TraceDispatch { uint trace_groups[4]; };
 #endif
 layout(set = 0, binding = 9) buffer Counters { uint full_kernel; uint evaluations; } counters;
 #ifndef LIGHT_LISTS
@@ -798,6 +834,16 @@ float map_light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel)
 // made once per pixel when its first lookup is traced.
 bool hybrid_snapped = false;
 vec3 hybrid_point;
+
+// Light `index` traced with HYBRID_RAYS rays at the pixel's surface point
+// (p rebuilt from depth, normal n).
+float traced_lookup(uint index, vec3 p, vec3 n, vec2 pixel) {
+    if (!hybrid_snapped) {
+        hybrid_point = snapped_to_surface((pixel + 0.5) * frame.viewport.zw, p, pc.ray_offset);
+        hybrid_snapped = true;
+    }
+    return traced_light(index, shadow_lights[index].info.z, hybrid_point, n, pixel);
+}
 #endif
 
 // Visibility of shadowed light `index` at p (view depth `view_depth`,
@@ -812,15 +858,44 @@ float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
     lookup_traced = map_unsure;
     if (map_unsure) {
         invocation_full += 1u;
-        if (!hybrid_snapped) {
-            hybrid_point = snapped_to_surface((pixel + 0.5) * frame.viewport.zw, p, pc.ray_offset);
-            hybrid_snapped = true;
-        }
-        vis = traced_light(index, shadow_lights[index].info.z, hybrid_point, n, pixel);
+#if !DEFER_TRACING
+        vis = traced_lookup(index, p, n, pixel);
+#endif
     }
 #endif
     return vis;
 }
+
+#if DEFERRED_STAGE == 1
+void main() {
+    trace_groups[0] = (min(trace_count, trace_capacity()) + 63u) / 64u;
+    trace_groups[1] = 1u;
+    trace_groups[2] = 1u;
+    trace_groups[3] = 0u;
+}
+#elif DEFERRED_STAGE == 2
+void main() {
+    uint i = gl_GlobalInvocationID.x;
+    if (i >= min(trace_count, trace_capacity())) {
+        return;
+    }
+    uvec2 item = trace_items[i];
+    ivec2 pixel = ivec2(item.x & 0xffffu, item.x >> 16);
+    int layer = int(item.y & 0xffffu);
+    uint bits = item.y >> 16;
+    // The point and normal the lookup pass used.
+    vec2 uv = (vec2(pixel) + 0.5) * frame.viewport.zw;
+    vec3 p = world_from_depth(frame.inv_view_proj, uv, texelFetch(gbuffer_depth, pixel, 0).r);
+    vec3 n = normalize(texelFetch(gbuffer_normal, pixel, 0).xyz);
+    vec4 result = imageLoad(shadow_mask, ivec3(pixel, layer));
+    for (uint c = 0u; c < 4u; ++c) {
+        if ((bits & (1u << c)) != 0u) {
+            result[c] = traced_lookup(uint(layer) * 4u + c, p, n, vec2(pixel));
+        }
+    }
+    imageStore(shadow_mask, ivec3(pixel, layer), result);
+}
+#else
 
 void main() {
     ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
@@ -880,13 +955,29 @@ void main() {
 #else
         uint listed = 0xfu;
 #endif
+        uint deferred = 0u;
         for (uint c = 0u; c < 4u; ++c) {
             uint index = layer * 4u + c;
             if (index < pc.light_count && (listed & (1u << c)) != 0u) {
                 result[c] = light_shadow(index, p, n, view_depth, vec2(pixel));
                 traced[c] = lookup_traced ? 1.0 : 0.0;
+                deferred |= lookup_traced ? 1u << c : 0u;
             }
         }
+#if DEFER_TRACING
+        if (deferred != 0u) {
+            uint slot = atomicAdd(trace_count, 1u);
+            if (slot < trace_capacity()) {
+                trace_items[slot] = uvec2(uint(pixel.x) | uint(pixel.y) << 16, layer | deferred << 16);
+            } else {
+                for (uint c = 0u; c < 4u; ++c) {
+                    if ((deferred & (1u << c)) != 0u) {
+                        result[c] = traced_lookup(layer * 4u + c, p, n, vec2(pixel));
+                    }
+                }
+            }
+        }
+#endif
     }
 #endif
     if (inside) {
@@ -915,3 +1006,4 @@ void main() {
     }
 #endif
 }
+#endif

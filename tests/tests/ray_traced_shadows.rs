@@ -398,7 +398,8 @@ fn a_moved_mesh_moves_its_traced_shadow() {
 /// The hybrid (PCSS 16×16, 16 rays where it cannot decide) against the soft
 /// truth, beside plain PCSS at the same points, on the scenes issue 21
 /// names: its error is at most a quarter of PCSS's, and it traces only a
-/// small fraction of its lookups (the rest it leaves to the map).
+/// small fraction of its lookups (the rest it leaves to the map), in a pass
+/// of their own (`shadow.trace`: the mask resolve lists them).
 #[test]
 fn the_hybrid_traces_where_the_map_is_unsure() {
     let Some(gpu) = tracing_gpu() else {
@@ -420,6 +421,14 @@ fn the_hybrid_traces_where_the_map_is_unsure() {
             (renderer.read_capture(submission).unwrap(), counts)
         };
         let (hybrid, (traced, lookups)) = render(&mut renderer, ShadowFilter::Hybrid { rays: 16 });
+        // The mask resolve listed its traced lookups for a pass of their own.
+        renderer.finish().unwrap();
+        let summary = renderer.executor().profile().summary();
+        assert!(
+            summary.iter().any(|p| p.name == "shadow.trace"),
+            "{name}: no deferred trace pass in {:?}",
+            summary.iter().map(|p| &p.name).collect::<Vec<_>>()
+        );
         let (pcss, _) = render(&mut renderer, penumbra_tests::accuracy::PCSS);
         let request = Request::hard().with_soft(SoftShadowParams {
             samples_per_axis: 12,

@@ -13,7 +13,9 @@ use crate::ray_scene::RayBindings;
 use crate::PassesError;
 use penumbra_device::ash::vk;
 use penumbra_device::{DescriptorWriter, Gpu, PipelineLayout};
-use penumbra_frame::{Access, Buffer, Graph, Handle, Image, ImageDesc};
+use penumbra_frame::{
+    Access, Buffer, BufferDesc, Graph, Handle, Image, ImageDesc, PassBuilder, PassContext,
+};
 use std::sync::Arc;
 
 /// Format of the shadow mask.
@@ -149,13 +151,48 @@ pub fn variant(key: ResolveKey, output: ResolveOutput) -> ShaderVariant {
     }
     if output == ResolveOutput::Direct {
         defines.push(("OUTPUT_DIRECT".into(), "1".into()));
-    } else if traced_output {
-        defines.push(("TRACED_OUTPUT".into(), "1".into()));
+    } else {
+        if traced_output {
+            defines.push(("TRACED_OUTPUT".into(), "1".into()));
+        }
+        if defers_tracing(filter) {
+            defines.push(("DEFER_TRACING".into(), "1".into()));
+        }
     }
     ShaderVariant {
         file: "shadow_resolve.glsl",
         defines,
     }
+}
+
+/// Whether the mask resolve of `filter` lists the lookups it traces for a
+/// pass of their own ([`DeferredStage`]) instead of tracing them in place:
+/// the hybrid's. On a SIMD device a lane that traces holds up every lane
+/// of its row; listed, the traced lookups fill whole rows.
+pub fn defers_tracing(filter: ShadowFilter) -> bool {
+    matches!(filter, ShadowFilter::Hybrid { .. })
+}
+
+/// The passes that trace what the mask resolve listed
+/// ([`defers_tracing`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeferredStage {
+    /// One invocation turns the list's length into stage 2's dispatch.
+    Dispatch,
+    /// Traces the listed lookups into the mask, 64 per workgroup.
+    Trace,
+}
+
+/// The variant of `key`'s deferred `stage` (the mask resolve's defines, so
+/// that both trace alike).
+pub fn deferred_variant(key: ResolveKey, stage: DeferredStage) -> ShaderVariant {
+    let mut v = variant(key, ResolveOutput::Mask);
+    let number = match stage {
+        DeferredStage::Dispatch => "1",
+        DeferredStage::Trace => "2",
+    };
+    v.defines.push(("DEFERRED_STAGE".into(), number.into()));
+    v
 }
 
 /// The floor variant: the same G-buffer reads and mask writes, no lookup.
@@ -179,12 +216,14 @@ pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
 /// The layout of the variants that trace rays ([`ShadowFilter::traces_rays`]):
 /// the resolve's set 0 with what alpha-masked casters are tested with
 /// (bindings 15–18: the meshes' and materials' records, the scene's indices
-/// and attributes), and set 1, the scene's `texture_count` textures.
+/// and attributes) and the deferred lookups (19–21: their list, its length
+/// and the dispatch that traces them), and set 1, the scene's
+/// `texture_count` textures.
 pub fn traced_layout(gpu: &Gpu, texture_count: u32) -> Result<Arc<PipelineLayout>, PassesError> {
     let c = vk::ShaderStageFlags::COMPUTE;
     let storage = vk::DescriptorType::STORAGE_BUFFER;
     let mut set0 = set0_bindings(gpu);
-    set0.extend((15..=18).map(|b| binding(b, storage, c)));
+    set0.extend((15..=21).map(|b| binding(b, storage, c)));
     let textures = [
         binding(0, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, c).descriptor_count(texture_count)
     ];
@@ -240,6 +279,11 @@ pub fn ensure_pipeline(
     set.add_compute(floor_variant(), layout)?;
     for output in [ResolveOutput::Mask, ResolveOutput::Direct] {
         set.add_compute(variant(key, output), layout)?;
+    }
+    if defers_tracing(key.filter) {
+        for stage in [DeferredStage::Dispatch, DeferredStage::Trace] {
+            set.add_compute(deferred_variant(key, stage), layout)?;
+        }
     }
     Ok(())
 }
@@ -420,9 +464,17 @@ fn resolve_pass<'a>(
         let desc = ImageDesc::d2(MASK_FORMAT, w, h).with_layers(layers);
         g.create_image(format!("{name}.traced"), desc)
     });
+    let rays = inputs.rays.filter(|_| !floor);
+    // The hybrid's mask resolve lists what it leaves to trace.
+    let deferred = (which == Pass::Mask && defers_tracing(inputs.filter) && rays.is_some())
+        .then(|| DeferredList::new(g, frame.size));
     let mut pass = g.add_pass(name);
     let target = pass.write(target, Access::ComputeStorageWrite);
     let traced = traced.map(|t| pass.write(t, Access::ComputeStorageWrite));
+    let deferred = deferred.map(|list| DeferredList {
+        count: pass.write(list.count, Access::ComputeStorageReadWrite),
+        items: pass.write(list.items, Access::ComputeStorageWrite),
+    });
     pass.read(gbuffer.depth, Access::ComputeSampled);
     pass.read(gbuffer.normal, Access::ComputeSampled);
     pass.read(inputs.atlas, Access::ComputeSampled);
@@ -444,16 +496,15 @@ fn resolve_pass<'a>(
     if let Some(lights) = frame_lights {
         pass.read(lights, Access::ComputeStorageRead);
     }
-    let rays = inputs.rays.filter(|_| !floor);
     if let Some(r) = rays {
         r.declare_reads(&mut pass);
     }
+    let push = push_words(&inputs, layers, moments, rays);
+    let shared = SharedBindings::of(frame, gbuffer, &inputs);
     let arena = frame.arena;
     let nearest = frame.samplers.nearest.raw();
     let compare = frame.samplers.compare.raw();
     let linear = frame.samplers.linear.raw();
-    let uniforms = frame.uniforms;
-    let (depth, normal) = (gbuffer.depth, gbuffer.normal);
     pass.record(move |ctx| {
         let d = ctx.device;
         let pipeline = pipelines.get(&variant)?;
@@ -479,27 +530,15 @@ fn resolve_pass<'a>(
         if let Some(traced) = traced {
             writer = writer.storage_image(14, ctx.image_array_view(traced)?);
         }
+        if let Some(list) = deferred {
+            writer = list.write(ctx, writer)?;
+        }
         let target_view = match output {
             ResolveOutput::Mask => ctx.image_array_view(target)?,
             ResolveOutput::Direct => ctx.image_view(target, None)?,
         };
-        writer
-            .buffer(
-                0,
-                vk::DescriptorType::UNIFORM_BUFFER,
-                ctx.buffer(uniforms)?,
-                0,
-                vk::WHOLE_SIZE,
-            )
-            .buffer(1, storage, ctx.buffer(inputs.views)?, 0, vk::WHOLE_SIZE)
-            .buffer(2, storage, ctx.buffer(inputs.lights)?, 0, vk::WHOLE_SIZE)
-            .sampled(3, ctx.image_view(depth, None)?, nearest, ctx.layout(depth)?)
-            .sampled(
-                4,
-                ctx.image_view(normal, None)?,
-                nearest,
-                ctx.layout(normal)?,
-            )
+        shared
+            .write(ctx, writer)?
             .sampled(5, atlas_view, compare, atlas_layout)
             .sampled(6, atlas_view, nearest, atlas_layout)
             .storage_image(7, target_view)
@@ -510,22 +549,6 @@ fn resolve_pass<'a>(
             Some(r) => pipeline.bind_sets(d, ctx.cmd, &[set, r.textures]),
             None => pipeline.bind_sets(d, ctx.cmd, &[set]),
         }
-        let (exponents, bleed_reduction) = match (moments, inputs.filter.moments()) {
-            (Some((_, m)), Some((_, bits))) => (m.clamped_exponents(bits), m.bleed_reduction),
-            _ => ([0.0; 2], 0.0),
-        };
-        let push = [
-            inputs.light_count,
-            layers,
-            (inputs.atlas_size as f32).to_bits(),
-            inputs.filter_radius.to_bits(),
-            inputs.contact.length.to_bits(),
-            inputs.contact.thickness.to_bits(),
-            exponents[0].to_bits(),
-            exponents[1].to_bits(),
-            bleed_reduction.to_bits(),
-            rays.map_or(0.0, |r| r.offset).to_bits(),
-        ];
         pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
         // pass, and the executor recorded the pass's barriers first; the compute pipeline and its
@@ -534,7 +557,238 @@ fn resolve_pass<'a>(
         unsafe { d.cmd_dispatch(ctx.cmd, w.div_ceil(8), h.div_ceil(8), layers) };
         Ok(())
     });
+    let target = match (deferred, rays) {
+        (Some(list), Some(rays)) => {
+            let stages = DeferredPasses {
+                key: inputs.key(),
+                list,
+                rays,
+                shared,
+                push,
+            };
+            stages.add(g, frame, pipelines, target)
+        }
+        _ => target,
+    };
     (target, traced)
+}
+
+/// The resolve's push constants (the shader's `Push`).
+fn push_words(
+    inputs: &ResolveInputs,
+    layers: u32,
+    moments: Option<(Handle<Image>, MomentSettings)>,
+    rays: Option<RayBindings>,
+) -> [u32; 10] {
+    let (exponents, bleed_reduction) = match (moments, inputs.filter.moments()) {
+        (Some((_, m)), Some((_, bits))) => (m.clamped_exponents(bits), m.bleed_reduction),
+        _ => ([0.0; 2], 0.0),
+    };
+    [
+        inputs.light_count,
+        layers,
+        (inputs.atlas_size as f32).to_bits(),
+        inputs.filter_radius.to_bits(),
+        inputs.contact.length.to_bits(),
+        inputs.contact.thickness.to_bits(),
+        exponents[0].to_bits(),
+        exponents[1].to_bits(),
+        bleed_reduction.to_bits(),
+        rays.map_or(0.0, |r| r.offset).to_bits(),
+    ]
+}
+
+/// What every pass of the resolve binds: the frame uniforms (0), the shadow
+/// views (1) and lights (2), the G-buffer's depth (3) and normal (4).
+#[derive(Clone, Copy)]
+struct SharedBindings {
+    uniforms: Handle<Buffer>,
+    views: Handle<Buffer>,
+    lights: Handle<Buffer>,
+    depth: Handle<Image>,
+    normal: Handle<Image>,
+    nearest: vk::Sampler,
+}
+
+impl SharedBindings {
+    fn of(frame: &FrameInputs<'_>, gbuffer: &GBuffer, inputs: &ResolveInputs) -> Self {
+        Self {
+            uniforms: frame.uniforms,
+            views: inputs.views,
+            lights: inputs.lights,
+            depth: gbuffer.depth,
+            normal: gbuffer.normal,
+            nearest: frame.samplers.nearest.raw(),
+        }
+    }
+
+    /// Declares the reads of a pass other than the mask resolve.
+    fn declare_reads(&self, pass: &mut PassBuilder<'_, '_>) {
+        pass.read(self.uniforms, Access::ComputeUniformBuffer);
+        pass.read(self.views, Access::ComputeStorageRead);
+        pass.read(self.lights, Access::ComputeStorageRead);
+        pass.read(self.depth, Access::ComputeSampled);
+        pass.read(self.normal, Access::ComputeSampled);
+    }
+
+    fn write(
+        &self,
+        ctx: &PassContext<'_>,
+        writer: DescriptorWriter,
+    ) -> Result<DescriptorWriter, PassesError> {
+        let storage = vk::DescriptorType::STORAGE_BUFFER;
+        let whole = vk::WHOLE_SIZE;
+        let uniform = vk::DescriptorType::UNIFORM_BUFFER;
+        let (depth, normal, nearest) = (self.depth, self.normal, self.nearest);
+        Ok(writer
+            .buffer(0, uniform, ctx.buffer(self.uniforms)?, 0, whole)
+            .buffer(1, storage, ctx.buffer(self.views)?, 0, whole)
+            .buffer(2, storage, ctx.buffer(self.lights)?, 0, whole)
+            .sampled(3, ctx.image_view(depth, None)?, nearest, ctx.layout(depth)?)
+            .sampled(
+                4,
+                ctx.image_view(normal, None)?,
+                nearest,
+                ctx.layout(normal)?,
+            ))
+    }
+}
+
+/// The hybrid's list of lookups to trace (bindings 19 and 20): at most one
+/// item of 8 bytes per pixel, and their count, zeroed by a pass of its own.
+#[derive(Clone, Copy)]
+struct DeferredList {
+    count: Handle<Buffer>,
+    items: Handle<Buffer>,
+}
+
+impl DeferredList {
+    fn new(g: &mut Graph<'_>, (w, h): (u32, u32)) -> Self {
+        let count = g.create_buffer("shadow.trace.count", BufferDesc::new(16));
+        let mut clear = g.add_pass("shadow.trace.clear");
+        let count = clear.write(count, Access::TransferDst);
+        clear.record(move |ctx| {
+            let buffer = ctx.buffer(count)?;
+            // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor
+            // runs this pass after its barriers; `buffer` is the pass's 16-byte transfer
+            // destination.
+            unsafe {
+                ctx.device
+                    .cmd_fill_buffer(ctx.cmd, buffer, 0, vk::WHOLE_SIZE, 0)
+            };
+            Ok(())
+        });
+        let items = g.create_buffer(
+            "shadow.trace.items",
+            BufferDesc::new(u64::from(w) * u64::from(h) * 8),
+        );
+        Self { count, items }
+    }
+
+    fn write(
+        &self,
+        ctx: &PassContext<'_>,
+        writer: DescriptorWriter,
+    ) -> Result<DescriptorWriter, PassesError> {
+        let storage = vk::DescriptorType::STORAGE_BUFFER;
+        Ok(writer
+            .buffer(19, storage, ctx.buffer(self.items)?, 0, vk::WHOLE_SIZE)
+            .buffer(20, storage, ctx.buffer(self.count)?, 0, vk::WHOLE_SIZE))
+    }
+}
+
+/// The two passes that trace what the hybrid's mask resolve listed.
+struct DeferredPasses {
+    key: ResolveKey,
+    list: DeferredList,
+    rays: RayBindings,
+    shared: SharedBindings,
+    push: [u32; 10],
+}
+
+impl DeferredPasses {
+    /// Adds `shadow.trace.dispatch` and `shadow.trace`; returns the mask
+    /// with the traced lookups written in.
+    fn add<'a>(
+        self,
+        g: &mut Graph<'a>,
+        frame: &FrameInputs<'a>,
+        pipelines: &'a PipelineSet,
+        mask: Handle<Image>,
+    ) -> Handle<Image> {
+        let Self {
+            key,
+            list,
+            rays,
+            shared,
+            push,
+        } = self;
+        let arena = frame.arena;
+        let storage = vk::DescriptorType::STORAGE_BUFFER;
+        let uniforms = frame.uniforms;
+        let dispatch = g.create_buffer("shadow.trace.dispatch", BufferDesc::new(16));
+        let mut pass = g.add_pass("shadow.trace.dispatch");
+        pass.read(list.count, Access::ComputeStorageRead);
+        pass.read(uniforms, Access::ComputeUniformBuffer);
+        let dispatch = pass.write(dispatch, Access::ComputeStorageWrite);
+        let variant = deferred_variant(key, DeferredStage::Dispatch);
+        pass.record(move |ctx| {
+            let d = ctx.device;
+            let pipeline = pipelines.get(&variant)?;
+            let set = arena
+                .borrow_mut()
+                .allocate(pipeline.layout().set_layouts()[0])?;
+            let whole = vk::WHOLE_SIZE;
+            DescriptorWriter::new()
+                .buffer(
+                    0,
+                    vk::DescriptorType::UNIFORM_BUFFER,
+                    ctx.buffer(uniforms)?,
+                    0,
+                    whole,
+                )
+                .buffer(20, storage, ctx.buffer(list.count)?, 0, whole)
+                .buffer(21, storage, ctx.buffer(dispatch)?, 0, whole)
+                .write(d, set);
+            pipeline.bind(d, ctx.cmd);
+            pipeline.bind_sets(d, ctx.cmd, &[set]);
+            pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
+            // SAFETY: `ctx.cmd` is recording this pass after its barriers; the pipeline and its
+            // set (the list's count, the dispatch it writes) are bound above.
+            unsafe { d.cmd_dispatch(ctx.cmd, 1, 1, 1) };
+            Ok(())
+        });
+        let mut pass = g.add_pass("shadow.trace");
+        pass.read(dispatch, Access::IndirectBuffer);
+        pass.read(list.count, Access::ComputeStorageRead);
+        pass.read(list.items, Access::ComputeStorageRead);
+        shared.declare_reads(&mut pass);
+        rays.declare_reads(&mut pass);
+        let mask = pass.write(mask, Access::ComputeStorageReadWrite);
+        let variant = deferred_variant(key, DeferredStage::Trace);
+        pass.record(move |ctx| {
+            let d = ctx.device;
+            let pipeline = pipelines.get(&variant)?;
+            let set = arena
+                .borrow_mut()
+                .allocate(pipeline.layout().set_layouts()[0])?;
+            let writer = shared
+                .write(ctx, DescriptorWriter::new())?
+                .storage_image(7, ctx.image_array_view(mask)?);
+            let writer = list.write(ctx, writer)?;
+            rays.write(ctx, writer)?.write(d, set);
+            pipeline.bind(d, ctx.cmd);
+            pipeline.bind_sets(d, ctx.cmd, &[set, rays.textures]);
+            pipeline.push_constants(d, ctx.cmd, bytemuck::cast_slice(&push));
+            let indirect = ctx.buffer(dispatch)?;
+            // SAFETY: `ctx.cmd` is recording this pass after its barriers (the dispatch written
+            // by the previous pass, read as indirect arguments); the pipeline and its sets are
+            // bound above; the shader bounds its items by the list's count.
+            unsafe { d.cmd_dispatch_indirect(ctx.cmd, indirect, 0) };
+            Ok(())
+        });
+        mask
+    }
 }
 
 /// Layers of the mask for `light_count` lights: four lights per layer.
@@ -591,6 +845,12 @@ mod tests {
             ..key(traced[2], support[2], true, 0)
         };
         variants.push(variant(classified, ResolveOutput::Mask));
+        // The hybrid's deferred stages, with and without subgroups.
+        for s in support {
+            for stage in [DeferredStage::Dispatch, DeferredStage::Trace] {
+                variants.push(deferred_variant(key(traced[2], s, false, 0), stage));
+            }
+        }
         for v in variants {
             compiler
                 .compile(v.file, ShaderStage::Compute, &v.define_refs())

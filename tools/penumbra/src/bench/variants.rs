@@ -181,14 +181,16 @@ pub fn filter_variant(filter: ShadowFilter, options: &Options) -> Variant {
 }
 
 /// The filters the `shadows` family also lists accumulated over frames
-/// ([`ShadowSettings::temporal`]): those with rotated patterns.
-pub const TEMPORAL_FILTERS: [ShadowFilter; 2] = [
+/// ([`ShadowSettings::temporal`]): those with rotated patterns, and 4
+/// traced rays (skipped without ray queries).
+pub const TEMPORAL_FILTERS: [ShadowFilter; 3] = [
     ShadowFilter::Poisson { taps: 16 },
     ShadowFilter::Pcss {
         blocker_taps: 16,
         filter_taps: 16,
         adaptive: false,
     },
+    ShadowFilter::RayTraced { rays: 4 },
 ];
 
 /// The variant of one shadow filter accumulated over frames, labelled
