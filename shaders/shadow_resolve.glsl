@@ -11,7 +11,9 @@
 //                acceleration structure (binding 13, ray queries; see
 //                traced_light), no map
 //   HYBRID_RAYS  > 0 with pcss: where the map cannot decide (map_unsure: a
-//                penumbra),
+//                penumbra; a caster found where a map texel covers more
+//                than HYBRID_FOOTPRINT pixels; with contact shadows a march
+//                that hits where the map sees light),
 //                HYBRID_RAYS rays are traced instead (see light_shadow);
 //                the counters then hold traced and all lookups
 //   DEFER_TRACING 1 (hybrid, mask output): the lookups to trace are listed
@@ -66,6 +68,9 @@
 #define TRACES_RAYS (FILTER_MODE == 7 || HYBRID_RAYS > 0)
 #if HYBRID_RAYS > 0
 #define RAYS HYBRID_RAYS
+// Screen pixels per map texel beyond which the hybrid traces wherever the
+// blocker search found a caster (see light_shadow).
+const float HYBRID_FOOTPRINT = 4.0;
 #endif
 #if TRACES_RAYS
 #extension GL_EXT_ray_query : require
@@ -215,6 +220,10 @@ float map_blocker = 1e30;
 // Set by a lookup the map cannot decide (pcss: a visibility strictly
 // between 0 and 1, a penumbra): the hybrid traces there.
 bool map_unsure = false;
+// World size of the last lookup's map texel at the receiver, and whether
+// its PCSS blocker search found a blocker (the hybrid's footprint test).
+float map_texel = 0.0;
+bool map_found_blocker = false;
 // Whether the latest light_shadow traced (the hybrid), for TRACED_OUTPUT.
 bool lookup_traced = false;
 
@@ -420,6 +429,7 @@ float pcss(Lookup k, uint vi, uint li, mat2 rot, inout bool full) {
     if (blockers == 0.0) {
         return 1.0;
     }
+    map_found_blocker = true;
     float radius = penumbra_radius(params, source, d_receiver, blocker_depth / blockers, max_kernel);
     float vis = poisson_taps(k, radius, 0u, uint(TAPS), rot) / float(TAPS);
     // Tracing also where only some blockers were found (the search region
@@ -470,6 +480,7 @@ float shadow_visibility(uint vi, uint li, vec3 p, vec3 n, vec3 l, vec2 pixel) {
     } else {
         depth_scale = 1.0 / (params.w - params.z);
     }
+    map_texel = max(map_texel, texel);
     vec3 offset_p = p;
     float world_bias = 0.0;
     float bias = 0.0;
@@ -689,6 +700,15 @@ float with_contact(float vis, vec3 p, vec3 n, vec3 l, float reach, vec2 pixel) {
     bool blocker_in_reach = FILTER_MODE == 0 && map_blocker < len * float(CONTACT_STEPS - 1) / float(CONTACT_STEPS);
     if (vis > 0.0 || blocker_in_reach) {
         int march = contact_march(p, n, l, len, pixel);
+#if HYBRID_RAYS > 0
+        // The hybrid's contacts: where the map sees light and the march an
+        // occluder (one the bias detached from its shadow, or a thin one the
+        // depth buffer thickens), rays decide.
+        if (march == MARCH_HIT && vis > 0.0) {
+            map_unsure = true;
+            return vis;
+        }
+#endif
         if (march == MARCH_HIT) {
             return 0.0;
         }
@@ -852,8 +872,18 @@ float traced_lookup(uint index, vec3 p, vec3 n, vec2 pixel) {
 float light_shadow(uint index, vec3 p, vec3 n, float view_depth, vec2 pixel) {
     map_unsure = false;
     lookup_traced = false;
+    map_texel = 0.0;
+    map_found_blocker = false;
     float vis = map_light_shadow(index, p, n, view_depth, pixel);
 #if HYBRID_RAYS > 0
+    // A map whose texels cover more than HYBRID_FOOTPRINT pixels on screen
+    // draws its shadows coarser than the image: where its blocker search
+    // found a caster, rays decide (umbrae and lit sides that its blocky
+    // edges and lost thin casters would get wrong).
+    float pixel_size = frame.proj[2][3] == 0.0
+        ? 2.0 / (frame.proj[1][1] * frame.viewport.y)
+        : 2.0 * view_depth / (frame.proj[1][1] * frame.viewport.y);
+    map_unsure = map_unsure || (map_found_blocker && map_texel > HYBRID_FOOTPRINT * abs(pixel_size));
     invocation_evaluations += 1u;
     lookup_traced = map_unsure;
     if (map_unsure) {

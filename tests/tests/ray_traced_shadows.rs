@@ -399,7 +399,11 @@ fn a_moved_mesh_moves_its_traced_shadow() {
 /// truth, beside plain PCSS at the same points, on the scenes issue 21
 /// names: its error is at most a quarter of PCSS's, and it traces only a
 /// small fraction of its lookups (the rest it leaves to the map), in a pass
-/// of their own (`shadow.trace`: the mask resolve lists them).
+/// of their own (`shadow.trace`: the mask resolve lists them). So also with
+/// a map of a quarter the resolution, whose texels cover more than 4
+/// pixels: there the hybrid traces wherever the blocker search found a
+/// caster (its footprint criterion; without it the hybrid measured 0.50×
+/// PCSS's error on bench, with it 0.11×).
 #[test]
 fn the_hybrid_traces_where_the_map_is_unsure() {
     let Some(gpu) = tracing_gpu() else {
@@ -413,14 +417,16 @@ fn the_hybrid_traces_where_the_map_is_unsure() {
         let mut renderer = Renderer::new(&gpu, &scene).unwrap();
         let reference = Reference::new(&scene).unwrap();
         let camera = &scene.cameras[0];
-        let render = |renderer: &mut Renderer, filter| {
-            let settings = view_settings(SHADOW_SIZE, filter, AoSettings::default());
+        let render = |renderer: &mut Renderer, filter, scale: f32| {
+            let mut settings = view_settings(SHADOW_SIZE, filter, AoSettings::default());
+            settings.shadows.resolution_scale = scale;
             renderer.reset_shadow_history();
             let submission = renderer.render(camera, &settings, &SHADOW_TARGETS).unwrap();
             let counts = renderer.shadow_kernel_counts(submission).unwrap();
             (renderer.read_capture(submission).unwrap(), counts)
         };
-        let (hybrid, (traced, lookups)) = render(&mut renderer, ShadowFilter::Hybrid { rays: 16 });
+        let (hybrid, (traced, lookups)) =
+            render(&mut renderer, ShadowFilter::Hybrid { rays: 16 }, 1.0);
         // The mask resolve listed its traced lookups for a pass of their own.
         renderer.finish().unwrap();
         let summary = renderer.executor().profile().summary();
@@ -429,7 +435,7 @@ fn the_hybrid_traces_where_the_map_is_unsure() {
             "{name}: no deferred trace pass in {:?}",
             summary.iter().map(|p| &p.name).collect::<Vec<_>>()
         );
-        let (pcss, _) = render(&mut renderer, penumbra_tests::accuracy::PCSS);
+        let (pcss, _) = render(&mut renderer, penumbra_tests::accuracy::PCSS, 1.0);
         let request = Request::hard().with_soft(SoftShadowParams {
             samples_per_axis: 12,
         });
@@ -461,6 +467,72 @@ fn the_hybrid_traces_where_the_map_is_unsure() {
         assert!(
             lookups > 0 && fraction > 0.0 && fraction < 0.25,
             "{name}: {traced} of {lookups} lookups traced"
+        );
+        let (coarse, (coarse_traced, _)) =
+            render(&mut renderer, ShadowFilter::Hybrid { rays: 16 }, 0.25);
+        let (coarse_pcss, _) = render(&mut renderer, penumbra_tests::accuracy::PCSS, 0.25);
+        let (coarse_mae, coarse_pcss_mae) = (mae(&coarse), mae(&coarse_pcss));
+        eprintln!(
+            "{name}, map at 0.25: hybrid MAE {coarse_mae:.5} against PCSS {coarse_pcss_mae:.5} \
+             ({:.2}x), {coarse_traced} lookups traced (against {traced})",
+            coarse_mae / coarse_pcss_mae
+        );
+        assert!(
+            coarse_mae <= 0.25 * coarse_pcss_mae && coarse_traced > traced,
+            "{name}, map at 0.25: hybrid MAE {coarse_mae:.5}, PCSS {coarse_pcss_mae:.5}, \
+             {coarse_traced} traced against {traced}"
+        );
+    }
+    assert_no_validation_messages(&gpu);
+}
+
+/// The hybrid's contacts: with contact shadows on, a march that finds an
+/// occluder where the map sees light (an occluder the bias detached, or a
+/// thin one the depth buffer thickens) hands the lookup to rays instead of
+/// shadowing it. On the scenes issue 21 names, against the hard truth, the
+/// hybrid with the march traces more lookups, misclassifies no more pixels
+/// than the plain hybrid, and under half as many as PCSS with the march,
+/// whose false hits it corrects (measured: bench 32 against 33 and 194,
+/// crevices 2 against 2 and 66).
+#[test]
+fn the_hybrid_traces_contacts_the_march_finds() {
+    let Some(gpu) = tracing_gpu() else {
+        return;
+    };
+    for name in ["bench", "crevices"] {
+        let scene = Scene::builtin(name).unwrap();
+        let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+        let reference = Reference::new(&scene).unwrap();
+        let camera = &scene.cameras[0];
+        let mut render = |filter, contact: bool| {
+            let mut settings = view_settings(SHADOW_SIZE, filter, AoSettings::default());
+            settings.shadows.contact.enabled = contact;
+            renderer.reset_shadow_history();
+            let submission = renderer.render(camera, &settings, &SHADOW_TARGETS).unwrap();
+            let (traced, _) = renderer.shadow_kernel_counts(submission).unwrap();
+            (renderer.read_capture(submission).unwrap(), traced)
+        };
+        let hybrid = ShadowFilter::Hybrid { rays: 16 };
+        let (plain, plain_traced) = render(hybrid, false);
+        let (contact, contact_traced) = render(hybrid, true);
+        let (marched, _) = render(penumbra_tests::accuracy::PCSS, true);
+        let maps = reference.evaluate(&plain, &Request::hard()).unwrap();
+        let wrong = |frame: &FrameCapture| hard_misses(frame, &maps)[0].0;
+        let (plain_wrong, contact_wrong, marched_wrong) =
+            (wrong(&plain), wrong(&contact), wrong(&marched));
+        eprintln!(
+            "{name}: misclassified: hybrid {plain_wrong} ({plain_traced} traced), with the \
+             march {contact_wrong} ({contact_traced} traced), PCSS with the march \
+             {marched_wrong}"
+        );
+        assert!(
+            contact_traced > plain_traced,
+            "{name}: the march added no traced lookups"
+        );
+        assert!(
+            contact_wrong <= plain_wrong && 2 * contact_wrong < marched_wrong,
+            "{name}: misclassified {contact_wrong} with the march, {plain_wrong} without, \
+             {marched_wrong} for PCSS with the march"
         );
     }
     assert_no_validation_messages(&gpu);
