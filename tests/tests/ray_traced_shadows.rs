@@ -395,6 +395,19 @@ fn a_moved_mesh_moves_its_traced_shadow() {
     assert_no_validation_messages(&gpu);
 }
 
+/// One frame of `settings` afresh (no shadow history): its capture and its
+/// resolve's counters (traced lookups, all lookups).
+fn render_counted(
+    renderer: &mut Renderer,
+    camera: &penumbra_passes::scene::Camera,
+    settings: &penumbra_passes::RenderSettings,
+) -> (FrameCapture, (u32, u32)) {
+    renderer.reset_shadow_history();
+    let submission = renderer.render(camera, settings, &SHADOW_TARGETS).unwrap();
+    let counts = renderer.shadow_kernel_counts(submission).unwrap();
+    (renderer.read_capture(submission).unwrap(), counts)
+}
+
 /// The hybrid (PCSS 16×16, 16 rays where it cannot decide) against the soft
 /// truth, beside plain PCSS at the same points, on the scenes issue 21
 /// names: its error is at most a quarter of PCSS's, and it traces only a
@@ -420,10 +433,7 @@ fn the_hybrid_traces_where_the_map_is_unsure() {
         let render = |renderer: &mut Renderer, filter, scale: f32| {
             let mut settings = view_settings(SHADOW_SIZE, filter, AoSettings::default());
             settings.shadows.resolution_scale = scale;
-            renderer.reset_shadow_history();
-            let submission = renderer.render(camera, &settings, &SHADOW_TARGETS).unwrap();
-            let counts = renderer.shadow_kernel_counts(submission).unwrap();
-            (renderer.read_capture(submission).unwrap(), counts)
+            render_counted(renderer, camera, &settings)
         };
         let (hybrid, (traced, lookups)) =
             render(&mut renderer, ShadowFilter::Hybrid { rays: 16 }, 1.0);
@@ -507,10 +517,8 @@ fn the_hybrid_traces_contacts_the_march_finds() {
         let mut render = |filter, contact: bool| {
             let mut settings = view_settings(SHADOW_SIZE, filter, AoSettings::default());
             settings.shadows.contact.enabled = contact;
-            renderer.reset_shadow_history();
-            let submission = renderer.render(camera, &settings, &SHADOW_TARGETS).unwrap();
-            let (traced, _) = renderer.shadow_kernel_counts(submission).unwrap();
-            (renderer.read_capture(submission).unwrap(), traced)
+            let (frame, (traced, _)) = render_counted(&mut renderer, camera, &settings);
+            (frame, traced)
         };
         let hybrid = ShadowFilter::Hybrid { rays: 16 };
         let (plain, plain_traced) = render(hybrid, false);

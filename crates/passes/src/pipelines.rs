@@ -242,6 +242,20 @@ impl PipelineSet {
             .ok_or_else(|| PassesError::MissingPipeline(variant.label()))
     }
 
+    /// The pipeline of a variant built earlier and a new set 0 of its
+    /// layout from `arena`, for a pass to write and bind.
+    pub fn with_set(
+        &self,
+        variant: &ShaderVariant,
+        arena: &std::cell::RefCell<penumbra_device::DescriptorArena>,
+    ) -> Result<(&Pipeline, vk::DescriptorSet), PassesError> {
+        let pipeline = self.get(variant)?;
+        let set = arena
+            .borrow_mut()
+            .allocate(pipeline.layout().set_layouts()[0])?;
+        Ok((pipeline, set))
+    }
+
     /// Number of pipelines.
     pub fn len(&self) -> usize {
         self.pipelines.len()

@@ -474,10 +474,7 @@ fn compute_pass<'a>(
     let arena = frame.arena;
     pass.record(move |ctx| {
         let d = ctx.device;
-        let pipeline = pipelines.get(&variant)?;
-        let set = arena
-            .borrow_mut()
-            .allocate(pipeline.layout().set_layouts()[0])?;
+        let (pipeline, set) = pipelines.with_set(&variant, arena)?;
         let mut writer = DescriptorWriter::new().buffer(
             0,
             vk::DescriptorType::UNIFORM_BUFFER,

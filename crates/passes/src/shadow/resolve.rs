@@ -507,10 +507,7 @@ fn resolve_pass<'a>(
     let linear = frame.samplers.linear.raw();
     pass.record(move |ctx| {
         let d = ctx.device;
-        let pipeline = pipelines.get(&variant)?;
-        let set = arena
-            .borrow_mut()
-            .allocate(pipeline.layout().set_layouts()[0])?;
+        let (pipeline, set) = pipelines.with_set(&variant, arena)?;
         let atlas_view = ctx.image_view(inputs.atlas, None)?;
         let atlas_layout = ctx.layout(inputs.atlas)?;
         let storage = vk::DescriptorType::STORAGE_BUFFER;
@@ -734,10 +731,7 @@ impl DeferredPasses {
         let variant = deferred_variant(key, DeferredStage::Dispatch);
         pass.record(move |ctx| {
             let d = ctx.device;
-            let pipeline = pipelines.get(&variant)?;
-            let set = arena
-                .borrow_mut()
-                .allocate(pipeline.layout().set_layouts()[0])?;
+            let (pipeline, set) = pipelines.with_set(&variant, arena)?;
             let whole = vk::WHOLE_SIZE;
             DescriptorWriter::new()
                 .buffer(
@@ -768,10 +762,7 @@ impl DeferredPasses {
         let variant = deferred_variant(key, DeferredStage::Trace);
         pass.record(move |ctx| {
             let d = ctx.device;
-            let pipeline = pipelines.get(&variant)?;
-            let set = arena
-                .borrow_mut()
-                .allocate(pipeline.layout().set_layouts()[0])?;
+            let (pipeline, set) = pipelines.with_set(&variant, arena)?;
             let writer = shared
                 .write(ctx, DescriptorWriter::new())?
                 .storage_image(7, ctx.image_array_view(mask)?);
