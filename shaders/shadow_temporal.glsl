@@ -57,6 +57,8 @@ const float CLAMP_SIGMA = 1.0;
 // Spreads of the history around the point between which this frame's
 // weight rises from 1/n to 1.
 const vec2 SHARP_SPREAD = vec2(0.1, 0.4);
+// Texels off a texel centre from which a read counts as resampling.
+const float CENTRE_TOLERANCE = 0.1;
 
 void main() {
     ivec3 id = ivec3(gl_GlobalInvocationID);
@@ -131,9 +133,11 @@ void main() {
         // returns the texel itself (a still camera), and a history read
         // there keeps accumulating even where it is still noisy (few
         // traced rays, whose first frames look as sharp as an edge).
+        // Fully from a tenth of a texel off: moving views keep the edge
+        // protection they had.
         vec2 f = fract(uv * vec2(pc.size) - 0.5);
         vec2 off = min(f, 1.0 - f);
-        spread *= clamp(2.0 * max(off.x, off.y), 0.0, 1.0);
+        spread *= clamp(max(off.x, off.y) / CENTRE_TOLERANCE, 0.0, 1.0);
         moved = abs(history - clamped);
         history = clamped;
     }
