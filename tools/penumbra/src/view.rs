@@ -95,7 +95,7 @@ impl ViewArg {
 /// `penumbra view` options.
 #[derive(clap::Args)]
 pub struct ViewArgs {
-    /// A built-in scene (demo, bench, room, street, crevices, plaza, foliage, forest) or a
+    /// A built-in scene (demo, bench, room, street, crevices, plaza, foliage, forest, gallery) or a
     /// .gltf/.glb path.
     #[arg(default_value = "demo")]
     scene: String,

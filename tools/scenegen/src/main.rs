@@ -4,7 +4,7 @@
 //! checked against a fresh generation.
 //!
 //! Usage: `cargo run -p penumbra-scenegen [-- [--out DIR] [NAME...]]`, where
-//! NAME is one of `bench room street crevices demo plaza foliage forest sky studio`
+//! NAME is one of `bench room street crevices demo plaza foliage forest gallery sky studio`
 //! (default: all).
 
 // Every unsafe block says why it is sound (issue 15); keep it that way.
@@ -12,6 +12,7 @@
 
 mod glb;
 mod scenes;
+mod sculpts;
 mod shapes;
 mod sky;
 mod trees;
@@ -23,7 +24,8 @@ use clap::Parser;
 
 /// Everything this tool writes, by name.
 const OUTPUTS: &[&str] = &[
-    "bench", "room", "street", "crevices", "demo", "plaza", "foliage", "forest", "sky", "studio",
+    "bench", "room", "street", "crevices", "demo", "plaza", "foliage", "forest", "gallery", "sky",
+    "studio",
 ];
 
 #[derive(Parser)]
@@ -32,7 +34,7 @@ struct Args {
     /// Output directory (default: the workspace's assets/).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// What to write: bench, room, street, crevices, demo, plaza, foliage, forest, sky, studio
+    /// What to write: bench, room, street, crevices, demo, plaza, foliage, forest, gallery, sky, studio
     /// (default: all).
     names: Vec<String>,
 }
@@ -47,6 +49,7 @@ fn generate(name: &str) -> anyhow::Result<(String, Vec<u8>)> {
         "plaza" => scenes::plaza(),
         "foliage" => scenes::foliage()?,
         "forest" => scenes::forest()?,
+        "gallery" => scenes::gallery(),
         "sky" => {
             let toward_sun = -scenes::sun_travel(scenes::MAIN_SUN.0, scenes::MAIN_SUN.1);
             return Ok(("sky.hdr".to_owned(), sky::sky_hdr(toward_sun.to_array())?));

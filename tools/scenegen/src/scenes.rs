@@ -9,6 +9,7 @@ use std::f32::consts::TAU;
 use glam::Vec3;
 
 use crate::glb::{Builder, Geometry, Place};
+use crate::sculpts;
 use crate::shapes::{cuboid, cylinder, plane, uv_sphere, Lcg, Shape};
 use crate::trees;
 
@@ -867,4 +868,80 @@ pub fn forest() -> anyhow::Result<Vec<u8>> {
     let eye = v(cx, trees::terrain_height(cx, cz) + 1.7, cz);
     b.camera("clearing", eye, eye + v(0.6, 0.02, 1.0), 0.9, 400.0);
     Ok(b.finish("forest"))
+}
+
+/// Side of `gallery`'s floor, meters.
+const GALLERY_SIZE: f32 = 24.0;
+
+/// Real meshes at the size of a small scanned-asset scene (issue 17): about
+/// 56,000 triangles in six dense meshes (a bust, two boulders, a torus
+/// knot, a fluted column and an uneven floor) under one spot light.
+pub fn gallery() -> Vec<u8> {
+    let mut b = Builder::default();
+    let floor_m = b.material("floor", [0.45, 0.42, 0.38]);
+    let stone = b.material("stone", [0.62, 0.6, 0.56]);
+    let bronze = b.material("bronze", [0.55, 0.36, 0.18]);
+    let marble = b.material("marble", [0.82, 0.8, 0.76]);
+    const FLOOR: Geometry = ("gallery floor", || trees::terrain(GALLERY_SIZE, 64));
+    const BUST: Geometry = ("bust", || sculpts::lumpy_sphere(160, 80, 0xB057, 3.0, 0.12));
+    const BOULDER_A: Geometry = ("boulder a", || {
+        sculpts::lumpy_sphere(72, 36, 0x80A1, 1.5, 0.25)
+    });
+    const BOULDER_B: Geometry = ("boulder b", || {
+        sculpts::lumpy_sphere(72, 36, 0x80B2, 1.8, 0.22)
+    });
+    const KNOT: Geometry = ("knot", || sculpts::torus_knot(2, 3, 256, 16, 0.12));
+    const COLUMN: Geometry = ("column", || sculpts::fluted_column(20, 80, 24));
+    let on_floor = |x: f32, lift: f32, z: f32| v(x, trees::terrain_height(x, z) + lift, z);
+
+    b.object(
+        "floor",
+        FLOOR,
+        floor_m,
+        Place::new(Vec3::ZERO, Vec3::ONE, 0.0),
+    );
+    b.object(
+        "bust",
+        BUST,
+        marble,
+        Place::new(on_floor(0.0, 1.5, 0.0), v(0.9, 1.5, 0.9), 0.3),
+    );
+    b.object(
+        "boulder a",
+        BOULDER_A,
+        stone,
+        Place::new(on_floor(-3.5, 0.6, 2.0), v(1.4, 0.9, 1.2), 1.1),
+    );
+    b.object(
+        "boulder b",
+        BOULDER_B,
+        stone,
+        Place::new(on_floor(2.5, 0.4, 3.5), v(0.8, 0.6, 1.0), -0.6),
+    );
+    b.object(
+        "knot",
+        KNOT,
+        bronze,
+        Place::new(on_floor(3.5, 2.2, -1.5), Vec3::splat(1.4), 0.4),
+    );
+    b.object(
+        "column",
+        COLUMN,
+        marble,
+        Place::new(on_floor(-5.0, -0.2, -1.0), v(0.4, 3.6, 0.4), 0.0),
+    );
+
+    let light_at = v(5.0, 8.0, 6.0);
+    b.spot(
+        "spot",
+        light_at,
+        on_floor(0.0, 0.5, 0.0) - light_at,
+        [1.0, 0.95, 0.88],
+        150.0,
+        30.0,
+        (0.45, 0.7),
+        0.1,
+    );
+    b.camera("main", v(7.5, 3.8, 9.5), v(0.0, 1.2, 0.0), 0.8, 60.0);
+    b.finish("gallery")
 }

@@ -13,6 +13,7 @@ const FILES: &[&str] = &[
     "plaza.glb",
     "foliage.glb",
     "forest.glb",
+    "gallery.glb",
     "sky.hdr",
     "studio.hdr",
 ];

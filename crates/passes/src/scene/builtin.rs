@@ -10,7 +10,7 @@ macro_rules! asset {
 
 /// Names accepted by [`Scene::builtin`](super::Scene::builtin).
 pub const BUILTIN_SCENES: &[&str] = &[
-    "bench", "room", "street", "crevices", "demo", "plaza", "foliage", "forest",
+    "bench", "room", "street", "crevices", "demo", "plaza", "foliage", "forest", "gallery",
 ];
 
 /// The GLB bytes of a built-in scene, or `None` for an unknown name.
@@ -24,6 +24,7 @@ pub fn builtin_scene_bytes(name: &str) -> Option<&'static [u8]> {
         "plaza" => asset!("plaza.glb"),
         "foliage" => asset!("foliage.glb"),
         "forest" => asset!("forest.glb"),
+        "gallery" => asset!("gallery.glb"),
         _ => return None,
     };
     Some(bytes)

@@ -459,7 +459,7 @@ impl Scene {
 
     /// One of the project's own scenes, compiled into the library so that the
     /// program runs from any directory: `bench`, `room`, `street`, `crevices`,
-    /// `demo`, `plaza`, `foliage` or `forest` (see [`BUILTIN_SCENES`] and
+    /// `demo`, `plaza`, `foliage`, `forest` or `gallery` (see [`BUILTIN_SCENES`] and
     /// `assets/README.md`).
     pub fn builtin(name: &str) -> Result<Scene, SceneError> {
         let bytes = builtin_scene_bytes(name).ok_or_else(|| SceneError::UnknownBuiltin {

@@ -50,7 +50,7 @@ pub const MAX_FRAMES: u32 = 240;
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
     /// Scenes, comma-separated: built-in names (bench, room, street, crevices, demo, plaza,
-    /// foliage, forest) or glTF paths.
+    /// foliage, forest, gallery) or glTF paths.
     #[arg(long, value_delimiter = ',', default_value = "bench")]
     pub scenes: Vec<String>,
     /// Variants, comma-separated: families (shadows, bias, cascades, atlas, ao) and/or labels
