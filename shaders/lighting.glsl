@@ -1,11 +1,10 @@
 // Deferred lighting: for each light, base colour x light colour x max(n.l, 0)
-// x visibility, plus base colour x the ambient irradiance. Visibility and
-// occlusion are inputs of this pass; without them the neutral value 1 is used.
-//
-// The ambient irradiance is the environment's (the sky's L2 SH irradiance,
-// evaluated at the normal or at the ambient-occlusion pass's bent normal)
-// times the ambient visibility, or the uniform `ambient` colour when the
-// push constant says so. Variants:
+// x visibility, plus base colour x the ambient irradiance (the model and
+// its ambient term: common/shading.glsl). Visibility and occlusion are
+// inputs of this pass; without them the neutral value 1 is used. Where no
+// other pass needs the shadows apart, the resolve shades the pixels itself
+// (shadow_resolve.glsl, OUTPUT_DIRECT 2) and this pass does not run.
+// Variants:
 // - HAS_AO: ambient visibility (r) and bent normal (gba) from the AO pass;
 //   with LIGHTING_AO_DIFFUSE set the direct light is multiplied by it too;
 // - HAS_SSDO (with HAS_AO): SSDO's directional irradiance replaces the
@@ -55,9 +54,6 @@ layout(push_constant) uniform Push {
     uint flags;
     float sky_intensity;
 } pc;
-const uint LIGHTING_AO_DIFFUSE = 1u;
-const uint LIGHTING_BENT_NORMAL = 2u;
-const uint LIGHTING_UNIFORM_AMBIENT = 4u;
 
 layout(location = 0) in vec2 v_uv;
 layout(location = 0) out vec4 out_radiance;
@@ -71,21 +67,8 @@ float light_visibility(uint i, ivec2 pixel) {
 #endif
 }
 
-#if !defined(LIGHTING_FLOOR) && !defined(AMBIENT_NONE) && !defined(HAS_SSDO)
-// E(n) = sum c_i Y_i(n): the environment's irradiance at unit normal n.
-vec3 sky_irradiance(vec3 n) {
-    vec3 e = sky_sh[0].rgb * 0.282095
-        + sky_sh[1].rgb * (0.488603 * n.y)
-        + sky_sh[2].rgb * (0.488603 * n.z)
-        + sky_sh[3].rgb * (0.488603 * n.x)
-        + sky_sh[4].rgb * (1.092548 * n.x * n.y)
-        + sky_sh[5].rgb * (1.092548 * n.y * n.z)
-        + sky_sh[6].rgb * (0.315392 * (3.0 * n.z * n.z - 1.0))
-        + sky_sh[7].rgb * (1.092548 * n.x * n.z)
-        + sky_sh[8].rgb * (0.546274 * (n.x * n.x - n.y * n.y));
-    // L2 ringing can dip below zero opposite a bright sun.
-    return max(e, vec3(0.0)) * pc.sky_intensity;
-}
+#ifndef LIGHTING_FLOOR
+#include "common/shading.glsl"
 #endif
 
 void main() {
@@ -117,28 +100,7 @@ void main() {
         }
     }
 #endif
-    float visibility = 1.0;
-    vec3 ambient_normal = n;
-#ifdef HAS_AO
-    vec4 ao = texelFetch(ambient_visibility, pixel, 0);
-    visibility = ao.r;
-    vec3 bent = ao.gba * 2.0 - 1.0;
-    if ((pc.flags & LIGHTING_BENT_NORMAL) != 0u && dot(bent, bent) > 0.25) {
-        ambient_normal = normalize(bent);
-    }
-    if ((pc.flags & LIGHTING_AO_DIFFUSE) != 0u) {
-        direct *= visibility;
-    }
-#endif
-    vec3 ambient = vec3(0.0);
-#if defined(HAS_SSDO)
-    ambient = texelFetch(ssdo_irradiance, pixel, 0).rgb;
-#elif !defined(AMBIENT_NONE)
-    vec3 irradiance = (pc.flags & LIGHTING_UNIFORM_AMBIENT) != 0u ? frame.ambient.rgb : sky_irradiance(ambient_normal);
-    ambient = irradiance * visibility;
-#endif
-    // The classic model: no 1/pi, light intensities are in these units.
-    out_radiance = vec4(albedo * (direct + ambient), 1.0);
+    out_radiance = vec4(shaded_radiance(albedo, direct, n, pixel, pc.flags, pc.sky_intensity), 1.0);
 #endif
 }
 #endif

@@ -42,7 +42,11 @@
 //   OUTPUT_DIRECT 1: no mask; each pixel sums its lights' irradiance times
 //                their visibility (lighting.glsl's direct term without the
 //                albedo) into one RGBA16F image, looking up only the lights
-//                that reach it (attenuation and n.l above zero)
+//                that reach it (attenuation and n.l above zero);
+//                2: the same sum, shaded into the frame's HDR radiance
+//                (common/shading.glsl with the base colour, binding 22,
+//                the environment's SH, 24, and with HAS_AO the ambient
+//                visibility, 23): the lighting pass is then not needed
 // Everything runs in a compute shader: there are no screen-space
 // derivatives, so no seams at cascade boundaries; the receiver plane comes
 // from the G-buffer normal instead.
@@ -116,7 +120,15 @@ layout(set = 0, binding = 14, rgba8) uniform writeonly image2DArray traced_mask;
 #if OUTPUT_DIRECT
 layout(set = 0, binding = 7, rgba16f) uniform writeonly image2D direct_light;
 layout(set = 0, binding = 11) readonly buffer FrameLights { GpuLight lights[]; };
-#else
+#endif
+#if OUTPUT_DIRECT == 2
+layout(set = 0, binding = 22) uniform sampler2D gbuffer_base_color;
+#ifdef HAS_AO
+layout(set = 0, binding = 23) uniform sampler2D ambient_visibility;
+#endif
+layout(set = 0, binding = 24) readonly buffer Sky { vec4 sky_sh[9]; };
+#endif
+#if !OUTPUT_DIRECT
 #if DEFERRED_STAGE == 2
 layout(set = 0, binding = 7, rgba8) uniform image2DArray shadow_mask;
 #else
@@ -162,7 +174,12 @@ layout(push_constant) uniform Push {
     vec2 moment_exponents; // EVSM warps (filterable maps)
     float bleed_reduction; // filterable maps' light-bleeding reduction
     float ray_offset; // ray-traced: how far off the surface rays start (m)
+    uint shading_flags; // OUTPUT_DIRECT 2: lighting.glsl's flags
+    float sky_intensity; // OUTPUT_DIRECT 2: the environment's scale
 } pc;
+#if OUTPUT_DIRECT == 2
+#include "common/shading.glsl"
+#endif
 
 #define BIAS_CONSTANT 0
 #define BIAS_SLOPE 1
@@ -957,6 +974,12 @@ void main() {
                 direct += irradiance * light_shadow(i, p, n, view_depth, vec2(pixel));
             }
         }
+#if OUTPUT_DIRECT == 2
+        vec3 albedo = texelFetch(gbuffer_base_color, pixel, 0).rgb;
+        direct = shaded_radiance(albedo, direct, n, pixel, pc.shading_flags, pc.sky_intensity);
+    } else {
+        direct = frame.background.rgb;
+#endif
     }
     if (inside) {
         imageStore(direct_light, pixel, vec4(direct, 1.0));

@@ -316,3 +316,25 @@ pub mod reference {
         )
     }
 }
+
+/// Largest difference of any channel between two frames' display images
+/// (RGBA8), and how many pixels differ at all.
+pub fn display_difference(
+    a: &penumbra_passes::FrameCapture,
+    b: &penumbra_passes::FrameCapture,
+) -> (u8, usize) {
+    let (a, b) = (a.display.as_ref().unwrap(), b.display.as_ref().unwrap());
+    let mut largest = 0;
+    let mut pixels = 0;
+    for (pa, pb) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+        let d = pa
+            .iter()
+            .zip(pb)
+            .map(|(x, y)| x.abs_diff(*y))
+            .max()
+            .unwrap();
+        largest = largest.max(d);
+        pixels += usize::from(d > 0);
+    }
+    (largest, pixels)
+}

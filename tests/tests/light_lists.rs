@@ -4,8 +4,10 @@
 //! street pixel lists a few of the 21 lights, not all of them).
 
 use penumbra_passes::scene::Scene;
-use penumbra_passes::{CaptureTarget, DebugView, FrameCapture, RenderSettings, Renderer};
-use penumbra_tests::{assert_no_validation_messages, validated_gpu};
+use penumbra_passes::{CaptureTarget, DebugView, RenderSettings, Renderer};
+use penumbra_tests::{
+    assert_no_validation_messages, display_difference as difference, validated_gpu,
+};
 
 const SIZE: (u32, u32) = (256, 144);
 
@@ -16,25 +18,6 @@ fn settings(light_lists: bool) -> RenderSettings {
         light_lists,
         ..RenderSettings::default()
     }
-}
-
-/// Largest difference of any channel between two RGBA8 images, and how
-/// many pixels differ at all.
-fn difference(a: &FrameCapture, b: &FrameCapture) -> (u8, usize) {
-    let (a, b) = (a.display.as_ref().unwrap(), b.display.as_ref().unwrap());
-    let mut largest = 0;
-    let mut pixels = 0;
-    for (pa, pb) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
-        let d = pa
-            .iter()
-            .zip(pb)
-            .map(|(x, y)| x.abs_diff(*y))
-            .max()
-            .unwrap();
-        largest = largest.max(d);
-        pixels += usize::from(d > 0);
-    }
-    (largest, pixels)
 }
 
 /// Every built-in scene with local lights, at every camera: the lit image

@@ -56,8 +56,9 @@ impl Default for AmbientParams {
 }
 
 impl AmbientParams {
-    /// The push constants of shaders/lighting.glsl: flags and the sky scale.
-    fn push_constants(&self) -> [u32; 4] {
+    /// The push constants of shaders/lighting.glsl: flags and the sky scale
+    /// (also the shading resolve's, [`crate::shadow::resolve::resolve_radiance`]).
+    pub(crate) fn push_constants(&self) -> [u32; 4] {
         let flags = u32::from(self.affects_diffuse)
             | (u32::from(self.bent_normal) << 1)
             | (u32::from(self.uniform) << 2);
@@ -90,6 +91,10 @@ pub struct LightingInputs {
     /// Tiled light lists ([`crate::light_lists`]): only listed lights are
     /// evaluated (the others add nothing).
     pub light_lists: Option<Handle<Buffer>>,
+    /// The finished radiance, where the shadow resolve shaded the pixels
+    /// itself ([`crate::shadow::resolve::resolve_radiance`]): [`lighting`]
+    /// then adds no pass and returns it.
+    pub radiance: Option<Handle<Image>>,
 }
 
 /// Where the lighting pass's ambient term comes from: one shader variant each.
@@ -245,7 +250,8 @@ pub fn build_pipelines(
     })
 }
 
-/// Adds the lighting pass; returns the HDR radiance image.
+/// Adds the lighting pass; returns the HDR radiance image (the resolve's,
+/// with no pass added, where it shaded the pixels: [`LightingInputs::radiance`]).
 pub fn lighting<'a>(
     g: &mut Graph<'a>,
     frame: &FrameInputs<'a>,
@@ -253,6 +259,9 @@ pub fn lighting<'a>(
     inputs: LightingInputs,
     pipelines: &'a PipelineSet,
 ) -> Handle<Image> {
+    if let Some(radiance) = inputs.radiance {
+        return radiance;
+    }
     let name = if inputs.no_ambient {
         "lighting.direct"
     } else {

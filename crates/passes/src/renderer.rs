@@ -510,6 +510,28 @@ fn shadow_passes<'a>(
                 phase.pipelines,
             ));
         }
+        shadow::resolve::ResolveOutput::Radiance { .. } => {
+            match shadow::resolve::resolve_radiance(
+                g,
+                frame,
+                gbuf,
+                resolve_inputs,
+                inputs,
+                phase.pipelines,
+            ) {
+                Ok(radiance) => inputs.radiance = Some(radiance),
+                // An ambient term it cannot shade: the lighting pass does.
+                Err(_) => {
+                    inputs.direct_light = Some(shadow::resolve::resolve_direct(
+                        g,
+                        frame,
+                        gbuf,
+                        resolve_inputs,
+                        phase.pipelines,
+                    ))
+                }
+            }
+        }
     }
     let debug = crate::debug_view::ShadowDebugInputs {
         atlas,
@@ -1252,6 +1274,51 @@ impl Renderer {
             ..LightingInputs::default()
         };
         let mut shadow_debug = None;
+        // The mask is kept for whoever reads it (captures, debug views,
+        // the benchmark); otherwise the resolve sums the direct light itself
+        // and no per-light image is stored. Where the ambient term is the
+        // environment's (not SSDO's, which bounces the direct light), it
+        // also shades the pixels, after the AO passes, and no lighting pass
+        // runs.
+        let mask_wanted = captures.contains(&CaptureTarget::ShadowMask)
+            || settings.debug_view.is_some()
+            || settings.measure_floors
+            || settings.shadows.accumulates();
+        let overridden = self
+            .visibility_override
+            .as_ref()
+            .is_some_and(|o| o.size == (w, h));
+        let resolve_shades = settings.shade_in_resolve
+            && shadow_frame.is_some()
+            && !mask_wanted
+            && !overridden
+            && settings.ao.method != ao::AoMethod::Ssdo;
+        let ao_history = settings
+            .ao
+            .accumulates()
+            .then(|| self.ao_history.import(&mut g))
+            .flatten();
+        // The AO passes, before the resolve where it shades (it reads
+        // their visibility), else after it (SSDO reads the direct light).
+        macro_rules! ambient {
+            () => {
+                ao::ambient(
+                    &mut g,
+                    &frame,
+                    &gbuf,
+                    &self.environment,
+                    &settings.ao,
+                    &mut inputs,
+                    &self.pipelines,
+                    settings.measure_floors,
+                    ao_history,
+                    rays,
+                )
+            };
+        }
+        if resolve_shades {
+            ambient!();
+        }
         if let Some(shadows) = &shadow_frame {
             g.counter("shadow.tiles_rendered", shadows.stats.tiles_rendered as f64);
             g.counter("shadow.tiles_reused", shadows.stats.tiles_reused as f64);
@@ -1282,16 +1349,13 @@ impl Renderer {
                 history,
                 rays: rays.filter(|_| settings.shadows.filter.traces_rays()),
             };
-            // The mask is kept for whoever reads it (captures, debug views,
-            // the benchmark); otherwise the resolve sums the direct light
-            // itself and no per-light image is stored.
-            let mask_wanted = captures.contains(&CaptureTarget::ShadowMask)
-                || settings.debug_view.is_some()
-                || settings.measure_floors
-                || settings.shadows.accumulates();
             if let Some(atlas) = atlas {
                 let output = if mask_wanted {
                     shadow::resolve::ResolveOutput::Mask
+                } else if resolve_shades {
+                    shadow::resolve::ResolveOutput::Radiance {
+                        ao: inputs.ambient_visibility.is_some(),
+                    }
                 } else {
                     shadow::resolve::ResolveOutput::Direct
                 };
@@ -1311,23 +1375,9 @@ impl Renderer {
                 }
             }
         }
-        let ao_history = settings
-            .ao
-            .accumulates()
-            .then(|| self.ao_history.import(&mut g))
-            .flatten();
-        ao::ambient(
-            &mut g,
-            &frame,
-            &gbuf,
-            &self.environment,
-            &settings.ao,
-            &mut inputs,
-            &self.pipelines,
-            settings.measure_floors,
-            ao_history,
-            rays,
-        );
+        if !resolve_shades {
+            ambient!();
+        }
         if let Some(o) = self
             .visibility_override
             .as_ref()

@@ -43,6 +43,13 @@ pub struct RenderSettings {
     /// frame misses what it should show). The image is the same either way.
     #[serde(default = "light_lists_default")]
     pub occlusion_culling: bool,
+    /// Where no other pass reads the shadows apart and the ambient term is
+    /// the environment's, the shadow resolve shades the pixels itself
+    /// ([`crate::shadow::resolve::resolve_radiance`]) and no lighting pass
+    /// runs. The image is the same within a code value; off is the
+    /// baseline (the resolve's summed direct light, read by the lighting).
+    #[serde(default = "light_lists_default")]
+    pub shade_in_resolve: bool,
     /// Benchmark mode: also run each method's floor pass (the minimal pass
     /// reading the same inputs with no math) so its cost can be compared.
     #[serde(default)]
@@ -66,6 +73,7 @@ impl Default for RenderSettings {
             light_lists: true,
             device_culling: true,
             occlusion_culling: true,
+            shade_in_resolve: true,
             measure_floors: false,
             debug_view: None,
         }

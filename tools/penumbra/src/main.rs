@@ -246,7 +246,7 @@ fn ao_settings(args: &AoArgs) -> AoSettings {
 
 #[derive(clap::Args)]
 struct RenderArgs {
-    /// A built-in scene (demo, bench, room, street, crevices, plaza, foliage, forest) or a path
+    /// A built-in scene (demo, bench, room, street, crevices, plaza, foliage, forest, gallery) or a path
     /// to a .gltf/.glb file.
     #[arg(default_value = "demo")]
     scene: String,
@@ -316,6 +316,11 @@ struct RenderArgs {
     /// the lists are measured against).
     #[arg(long)]
     no_light_lists: bool,
+    /// Light the frame in a pass of its own after the shadow resolve, instead
+    /// of letting the resolve shade the pixels (the same image within a code
+    /// value: the baseline the fused pass is measured against).
+    #[arg(long)]
+    separate_lighting: bool,
     /// Cull clusters and draw them on the CPU, one draw call each, instead
     /// of culling on the device with one indirect draw per pipeline (the
     /// baseline; also what runs on a device without indirect draws).
@@ -427,7 +432,7 @@ struct RenderArgs {
 }
 
 /// The render options a recipe decides, refused beside `--recipe`.
-const RECIPE_CONFLICTS: [&str; 57] = [
+const RECIPE_CONFLICTS: [&str; 58] = [
     "rays",
     "scene",
     "camera",
@@ -446,6 +451,7 @@ const RECIPE_CONFLICTS: [&str; 57] = [
     "depth_range_fit",
     "atlas_size",
     "no_light_lists",
+    "separate_lighting",
     "cpu_culling",
     "no_occlusion_culling",
     "measure_floors",
@@ -760,6 +766,7 @@ fn render(options: &DeviceOptions, args: &RenderArgs, progress: &progress::Progr
         ao: ao_settings(&args.ao),
         debug_view: args.view.map(|v| v.debug_view(args.view_light)),
         light_lists: !args.no_light_lists,
+        shade_in_resolve: !args.separate_lighting,
         device_culling: !args.cpu_culling,
         occlusion_culling: !args.no_occlusion_culling,
         measure_floors: args.measure_floors,

@@ -8,6 +8,7 @@
 use super::settings::{BiasMode, ContactShadowSettings, MomentSettings, ShadowFilter, MAX_TAPS};
 use crate::frame_inputs::FrameInputs;
 use crate::gbuffer::GBuffer;
+use crate::lighting::LightingInputs;
 use crate::pipelines::{binding, PipelineSet, ShaderVariant};
 use crate::ray_scene::RayBindings;
 use crate::PassesError;
@@ -32,6 +33,24 @@ pub enum ResolveOutput {
     /// The direct irradiance of all lights times their visibility, summed
     /// per pixel (one RGBA16F image, whatever the number of lights).
     Direct,
+    /// That sum shaded with the base colour and the ambient term (the
+    /// environment, with `ao` times the ambient visibility): the frame's
+    /// HDR radiance, so that no lighting pass is needed
+    /// ([`resolve_radiance`]).
+    Radiance {
+        /// Whether the ambient term reads the AO pass's visibility.
+        ao: bool,
+    },
+}
+
+impl ResolveOutput {
+    /// Every output, for building all variants up front.
+    pub const ALL: [ResolveOutput; 4] = [
+        ResolveOutput::Mask,
+        ResolveOutput::Direct,
+        ResolveOutput::Radiance { ao: false },
+        ResolveOutput::Radiance { ao: true },
+    ];
 }
 
 /// The subgroup operations the resolve can use.
@@ -149,19 +168,30 @@ pub fn variant(key: ResolveKey, output: ResolveOutput) -> ShaderVariant {
     if contact_steps > 0 {
         defines.push(("CONTACT_STEPS".into(), contact_steps.to_string()));
     }
-    if output == ResolveOutput::Direct {
-        defines.push(("OUTPUT_DIRECT".into(), "1".into()));
-    } else {
-        if traced_output {
-            defines.push(("TRACED_OUTPUT".into(), "1".into()));
+    match output {
+        ResolveOutput::Direct => defines.push(("OUTPUT_DIRECT".into(), "1".into())),
+        ResolveOutput::Radiance { ao } => {
+            defines.push(("OUTPUT_DIRECT".into(), "2".into()));
+            if ao {
+                defines.push(("HAS_AO".into(), "1".into()));
+            }
         }
-        if defers_tracing(filter) {
-            defines.push(("DEFER_TRACING".into(), "1".into()));
-        }
+        ResolveOutput::Mask => mask_defines(&mut defines, filter, traced_output),
     }
     ShaderVariant {
         file: "shadow_resolve.glsl",
         defines,
+    }
+}
+
+/// The defines of the mask output: the hybrid's traced lookups and its
+/// deferred tracing.
+fn mask_defines(defines: &mut Vec<(String, String)>, filter: ShadowFilter, traced_output: bool) {
+    if traced_output {
+        defines.push(("TRACED_OUTPUT".into(), "1".into()));
+    }
+    if defers_tracing(filter) {
+        defines.push(("DEFER_TRACING".into(), "1".into()));
     }
 }
 
@@ -200,8 +230,11 @@ pub fn floor_variant() -> ShaderVariant {
     ShaderVariant::new("shadow_resolve.glsl", &[("FLOOR", "1")])
 }
 
-/// Bytes of the resolve's push constants (see the shader's `Push`).
-const PUSH_BYTES: u32 = 40;
+/// Words of the resolve's push constants (see the shader's `Push`).
+const PUSH_WORDS: usize = 12;
+
+/// Bytes of the resolve's push constants.
+const PUSH_BYTES: u32 = PUSH_WORDS as u32 * 4;
 
 /// The resolve layout (see the shader's bindings) with [`PUSH_BYTES`] of push constants.
 pub fn layout(gpu: &Gpu) -> Result<Arc<PipelineLayout>, PassesError> {
@@ -255,6 +288,9 @@ fn set0_bindings(gpu: &Gpu) -> Vec<vk::DescriptorSetLayoutBinding<'static>> {
         binding(11, storage, c),
         binding(12, sampler, c),
         binding(14, vk::DescriptorType::STORAGE_IMAGE, c),
+        binding(22, sampler, c),
+        binding(23, sampler, c),
+        binding(24, storage, c),
     ];
     // The scene's acceleration structure (ray-traced filters), a type that
     // exists only where ray queries do.
@@ -277,7 +313,7 @@ pub fn ensure_pipeline(
     key: ResolveKey,
 ) -> Result<(), PassesError> {
     set.add_compute(floor_variant(), layout)?;
-    for output in [ResolveOutput::Mask, ResolveOutput::Direct] {
+    for output in ResolveOutput::ALL {
         set.add_compute(variant(key, output), layout)?;
     }
     if defers_tracing(key.filter) {
@@ -412,11 +448,111 @@ pub fn resolve_direct<'a>(
     resolve_pass(g, frame, gbuffer, inputs, pipelines, Pass::Direct).0
 }
 
+/// Adds the resolve that shades its pixels itself: the direct light as
+/// [`resolve_direct`] sums it, times the base colour, plus the ambient term
+/// of `lighting` (the lighting pass's inputs: the environment's SH, the
+/// ambient parameters and, where given, the AO pass's visibility). Returns
+/// the frame's HDR radiance ([`crate::lighting::HDR_FORMAT`]): no lighting
+/// pass is needed, and no direct-light image is stored and read again.
+/// `lighting` must not ask for SSDO or for no ambient term (the lighting
+/// pass handles those), and must carry the environment's SH.
+pub fn resolve_radiance<'a>(
+    g: &mut Graph<'a>,
+    frame: &FrameInputs<'a>,
+    gbuffer: &GBuffer,
+    inputs: ResolveInputs,
+    lighting: &LightingInputs,
+    pipelines: &'a PipelineSet,
+) -> Result<Handle<Image>, PassesError> {
+    let shading = Shading::of(gbuffer, lighting)?;
+    Ok(resolve_pass(
+        g,
+        frame,
+        gbuffer,
+        inputs,
+        pipelines,
+        Pass::Radiance(shading),
+    )
+    .0)
+}
+
+/// What the resolve that shades reads besides the resolve's own inputs:
+/// the base colour (binding 22), the ambient visibility (23), the
+/// environment's SH (24) and the ambient term's push constants.
+#[derive(Clone, Copy, PartialEq, Eq)]
+struct Shading {
+    base_color: Handle<Image>,
+    ambient_visibility: Option<Handle<Image>>,
+    environment_sh: Handle<Buffer>,
+    push: [u32; 2],
+}
+
+impl Shading {
+    fn of(gbuffer: &GBuffer, lighting: &LightingInputs) -> Result<Self, PassesError> {
+        let unsupported = |what: &str| PassesError::MissingInput {
+            pass: "shadow.resolve".into(),
+            input: what.into(),
+        };
+        if lighting.no_ambient || lighting.ssdo_irradiance.is_some() {
+            return Err(unsupported(
+                "an ambient term of its own (SSDO's is the lighting pass's)",
+            ));
+        }
+        let environment_sh = lighting
+            .environment_sh
+            .ok_or_else(|| unsupported("environment SH coefficients"))?;
+        let [flags, sky_intensity, _, _] = lighting.ambient.push_constants();
+        Ok(Self {
+            base_color: gbuffer.base_color,
+            ambient_visibility: lighting.ambient_visibility,
+            environment_sh,
+            push: [flags, sky_intensity],
+        })
+    }
+
+    fn output(&self) -> ResolveOutput {
+        ResolveOutput::Radiance {
+            ao: self.ambient_visibility.is_some(),
+        }
+    }
+
+    fn declare_reads(&self, pass: &mut PassBuilder<'_, '_>) {
+        pass.read(self.base_color, Access::ComputeSampled);
+        if let Some(ao) = self.ambient_visibility {
+            pass.read(ao, Access::ComputeSampled);
+        }
+        pass.read(self.environment_sh, Access::ComputeStorageRead);
+    }
+
+    fn write(
+        &self,
+        ctx: &PassContext<'_>,
+        writer: DescriptorWriter,
+        sampler: vk::Sampler,
+    ) -> Result<DescriptorWriter, PassesError> {
+        let base = self.base_color;
+        let mut writer = writer
+            .sampled(22, ctx.image_view(base, None)?, sampler, ctx.layout(base)?)
+            .buffer(
+                24,
+                vk::DescriptorType::STORAGE_BUFFER,
+                ctx.buffer(self.environment_sh)?,
+                0,
+                vk::WHOLE_SIZE,
+            );
+        if let Some(ao) = self.ambient_visibility {
+            writer = writer.sampled(23, ctx.image_view(ao, None)?, sampler, ctx.layout(ao)?);
+        }
+        Ok(writer)
+    }
+}
+
 /// Which of the resolve's passes to add.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Pass {
     Mask,
     Direct,
+    Radiance(Shading),
     Floor,
 }
 
@@ -450,14 +586,27 @@ fn resolve_pass<'a>(
             ResolveOutput::Direct,
             1,
         ),
+        Pass::Radiance(shading) => (
+            "shadow.resolve",
+            filtered(shading.output()),
+            shading.output(),
+            1,
+        ),
+    };
+    let shading = match which {
+        Pass::Radiance(shading) => Some(shading),
+        _ => None,
     };
     let desc = match output {
         ResolveOutput::Mask => ImageDesc::d2(MASK_FORMAT, w, h).with_layers(layers),
-        ResolveOutput::Direct => ImageDesc::d2(DIRECT_FORMAT, w, h),
+        ResolveOutput::Direct | ResolveOutput::Radiance { .. } => {
+            ImageDesc::d2(DIRECT_FORMAT, w, h)
+        }
     };
     let suffix = match output {
         ResolveOutput::Mask => "mask",
         ResolveOutput::Direct => "direct",
+        ResolveOutput::Radiance { .. } => "hdr",
     };
     let target = g.create_image(format!("{name}.{suffix}"), desc);
     let traced = (which == Pass::Mask && inputs.traced_output).then(|| {
@@ -492,14 +641,17 @@ fn resolve_pass<'a>(
     if let Some(lists) = light_lists {
         pass.read(lists, Access::ComputeStorageRead);
     }
-    let frame_lights = (output == ResolveOutput::Direct).then_some(frame.lights);
+    let frame_lights = (output != ResolveOutput::Mask).then_some(frame.lights);
     if let Some(lights) = frame_lights {
         pass.read(lights, Access::ComputeStorageRead);
+    }
+    if let Some(shading) = &shading {
+        shading.declare_reads(&mut pass);
     }
     if let Some(r) = rays {
         r.declare_reads(&mut pass);
     }
-    let push = push_words(&inputs, layers, moments, rays);
+    let push = push_words(&inputs, layers, moments, rays, shading.map(|s| s.push));
     let shared = SharedBindings::of(frame, gbuffer, &inputs);
     let arena = frame.arena;
     let nearest = frame.samplers.nearest.raw();
@@ -530,9 +682,14 @@ fn resolve_pass<'a>(
         if let Some(list) = deferred {
             writer = list.write(ctx, writer)?;
         }
+        if let Some(shading) = &shading {
+            writer = shading.write(ctx, writer, nearest)?;
+        }
         let target_view = match output {
             ResolveOutput::Mask => ctx.image_array_view(target)?,
-            ResolveOutput::Direct => ctx.image_view(target, None)?,
+            ResolveOutput::Direct | ResolveOutput::Radiance { .. } => {
+                ctx.image_view(target, None)?
+            }
         };
         shared
             .write(ctx, writer)?
@@ -570,13 +727,16 @@ fn resolve_pass<'a>(
     (target, traced)
 }
 
-/// The resolve's push constants (the shader's `Push`).
+/// The resolve's push constants (the shader's `Push`); `shading` is the
+/// ambient term's flags and sky scale where the resolve shades.
 fn push_words(
     inputs: &ResolveInputs,
     layers: u32,
     moments: Option<(Handle<Image>, MomentSettings)>,
     rays: Option<RayBindings>,
-) -> [u32; 10] {
+    shading: Option<[u32; 2]>,
+) -> [u32; PUSH_WORDS] {
+    let [shading_flags, sky_intensity] = shading.unwrap_or([0; 2]);
     let (exponents, bleed_reduction) = match (moments, inputs.filter.moments()) {
         (Some((_, m)), Some((_, bits))) => (m.clamped_exponents(bits), m.bleed_reduction),
         _ => ([0.0; 2], 0.0),
@@ -592,6 +752,8 @@ fn push_words(
         exponents[1].to_bits(),
         bleed_reduction.to_bits(),
         rays.map_or(0.0, |r| r.offset).to_bits(),
+        shading_flags,
+        sky_intensity,
     ]
 }
 
@@ -700,7 +862,7 @@ struct DeferredPasses {
     list: DeferredList,
     rays: RayBindings,
     shared: SharedBindings,
-    push: [u32; 10],
+    push: [u32; PUSH_WORDS],
 }
 
 impl DeferredPasses {
@@ -826,7 +988,7 @@ mod tests {
         for filter in ShadowFilter::all_variants().into_iter().chain(traced) {
             let mask = ResolveOutput::Mask;
             variants.extend(support.map(|s| variant(key(filter, s, false, 0), mask)));
-            for output in [ResolveOutput::Mask, ResolveOutput::Direct] {
+            for output in ResolveOutput::ALL {
                 variants.push(variant(key(filter, support[2], true, 0), output));
                 variants.push(variant(key(filter, support[2], true, 12), output));
             }
