@@ -4,6 +4,7 @@
 //! street pixel lists a few of the 21 lights, not all of them).
 
 use penumbra_passes::scene::Scene;
+use penumbra_passes::shadow::ShadowSettings;
 use penumbra_passes::{CaptureTarget, DebugView, RenderSettings, Renderer};
 use penumbra_tests::{
     assert_no_validation_messages, display_difference as difference, validated_gpu,
@@ -11,10 +12,17 @@ use penumbra_tests::{
 
 const SIZE: (u32, u32) = (256, 144);
 
+/// The default filter (PCSS) with lists on or off. (The library's default
+/// settings have shadows off: a comparison without them would not see what
+/// the resolve does with the lists.)
 fn settings(light_lists: bool) -> RenderSettings {
     RenderSettings {
         width: SIZE.0,
         height: SIZE.1,
+        shadows: ShadowSettings {
+            filter: penumbra_tests::accuracy::PCSS,
+            ..ShadowSettings::default()
+        },
         light_lists,
         ..RenderSettings::default()
     }
