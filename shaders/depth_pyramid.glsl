@@ -53,7 +53,14 @@ void main() {
         last_texel.y = last.y;
     }
     float farthest = 0.0;
-    for (int y = first_texel.y; y <= last_texel.y; y++) {
+    bool gathered = pc.level == 0u && last_texel == first_texel + 1;
+    if (gathered) {
+        // A plain 2x2 block of the G-buffer depth: one gather (the four
+        // texels around their shared corner) instead of four fetches.
+        vec4 block = textureGather(depth, vec2(first_texel + 1) / vec2(source_size), 0);
+        farthest = max(max(block.x, block.y), max(block.z, block.w));
+    }
+    for (int y = first_texel.y; y <= last_texel.y && !gathered; y++) {
         for (int x = first_texel.x; x <= last_texel.x; x++) {
             farthest = max(farthest, source_depth(ivec2(x, y)));
         }
