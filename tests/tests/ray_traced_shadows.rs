@@ -600,3 +600,9 @@ fn hard_foliage() {
 fn hard_forest() {
     hard_shadows_match_the_reference("forest");
 }
+
+/// Dense meshes under a spot light (issue 17's measuring scene).
+#[test]
+fn hard_gallery() {
+    hard_shadows_match_the_reference("gallery");
+}

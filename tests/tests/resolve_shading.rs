@@ -24,15 +24,17 @@ fn pass_names(renderer: &mut Renderer) -> Vec<String> {
 #[test]
 fn the_resolve_shades_like_the_lighting_pass() {
     let gpu = validated_gpu();
+    // (The library's default AO is off.)
+    let hemisphere = AoSettings {
+        method: AoMethod::Hemisphere,
+        ..AoSettings::default()
+    };
     let ao_variants = [
-        AoSettings {
-            method: AoMethod::Off,
-            ..AoSettings::default()
-        },
         AoSettings::default(),
+        hemisphere.clone(),
         AoSettings {
             ambient: AmbientSource::Uniform,
-            ..AoSettings::default()
+            ..hemisphere
         },
     ];
     let filters = [

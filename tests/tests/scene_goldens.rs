@@ -2,6 +2,8 @@
 //! with validation on. `PENUMBRA_BLESS=1` rewrites the goldens.
 
 use penumbra_passes::scene::Scene;
+use penumbra_passes::settings::{AoMethod, AoSettings};
+use penumbra_passes::shadow::ShadowSettings;
 use penumbra_passes::{CaptureTarget, RenderSettings, Renderer};
 use penumbra_tests::{assert_no_validation_messages, golden, validated_gpu};
 
@@ -34,18 +36,28 @@ fn builtin_scenes_without_shadows_or_occlusion() {
     assert_no_validation_messages(&gpu);
 }
 
-/// The alpha-tested scenes with shadows and AO on: `foliage`'s leaf-shaped
-/// shadows, and `forest`'s million instanced triangles, small.
+/// The scenes of real size with shadows (PCSS) and AO (hemisphere) on
+/// (the library's defaults have both off): `foliage`'s leaf-shaped
+/// shadows, `forest`'s million instanced triangles and `gallery`'s dense
+/// meshes under a spot light, small.
 #[test]
-fn alpha_tested_scenes() {
+fn scenes_of_real_size() {
     let gpu = validated_gpu();
     let mut goldens = golden::Checks::new();
-    for name in ["foliage", "forest"] {
+    for name in ["foliage", "forest", "gallery"] {
         let scene = Scene::builtin(name).expect("built-in scene loads");
         let mut renderer = Renderer::new(&gpu, &scene).expect("renderer");
         let settings = RenderSettings {
             width: 256,
             height: 192,
+            shadows: ShadowSettings {
+                filter: penumbra_tests::accuracy::PCSS,
+                ..ShadowSettings::default()
+            },
+            ao: AoSettings {
+                method: AoMethod::Hemisphere,
+                ..AoSettings::default()
+            },
             ..RenderSettings::default()
         };
         let capture = renderer
