@@ -609,7 +609,8 @@ pub fn markdown(rows: &[Row], study: &Study) -> String {
         "draw per cluster (*cpu*); *frame ms*: median GPU time of the frame; *cpu ms*: median CPU time to ",
         "build, record and submit it; then the median GPU time of the G-buffer (both its passes ",
         "with occlusion culling), the device's cluster culling (both phases), the depth pyramid ",
-        "between them, the shadow tiles (`shadow.light*`), the shadow resolve and the lighting; ",
+        "between them, the shadow tiles (`shadow.light*`), the shadow resolve and the lighting \
+         (0 where the resolve shades the pixels itself); ",
         "from the G-buffer's last frame: the scene's *clusters*, those *drawn*, the *triangles ",
         "drawn*, the *draw calls*, the clusters *outside* the camera's frustum, those *facing ",
         "away* from it (one-sided) and those *occluded* by what the first phase drew (the last ",
