@@ -1274,25 +1274,8 @@ impl Renderer {
             ..LightingInputs::default()
         };
         let mut shadow_debug = None;
-        // The mask is kept for whoever reads it (captures, debug views,
-        // the benchmark); otherwise the resolve sums the direct light itself
-        // and no per-light image is stored. Where the ambient term is the
-        // environment's (not SSDO's, which bounces the direct light), it
-        // also shades the pixels, after the AO passes, and no lighting pass
-        // runs.
-        let mask_wanted = captures.contains(&CaptureTarget::ShadowMask)
-            || settings.debug_view.is_some()
-            || settings.measure_floors
-            || settings.shadows.accumulates();
-        let overridden = self
-            .visibility_override
-            .as_ref()
-            .is_some_and(|o| o.size == (w, h));
-        let resolve_shades = settings.shade_in_resolve
-            && shadow_frame.is_some()
-            && !mask_wanted
-            && !overridden
-            && settings.ao.method != ao::AoMethod::Ssdo;
+        let (mask_wanted, resolve_shades) =
+            self.resolve_outputs(settings, captures, shadow_frame.is_some());
         let ao_history = settings
             .ao
             .accumulates()
@@ -1696,6 +1679,36 @@ impl Renderer {
             }
         }
         Ok(())
+    }
+
+    /// What the frame's shadow resolve writes: whether the per-light mask
+    /// is kept, for whoever reads it (captures, debug views, the benchmark,
+    /// the shadow history), and, where it is not, whether the resolve also
+    /// shades the pixels (after the AO passes, so that no lighting pass
+    /// runs): where the ambient term is the environment's or the uniform
+    /// colour, not SSDO's (which bounces the direct light), and no caller
+    /// supplies the visibility. Otherwise it sums the direct light for the
+    /// lighting pass.
+    fn resolve_outputs(
+        &self,
+        settings: &RenderSettings,
+        captures: &[CaptureTarget],
+        has_shadows: bool,
+    ) -> (bool, bool) {
+        let mask_wanted = captures.contains(&CaptureTarget::ShadowMask)
+            || settings.debug_view.is_some()
+            || settings.measure_floors
+            || settings.shadows.accumulates();
+        let overridden = self
+            .visibility_override
+            .as_ref()
+            .is_some_and(|o| o.size == (settings.width, settings.height));
+        let resolve_shades = settings.shade_in_resolve
+            && has_shadows
+            && !mask_wanted
+            && !overridden
+            && settings.ao.method != ao::AoMethod::Ssdo;
+        (mask_wanted, resolve_shades)
     }
 
     /// This frame's shadow work (none when shadows are off or the caller
