@@ -161,7 +161,8 @@ fn align_up(x: u64, alignment: u64) -> u64 {
 /// Places the candidates (see module docs). With `alias == false` every
 /// transient gets its own block.
 pub(crate) fn plan(mut candidates: Vec<Candidate<'_>>, alias: bool) -> AliasPlan {
-    candidates.sort_by(|a, b| {
+    // Ids are unique, so the order is total and an unstable sort is deterministic.
+    candidates.sort_unstable_by(|a, b| {
         b.requirement
             .size
             .cmp(&a.requirement.size)
@@ -170,8 +171,8 @@ pub(crate) fn plan(mut candidates: Vec<Candidate<'_>>, alias: bool) -> AliasPlan
     });
 
     let mut blocks: Vec<MemoryBlock> = Vec::new();
-    // Residents per block: (candidate index, offset).
-    let mut residents: Vec<Vec<(usize, u64)>> = Vec::new();
+    // Residents per block, with their lifetimes and byte spans.
+    let mut residents: Vec<Vec<Span>> = Vec::new();
     let mut placed: Vec<(usize, u64)> = vec![(0, 0); candidates.len()];
     let mut spans: Vec<(u64, u64)> = Vec::new();
 
@@ -188,8 +189,8 @@ pub(crate) fn plan(mut candidates: Vec<Candidate<'_>>, alias: bool) -> AliasPlan
                 spans.extend(
                     residents[bi]
                         .iter()
-                        .filter(|(ri, _)| candidates[*ri].lifetime.overlaps(&c.lifetime))
-                        .map(|&(ri, off)| (off, off + candidates[ri].requirement.size)),
+                        .filter(|r| r.lifetime.overlaps(&c.lifetime))
+                        .map(|r| (r.start, r.end)),
                 );
                 spans.sort_unstable();
                 let mut offset = 0;
@@ -218,31 +219,20 @@ pub(crate) fn plan(mut candidates: Vec<Candidate<'_>>, alias: bool) -> AliasPlan
         let block = &mut blocks[bi];
         block.type_bits &= req.type_bits;
         block.alignment = block.alignment.max(req.alignment);
-        residents[bi].push((ci, offset));
+        residents[bi].push(Span {
+            id: c.id,
+            lifetime: c.lifetime,
+            start: offset,
+            end: offset + req.size,
+        });
         placed[ci] = (bi, offset);
     }
 
-    // Per block, its residents as (lifetime, byte span, id) sorted by death,
-    // so the residents that died before a transient was born are a prefix.
-    let by_death: Vec<Vec<Span>> = residents
-        .iter()
-        .map(|rs| {
-            let mut spans: Vec<Span> = rs
-                .iter()
-                .map(|&(ri, off)| {
-                    let r = &candidates[ri];
-                    Span {
-                        id: r.id,
-                        lifetime: r.lifetime,
-                        start: off,
-                        end: off + r.requirement.size,
-                    }
-                })
-                .collect();
-            spans.sort_unstable_by_key(|s| s.lifetime.last);
-            spans
-        })
-        .collect();
+    // Per block, its residents sorted by death, so the residents that died
+    // before a transient was born are a prefix.
+    for block in &mut residents {
+        block.sort_unstable_by_key(|s| (s.lifetime.last, s.id));
+    }
     let mut scratch = Vec::new();
     let mut placements: Vec<Placement> = candidates
         .iter()
@@ -255,11 +245,11 @@ pub(crate) fn plan(mut candidates: Vec<Candidate<'_>>, alias: bool) -> AliasPlan
                 offset,
                 requirement: c.requirement,
                 lifetime: c.lifetime,
-                takes_over: takes_over(c, offset, &by_death[block], &mut scratch),
+                takes_over: takes_over(c, offset, &residents[block], &mut scratch),
             }
         })
         .collect();
-    placements.sort_by_key(|p| p.resource);
+    placements.sort_unstable_by_key(|p| p.resource);
 
     let bytes_without_aliasing = candidates.iter().map(|c| c.requirement.size).sum();
     let bytes_with_aliasing = blocks.iter().map(|b| b.size).sum();
@@ -282,45 +272,56 @@ struct Span {
 }
 
 /// Earlier residents of the same block sharing bytes with candidate `me`
-/// (placed at `offset`), minus those whose shared bytes a later
-/// earlier-resident fully re-covers (that one's barriers already waited for
-/// them, so the chain holds). `residents` is the block's, sorted by death;
-/// `shared` is scratch space, reused across calls.
+/// (placed at `offset`), minus those whose shared bytes later residents
+/// fully re-cover (their barriers already waited for them, so the chain of
+/// dependencies holds). `residents` is the block's, sorted by death;
+/// `covered` is scratch space, reused across calls.
+///
+/// Two residents that share bytes are never alive at once, so one that died
+/// later was also born after the other died: walking the dead from the most
+/// recent death back, the bytes seen so far are exactly those re-covered,
+/// and the walk stops once all of `me`'s bytes are.
 fn takes_over(
     me: &Candidate<'_>,
     offset: u64,
     residents: &[Span],
-    shared: &mut Vec<Span>,
+    covered: &mut Vec<(u64, u64)>,
 ) -> Vec<ResourceId> {
     let (my_start, my_end) = (offset, offset + me.requirement.size);
     let dead = residents.partition_point(|r| r.lifetime.last < me.lifetime.first);
-    // The bytes each earlier resident shares with `me`.
-    shared.clear();
-    shared.extend(
-        residents[..dead]
-            .iter()
-            .map(|r| Span {
-                start: r.start.max(my_start),
-                end: r.end.min(my_end),
-                ..*r
-            })
-            .filter(|r| r.start < r.end),
-    );
-    // Whether `o` was born after `r` died and re-covers all of `r`'s shared bytes.
-    let covers = |o: &Span, r: &Span| {
-        o.lifetime.first > r.lifetime.last && o.start <= r.start && o.end >= r.end
-    };
-    // The latest-born resident re-covers most of the others (all of them in
-    // a chain of same-sized transients): trying it first keeps this linear
-    // in the common case instead of comparing every pair.
-    let latest = shared.iter().max_by_key(|r| r.lifetime.first).copied();
-    let mut ids: Vec<ResourceId> = shared
-        .iter()
-        .filter(|r| !latest.is_some_and(|l| covers(&l, r)) && !shared.iter().any(|o| covers(o, r)))
-        .map(|r| r.id)
-        .collect();
+    // Disjoint, sorted byte ranges of `me` that a later resident holds.
+    covered.clear();
+    let mut ids = Vec::new();
+    for r in residents[..dead].iter().rev() {
+        let (start, end) = (r.start.max(my_start), r.end.min(my_end));
+        if start >= end || covers(covered, start, end) {
+            continue;
+        }
+        ids.push(r.id);
+        add_range(covered, start, end);
+        if covered.first() == Some(&(my_start, my_end)) {
+            break;
+        }
+    }
     ids.sort();
     ids
+}
+
+/// Whether the sorted, disjoint, merged `ranges` contain all of `start..end`.
+fn covers(ranges: &[(u64, u64)], start: u64, end: u64) -> bool {
+    let i = ranges.partition_point(|&(_, e)| e < end);
+    ranges.get(i).is_some_and(|&(s, e)| s <= start && end <= e)
+}
+
+/// Adds `start..end` to the sorted, disjoint `ranges`, merging neighbours
+/// that touch or overlap it.
+fn add_range(ranges: &mut Vec<(u64, u64)>, start: u64, end: u64) {
+    let first = ranges.partition_point(|&(_, e)| e < start);
+    let last = ranges.partition_point(|&(s, _)| s <= end);
+    let merged = ranges[first..last]
+        .iter()
+        .fold((start, end), |(s, e), &(rs, re)| (s.min(rs), e.max(re)));
+    ranges.splice(first..last, [merged]);
 }
 
 #[cfg(test)]
@@ -338,6 +339,63 @@ mod tests {
                 alignment: 256,
                 type_bits,
             },
+        }
+    }
+
+    /// `takes_over` lists, for each byte of a transient, the resident that
+    /// held it last before it (checked by brute force per 256-byte unit on
+    /// random plans), and nothing else.
+    #[test]
+    fn takes_over_names_the_last_holder_of_every_byte() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = |n: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % n
+        };
+        for _ in 0..300 {
+            let count = 2 + next(10) as u32;
+            let candidates: Vec<Candidate<'static>> = (0..count)
+                .map(|id| {
+                    let first = next(12) as usize;
+                    Candidate {
+                        id: ResourceId(id),
+                        name: "t",
+                        kind: ResourceKind::Image,
+                        lifetime: Lifetime {
+                            first,
+                            last: first + next(4) as usize,
+                        },
+                        requirement: MemoryRequirement {
+                            size: 256 * (1 + next(6)),
+                            alignment: 256,
+                            type_bits: 1,
+                        },
+                    }
+                })
+                .collect();
+            let p = plan(candidates, true);
+            for me in &p.placements {
+                let mut expected: Vec<ResourceId> = (me.offset..me.offset + me.requirement.size)
+                    .step_by(256)
+                    .filter_map(|unit| {
+                        p.placements
+                            .iter()
+                            .filter(|r| {
+                                r.block == me.block
+                                    && r.lifetime.last < me.lifetime.first
+                                    && r.offset <= unit
+                                    && unit < r.offset + r.requirement.size
+                            })
+                            .max_by_key(|r| r.lifetime.last)
+                            .map(|r| r.resource)
+                    })
+                    .collect();
+                expected.sort();
+                expected.dedup();
+                assert_eq!(me.takes_over, expected, "{p:#?}");
+            }
         }
     }
 

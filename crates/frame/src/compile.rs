@@ -368,8 +368,7 @@ impl<'a> Graph<'a> {
         }
         let aliasing = alias::plan(candidates, options.alias_memory);
 
-        let rank = name_ranks(&infos);
-        let (groups, final_barriers) = derive_barriers(&self, &order, &aliasing, &rank);
+        let (groups, final_barriers) = derive_barriers(&self, &order, &aliasing, &infos);
 
         // Names and closures move out of the declarations in place; `order`
         // holds each survivor once.
@@ -540,18 +539,6 @@ fn order(g: &Graph<'_>, alive: &[bool]) -> Vec<usize> {
     out
 }
 
-/// Position of each resource when sorted by (name, id): the order barriers
-/// and dumps list resources in, independent of creation order.
-fn name_ranks(resources: &[ResourceInfo]) -> Vec<usize> {
-    let mut ids: Vec<usize> = (0..resources.len()).collect();
-    ids.sort_by(|&a, &b| resources[a].name.cmp(&resources[b].name).then(a.cmp(&b)));
-    let mut rank = vec![0; resources.len()];
-    for (pos, id) in ids.into_iter().enumerate() {
-        rank[id] = pos;
-    }
-    rank
-}
-
 /// Tracked synchronization state of one subresource.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 struct SubState {
@@ -677,8 +664,10 @@ fn derive_barriers(
     g: &Graph<'_>,
     order: &[usize],
     aliasing: &AliasPlan,
-    rank: &[usize],
+    infos: &[ResourceInfo],
 ) -> (Vec<BarrierGroup>, BarrierGroup) {
+    // Barriers list resources by (name, id), independent of creation order.
+    let by_name = |&i: &usize, &j: &usize| infos[i].name.cmp(&infos[j].name).then(i.cmp(&j));
     let buffer_layout = |r: &ResourceDecl, layout| {
         if r.desc.kind() == ResourceKind::Buffer {
             vk::ImageLayout::UNDEFINED
@@ -716,7 +705,7 @@ fn derive_barriers(
         let mut group = BarrierGroup::default();
         touched.clear();
         touched.extend(g.touched[pass.touched.range()].iter().map(|t| t.resource));
-        touched.sort_by_key(|id| rank[id.index()]);
+        touched.sort_unstable_by(|a, b| by_name(&a.index(), &b.index()));
         for &id in &touched {
             let r = &resources[id.index()];
             let subs = r.subs.len();
@@ -778,7 +767,7 @@ fn derive_barriers(
                 .is_some_and(|imp| imp.final_state.is_some())
         })
         .collect();
-    imports.sort_by_key(|&i| rank[i]);
+    imports.sort_unstable_by(by_name);
     for i in imports {
         let r = &resources[i];
         let Some(final_state) = r.import.and_then(|imp| imp.final_state) else {

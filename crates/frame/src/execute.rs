@@ -175,8 +175,20 @@ enum Physical {
 struct TransientSet {
     signature: u64,
     _blocks: Vec<device::MemoryBlock>,
-    resources: FastMap<ResourceId, Physical>,
-    views: RefCell<FastMap<(ResourceId, SubresourceRange, vk::ImageViewType), device::ImageView>>,
+    /// Indexed by resource id (`None`: not a transient of this set); a
+    /// lookup per barrier and view, so no hashing.
+    resources: Vec<Option<Physical>>,
+    /// Views made so far, per resource id (a few each).
+    views: RefCell<Vec<Vec<ViewEntry>>>,
+}
+
+/// One cached view of a transient: its range and type, and the view.
+type ViewEntry = ((SubresourceRange, vk::ImageViewType), device::ImageView);
+
+impl TransientSet {
+    fn get(&self, id: ResourceId) -> Option<&Physical> {
+        self.resources.get(id.index()).and_then(Option::as_ref)
+    }
 }
 
 struct Slot {
@@ -379,7 +391,7 @@ impl Executor {
         let slot = &mut self.slots[index];
         if let Some(pending) = slot.pending.take() {
             let gpu_ns = match &slot.timestamps {
-                Some(t) => t.read_ns(2 * pending.passes.len() as u32)?,
+                Some(t) => t.read_ns(pending.passes.len() as u32 + 1)?,
                 None => vec![],
             };
             let passes = pending
@@ -387,14 +399,13 @@ impl Executor {
                 .into_iter()
                 .enumerate()
                 .map(|(i, cpu_ms)| {
-                    let gpu_ms = match (
-                        gpu_ns.get(2 * i).copied().flatten(),
-                        gpu_ns.get(2 * i + 1).copied().flatten(),
-                    ) {
+                    // Pass `i` runs between boundaries `i` and `i + 1`.
+                    let boundary = |b: usize| gpu_ns.get(b).copied().flatten();
+                    let gpu_ms = match (boundary(i), boundary(i + 1)) {
                         (Some(a), Some(b)) => Some(((b - a) / 1e6).max(0.0)),
                         _ => None,
                     };
-                    let start_ms = gpu_ns.get(2 * i).copied().flatten().map(|a| a / 1e6);
+                    let start_ms = boundary(i).map(|a| a / 1e6);
                     PassTiming {
                         name: slot.pass_names.get(i).cloned().unwrap_or_default(),
                         gpu_ms,
@@ -503,13 +514,13 @@ impl Executor {
         if slot
             .timestamps
             .as_ref()
-            .is_none_or(|t| t.capacity() < 2 * pass_count)
+            .is_none_or(|t| t.capacity() < pass_count + 1)
             && pass_count > 0
         {
             slot.timestamps = TimestampPool::new(
                 &self.gpu,
                 &format!("frame slot {index} timestamps"),
-                2 * pass_count.next_power_of_two(),
+                (pass_count + 1).next_power_of_two(),
             )?;
         }
         let d = self.gpu.device();
@@ -553,8 +564,11 @@ impl Executor {
         for (i, (pass, record)) in plan.passes.iter().zip(records.iter_mut()).enumerate() {
             let start = Instant::now();
             self.gpu.begin_label_c(cmd, &self.plan_labels[i]);
+            // One timestamp per boundary between passes: the end of one pass
+            // is the start of the next (only labels lie between them), so a
+            // frame of n passes writes n + 1, not 2n.
             if let Some(t) = &slot.timestamps {
-                t.write(d, cmd, vk::PipelineStageFlags2::ALL_COMMANDS, 2 * i as u32);
+                t.write(d, cmd, vk::PipelineStageFlags2::ALL_COMMANDS, i as u32);
             }
             record_barriers(
                 d,
@@ -573,13 +587,10 @@ impl Executor {
                     });
                 }
             }
-            if let Some(t) = &slot.timestamps {
-                t.write(
-                    d,
-                    cmd,
-                    vk::PipelineStageFlags2::ALL_COMMANDS,
-                    2 * i as u32 + 1,
-                );
+            if i + 1 == plan.passes.len() {
+                if let Some(t) = &slot.timestamps {
+                    t.write(d, cmd, vk::PipelineStageFlags2::ALL_COMMANDS, i as u32 + 1);
+                }
             }
             self.gpu.end_label(cmd);
             timings.push(start.elapsed().as_secs_f64() * 1e3);
@@ -693,7 +704,8 @@ impl Executor {
                 b.type_bits,
             )?);
         }
-        let mut resources = FastMap::default();
+        let mut resources: Vec<Option<Physical>> = Vec::new();
+        resources.resize_with(plan.resources.len(), || None);
         for p in &plan.aliasing.placements {
             let Some(info) = plan.resource(p.resource) else {
                 continue;
@@ -716,13 +728,15 @@ impl Executor {
                     Physical::Buffer(buffer)
                 }
             };
-            resources.insert(p.resource, physical);
+            if let Some(entry) = resources.get_mut(p.resource.index()) {
+                *entry = Some(physical);
+            }
         }
         Ok(TransientSet {
             signature,
             _blocks: blocks,
+            views: RefCell::new((0..resources.len()).map(|_| Vec::new()).collect()),
             resources,
-            views: RefCell::default(),
         })
     }
 }
@@ -793,7 +807,7 @@ impl Resolver<'_> {
 
 impl ResourceResolver for Resolver<'_> {
     fn image(&self, id: ResourceId) -> vk::Image {
-        if let Some(Physical::Image(image)) = self.set.resources.get(&id) {
+        if let Some(Physical::Image(image)) = self.set.get(id) {
             return image.raw();
         }
         match self
@@ -847,14 +861,18 @@ impl ResourceResolver for Resolver<'_> {
                 &name,
             )
         };
-        let made = if self.set.resources.contains_key(&id) {
+        let made = if self.set.get(id).is_some() {
             let mut views = self.set.views.borrow_mut();
-            if let Some(v) = views.get(&(id, range, view_type)) {
+            let Some(views) = views.get_mut(id.index()) else {
+                return vk::ImageView::null();
+            };
+            let key = (range, view_type);
+            if let Some((_, v)) = views.iter().find(|(k, _)| *k == key) {
                 return v.raw();
             }
             create().map(|v| {
                 let raw = v.raw();
-                views.insert((id, range, view_type), v);
+                views.push((key, v));
                 raw
             })
         } else {
@@ -871,7 +889,7 @@ impl ResourceResolver for Resolver<'_> {
     }
 
     fn buffer(&self, id: ResourceId) -> vk::Buffer {
-        if let Some(Physical::Buffer(buffer)) = self.set.resources.get(&id) {
+        if let Some(Physical::Buffer(buffer)) = self.set.get(id) {
             return buffer.raw();
         }
         match self

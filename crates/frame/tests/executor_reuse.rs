@@ -1,7 +1,8 @@
 //! The executor reuses last frame's plan on the GPU (lavapipe, validation
 //! on): frames with an unchanged graph count as reused and still run their
 //! own closures against their own imports; a changed graph counts as
-//! compiled; with reuse off every frame compiles.
+//! compiled; with reuse off every frame compiles. Each pass's GPU time
+//! runs from its start to the next pass's start.
 
 use ash::vk;
 use penumbra_device::{Buffer, DeviceOptions, Gpu, Memory};
@@ -131,6 +132,46 @@ fn executor_counts_reused_and_compiled_plans() {
             reused: 0
         }
     );
+    let messages = gpu.validation_log().messages();
+    assert!(messages.is_empty(), "validation messages: {messages:?}");
+}
+
+/// Passes share the timestamps at their boundaries (n + 1 per frame): every
+/// pass has a GPU time, and each starts where the one before it ended.
+#[test]
+fn each_pass_is_timed_from_its_start_to_the_next() {
+    let gpu = Gpu::new(&DeviceOptions::validated()).expect("a validated Vulkan device");
+    if gpu.info().limits.timestamp_valid_bits == 0 {
+        eprintln!("skipped: the queue has no timestamps");
+        return;
+    }
+    let readback = Buffer::new(
+        &gpu,
+        "readback",
+        1024,
+        vk::BufferUsageFlags::TRANSFER_DST,
+        Memory::GpuToCpu,
+    )
+    .unwrap();
+    let mut executor = Executor::new(&gpu, ExecutorOptions::default()).unwrap();
+    for _ in 0..3 {
+        let submission = executor.execute(frame(&readback, 64, 1)).unwrap();
+        executor.wait(submission).unwrap();
+    }
+    executor.finish().unwrap();
+    let profile = executor.profile();
+    assert_eq!(profile.frames.len(), 3);
+    for f in &profile.frames {
+        let names: Vec<&str> = f.passes.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names, ["fill", "copy out"]);
+        let start = |i: usize| f.passes[i].gpu_start_ms.expect("a start timestamp");
+        let time = |i: usize| f.passes[i].gpu_ms.expect("a GPU time");
+        assert!(time(0) >= 0.0 && time(1) >= 0.0);
+        assert!(
+            (start(0) + time(0) - start(1)).abs() < 1e-6,
+            "the second pass starts where the first ends: {f:?}"
+        );
+    }
     let messages = gpu.validation_log().messages();
     assert!(messages.is_empty(), "validation messages: {messages:?}");
 }
