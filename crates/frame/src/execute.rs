@@ -459,43 +459,7 @@ impl Executor {
             self.retire(index)?;
         }
         let cpu_start = Instant::now();
-        let sizer = DeviceSizer {
-            gpu: &self.gpu,
-            cache: RefCell::new(std::mem::take(&mut *self.sizer_cache.borrow_mut())),
-        };
-        let options = CompileOptions {
-            alias_memory: self.options.alias_memory,
-        };
-        let compiled = if self.options.reuse_plans {
-            let cache = self.plan_cache.take();
-            graph
-                .compile_reusing(&sizer, options, cache)
-                .map(|(plan, reused, key)| (plan, reused, Some(key)))
-        } else {
-            // No plan will be reused: skip hashing and copying the structure.
-            graph
-                .compile_with(&sizer, options)
-                .map(|plan| (plan, false, None))
-        };
-        *self.sizer_cache.borrow_mut() = sizer.cache.into_inner();
-        let (mut plan, plan_reused, plan_key) = compiled?;
-        if plan_reused {
-            self.plans.reused += 1;
-        } else {
-            self.plans.compiled += 1;
-            // A recompiled graph usually runs the same passes as before: keep
-            // their names and labels rather than making them again.
-            let same_passes = self.plan_names.len() == plan.passes.len()
-                && self
-                    .plan_names
-                    .iter()
-                    .zip(&plan.passes)
-                    .all(|(n, p)| *n == p.name);
-            if !same_passes {
-                self.plan_names = Rc::new(plan.passes.iter().map(|p| p.name.clone()).collect());
-                self.plan_labels = plan.passes.iter().map(|p| label_text(&p.name)).collect();
-            }
-        }
+        let (mut plan, plan_reused, plan_key) = self.compile_plan(graph)?;
         check_imports(&plan)?;
         let set = self.transients_for(&plan)?;
         let record_start = Instant::now();
@@ -558,53 +522,22 @@ impl Executor {
             set: &set,
             import_views: &slot.import_views,
         };
-        let mut timings = Vec::with_capacity(plan.passes.len());
-        let mut barriers = BarrierScratch::default();
-        let mut failure = None;
-        for (i, (pass, record)) in plan.passes.iter().zip(records.iter_mut()).enumerate() {
-            let start = Instant::now();
-            self.gpu.begin_label_c(cmd, &self.plan_labels[i]);
-            // One timestamp per boundary between passes: the end of one pass
-            // is the start of the next (only labels lie between them), so a
-            // frame of n passes writes n + 1, not 2n.
-            if let Some(t) = &slot.timestamps {
-                t.write(d, cmd, vk::PipelineStageFlags2::ALL_COMMANDS, i as u32);
-            }
-            record_barriers(
-                d,
-                cmd,
-                &pass.barriers,
-                &plan.resources,
-                &resolver,
-                &mut barriers,
-            );
-            if let Some(record) = record.take() {
-                let mut ctx = PassContext::new(d, cmd, pass, &plan.resources, &resolver);
-                if let Err(source) = record(&mut ctx) {
-                    failure = Some(FrameError::Pass {
-                        pass: pass.name.clone(),
-                        source,
-                    });
-                }
-            }
-            if i + 1 == plan.passes.len() {
-                if let Some(t) = &slot.timestamps {
-                    t.write(d, cmd, vk::PipelineStageFlags2::ALL_COMMANDS, i as u32 + 1);
-                }
-            }
-            self.gpu.end_label(cmd);
-            timings.push(start.elapsed().as_secs_f64() * 1e3);
-            if failure.is_some() {
-                break;
-            }
-        }
+        let (timings, failure) = record_passes(
+            &self.gpu,
+            cmd,
+            &plan,
+            &mut records,
+            &resolver,
+            slot.timestamps.as_ref(),
+            &self.plan_labels,
+        );
         record_barriers(
             d,
             cmd,
             &plan.final_barriers,
             &plan.resources,
             &resolver,
-            &mut barriers,
+            &mut BarrierScratch::default(),
         );
         // SAFETY: `cmd` is recording: it began above and the passes only record into it (a failing
         // pass stops the loop but leaves it recording).
@@ -646,6 +579,54 @@ impl Executor {
         self.frame += 1;
         self.next_slot = (index + 1) % self.slots.len();
         Ok(submission)
+    }
+
+    /// Compiles `graph`, or reuses last frame's plan where its structure is
+    /// unchanged ([`ExecutorOptions::reuse_plans`]), and keeps the passes'
+    /// names and labels. Returns the plan, whether it was reused, and its
+    /// key for the next frame's reuse.
+    fn compile_plan<'g>(
+        &mut self,
+        graph: Graph<'g>,
+    ) -> Result<(CompiledGraph<'g>, bool, Option<crate::plan_cache::PlanKey>), FrameError> {
+        let sizer = DeviceSizer {
+            gpu: &self.gpu,
+            cache: RefCell::new(std::mem::take(&mut *self.sizer_cache.borrow_mut())),
+        };
+        let options = CompileOptions {
+            alias_memory: self.options.alias_memory,
+        };
+        let compiled = if self.options.reuse_plans {
+            let cache = self.plan_cache.take();
+            graph
+                .compile_reusing(&sizer, options, cache)
+                .map(|(plan, reused, key)| (plan, reused, Some(key)))
+        } else {
+            // No plan will be reused: skip hashing and copying the structure.
+            graph
+                .compile_with(&sizer, options)
+                .map(|plan| (plan, false, None))
+        };
+        *self.sizer_cache.borrow_mut() = sizer.cache.into_inner();
+        let (plan, plan_reused, plan_key) = compiled?;
+        if plan_reused {
+            self.plans.reused += 1;
+        } else {
+            self.plans.compiled += 1;
+            // A recompiled graph usually runs the same passes as before: keep
+            // their names and labels rather than making them again.
+            let same_passes = self.plan_names.len() == plan.passes.len()
+                && self
+                    .plan_names
+                    .iter()
+                    .zip(&plan.passes)
+                    .all(|(n, p)| *n == p.name);
+            if !same_passes {
+                self.plan_names = Rc::new(plan.passes.iter().map(|p| p.name.clone()).collect());
+                self.plan_labels = plan.passes.iter().map(|p| label_text(&p.name)).collect();
+            }
+        }
+        Ok((plan, plan_reused, plan_key))
     }
 
     /// Waits for every submitted frame and collects its timings.
@@ -901,6 +882,63 @@ impl ResourceResolver for Resolver<'_> {
             _ => vk::Buffer::null(),
         }
     }
+}
+
+/// Records each pass of `plan` into `cmd`: its label, the timestamp at its
+/// start (and after the last pass, the frame's end), its barriers and its
+/// closure. Returns the CPU time each pass took to record, and the first
+/// pass's error, after which nothing more is recorded.
+fn record_passes(
+    gpu: &Gpu,
+    cmd: vk::CommandBuffer,
+    plan: &CompiledGraph<'_>,
+    records: &mut [Option<crate::RecordFn<'_>>],
+    resolver: &Resolver<'_>,
+    timestamps: Option<&TimestampPool>,
+    labels: &[CString],
+) -> (Vec<f64>, Option<FrameError>) {
+    let d = gpu.device();
+    let mut timings = Vec::with_capacity(plan.passes.len());
+    let mut barriers = BarrierScratch::default();
+    let mut failure = None;
+    for (i, (pass, record)) in plan.passes.iter().zip(records.iter_mut()).enumerate() {
+        let start = Instant::now();
+        gpu.begin_label_c(cmd, &labels[i]);
+        // One timestamp per boundary between passes: the end of one pass
+        // is the start of the next (only labels lie between them), so a
+        // frame of n passes writes n + 1, not 2n.
+        if let Some(t) = timestamps {
+            t.write(d, cmd, vk::PipelineStageFlags2::ALL_COMMANDS, i as u32);
+        }
+        record_barriers(
+            d,
+            cmd,
+            &pass.barriers,
+            &plan.resources,
+            resolver,
+            &mut barriers,
+        );
+        if let Some(record) = record.take() {
+            let mut ctx = PassContext::new(d, cmd, pass, &plan.resources, resolver);
+            if let Err(source) = record(&mut ctx) {
+                failure = Some(FrameError::Pass {
+                    pass: pass.name.clone(),
+                    source,
+                });
+            }
+        }
+        if i + 1 == plan.passes.len() {
+            if let Some(t) = timestamps {
+                t.write(d, cmd, vk::PipelineStageFlags2::ALL_COMMANDS, i as u32 + 1);
+            }
+        }
+        gpu.end_label(cmd);
+        timings.push(start.elapsed().as_secs_f64() * 1e3);
+        if failure.is_some() {
+            break;
+        }
+    }
+    (timings, failure)
 }
 
 /// The Vulkan barrier structs of one group, kept across a frame's groups

@@ -82,6 +82,24 @@ pub struct GeometryStats {
     pub device_culled: bool,
 }
 
+impl GeometryStats {
+    /// These stats after a frame that recorded `recorded`. The device's
+    /// counts arrive when its frame has finished, so while the device culls
+    /// the latest finished frame's counts stand beside this frame's
+    /// clusters and draw calls.
+    pub fn updated_by(self, recorded: GeometryStats) -> GeometryStats {
+        if recorded.device_culled && self.device_culled {
+            GeometryStats {
+                clusters: recorded.clusters,
+                draw_calls: recorded.draw_calls,
+                ..self
+            }
+        } else {
+            recorded
+        }
+    }
+}
+
 /// A G-buffer pipeline of the CPU path: with or without a texture, opaque
 /// or alpha-masked, two- or one-sided (back faces culled).
 pub fn cpu_variant(textured: bool, masked: bool, one_sided: bool) -> ShaderVariant {

@@ -236,6 +236,145 @@ fn frame_ray_bindings<'a>(
     })
 }
 
+/// A buffer the host wrote for this frame, imported into its graph.
+fn import_host_written<'a>(
+    g: &mut Graph<'a>,
+    name: &str,
+    buffer: &Buffer,
+) -> Handle<penumbra_frame::Buffer> {
+    g.import_buffer(
+        name,
+        BufferDesc::new(buffer.size()),
+        ImportedBuffer {
+            raw: buffer.raw(),
+            initial: ResourceState::Access(Access::HostWrite),
+            final_state: None,
+        },
+    )
+}
+
+/// What a frame's inputs are imported from.
+struct FrameSources<'a> {
+    slot: &'a SlotResources,
+    scene: &'a GpuScene,
+    /// The moved meshes' vertex copies from the slot's staging buffer.
+    geometry_copies: Option<GeometryCopies>,
+    light_count: u32,
+    material_sets: &'a [Option<vk::DescriptorSet>],
+    samplers: &'a crate::frame_inputs::Samplers,
+}
+
+/// The first phase of a frame: its uniforms, lights and the scene's
+/// buffers imported into `g`, with the moved meshes' vertices copied into
+/// the scene buffers before any pass reads them.
+fn import_frame_inputs<'a>(
+    g: &mut Graph<'a>,
+    sources: FrameSources<'a>,
+    size: (u32, u32),
+    view_proj: Mat4,
+) -> FrameInputs<'a> {
+    let FrameSources {
+        slot,
+        scene,
+        geometry_copies,
+        light_count,
+        material_sets,
+        samplers,
+    } = sources;
+    let scene_buffer = |g: &mut Graph<'a>, name: &str, buffer: &Buffer, access: Access| {
+        g.import_buffer(
+            name,
+            BufferDesc::new(buffer.size()),
+            ImportedBuffer {
+                raw: buffer.raw(),
+                initial: ResourceState::Access(access),
+                final_state: None,
+            },
+        )
+    };
+    let uniforms = import_host_written(g, "frame.uniforms", &slot.uniforms);
+    let lights = import_host_written(g, "frame.lights", &slot.lights);
+    let positions = scene_buffer(g, "scene.positions", &scene.positions, Access::VertexBuffer);
+    let attributes = scene_buffer(
+        g,
+        "scene.attributes",
+        &scene.attributes,
+        Access::VertexBuffer,
+    );
+    let (positions, attributes) = match (geometry_copies, &slot.geometry_staging) {
+        (Some(copies), Some(staging)) => {
+            let staging = import_host_written(g, "scene.staging", staging);
+            copy_moved_meshes(g, staging, positions, attributes, copies)
+        }
+        _ => (positions, attributes),
+    };
+    FrameInputs {
+        size,
+        uniforms,
+        lights,
+        light_count,
+        positions,
+        attributes,
+        indices: scene_buffer(g, "scene.indices", &scene.indices, Access::IndexBuffer),
+        arena: &slot.arena,
+        material_sets,
+        samplers,
+        view_proj,
+    }
+}
+
+/// The visible depth range of the G-buffer reduced into the slot's
+/// readback, which the host reads when the frame has finished (it fits the
+/// next frames' cascades).
+fn reduce_visible_depth<'a>(
+    g: &mut Graph<'a>,
+    frame: &FrameInputs<'a>,
+    gbuf: &GBuffer,
+    slot: &SlotResources,
+    pipelines: &'a PipelineSet,
+) {
+    let result = g.import_buffer(
+        "shadow.depth_range",
+        BufferDesc::new(slot.depth_range.size()),
+        ImportedBuffer {
+            raw: slot.depth_range.raw(),
+            initial: ResourceState::Access(Access::HostWrite),
+            final_state: Some(ResourceState::Access(Access::HostRead)),
+        },
+    );
+    shadow::depth_range::reduce(g, frame, gbuf, result, pipelines);
+}
+
+/// The last phase of a frame before its captures: lighting (where the
+/// resolve did not shade the pixels itself), its floor for the benchmark,
+/// the tonemap or the debug view in its place, and the copy into an
+/// external target. Returns the display image.
+#[allow(clippy::too_many_arguments)]
+fn display_passes<'a>(
+    g: &mut Graph<'a>,
+    frame: &FrameInputs<'a>,
+    gbuf: &GBuffer,
+    inputs: LightingInputs,
+    settings: &RenderSettings,
+    debug: Option<(crate::DebugView, crate::debug_view::DebugInputs)>,
+    target: Option<&crate::target::ExternalTarget>,
+    pipelines: &'a PipelineSet,
+) -> Result<Handle<Image>, PassesError> {
+    let hdr = lighting(g, frame, gbuf, inputs, pipelines);
+    if settings.measure_floors {
+        lighting::lighting_floor(g, frame, gbuf, pipelines);
+    }
+    let mut output = tonemap(g, frame, hdr, settings.exposure, pipelines);
+    if let Some((view, debug_inputs)) = debug {
+        // The debug view replaces the display image (the tonemap is culled).
+        output = crate::debug_view::debug_view(g, frame, gbuf, view, &debug_inputs, pipelines)?;
+    }
+    if let Some(t) = target {
+        crate::target::write_target(g, frame, output, t, pipelines);
+    }
+    Ok(output)
+}
+
 /// What the geometry phase of a frame reads from the renderer.
 struct GeometryPhase<'a, 'h> {
     scene: &'a GpuScene,
@@ -365,6 +504,112 @@ struct ShadowPhase<'a> {
     history: Option<shadow::temporal::TemporalFrame>,
     /// What traced rays read, when they are traced.
     rays: Option<crate::ray_scene::RayBindings>,
+}
+
+/// What [`Renderer::plan_frame`] decided and prepared for a frame.
+struct FramePlan {
+    /// The frame slot it records into.
+    slot: usize,
+    /// The moved meshes' vertex copies, staged in the slot.
+    geometry_copies: Option<GeometryCopies>,
+    /// Whether the frame reduces its visible depth range for the shadows.
+    reduce_depth: bool,
+    /// The camera's view-projection.
+    view_proj: Mat4,
+    /// The frame's shadow tiles and views, when it has shadows.
+    shadows: Option<ShadowFrame>,
+    /// Whether tiles are cached in the kept atlas.
+    cache_tiles: bool,
+    /// The device culling, when the device culls.
+    culling: Option<crate::cluster_cull::CullPlan>,
+}
+
+/// What a frame's ambient-light passes read from the renderer.
+struct AmbientPhase<'a, 's> {
+    environment: &'a Environment,
+    settings: &'s ao::AoSettings,
+    pipelines: &'a PipelineSet,
+    /// Whether the benchmark's AO floor runs too.
+    floor: bool,
+    history: Option<ao::temporal::TemporalFrame>,
+    rays: Option<crate::ray_scene::RayBindings>,
+}
+
+impl<'a> AmbientPhase<'a, '_> {
+    /// Adds the ambient-light passes ([`ao::ambient`]), filling the
+    /// ambient part of `inputs`.
+    fn record(
+        self,
+        g: &mut Graph<'a>,
+        frame: &FrameInputs<'a>,
+        gbuf: &GBuffer,
+        inputs: &mut LightingInputs,
+    ) {
+        ao::ambient(
+            g,
+            frame,
+            gbuf,
+            self.environment,
+            self.settings,
+            inputs,
+            self.pipelines,
+            self.floor,
+            self.history,
+            self.rays,
+        );
+    }
+}
+
+/// What a frame's shadows keep from one frame to the next.
+struct ShadowStores<'h> {
+    atlas: &'h mut shadow::cache::PersistentAtlas,
+    moments: &'h mut shadow::moments::MomentAtlas,
+    history: &'h mut shadow::temporal::ShadowHistory,
+}
+
+/// The kept images a frame's shadows use, imported into its graph.
+struct ShadowImports {
+    /// The atlas the tiles draw into (`None`: none could be imported).
+    atlas: Option<shadow::render::AtlasTarget>,
+    /// The kept moment atlas of a filterable map (`None`: a transient one).
+    moments: Option<Handle<Image>>,
+    /// The shadow history, when the mask accumulates over frames.
+    history: Option<shadow::temporal::TemporalFrame>,
+}
+
+impl ShadowStores<'_> {
+    /// Imports what `shadows` uses of the stores into `g` (the kept atlas
+    /// where tiles are cached, else a transient one), and records the
+    /// frame's tile counts.
+    fn import(
+        self,
+        g: &mut Graph<'_>,
+        shadows: &ShadowFrame,
+        settings: &RenderSettings,
+        cache_tiles: bool,
+    ) -> ShadowImports {
+        g.counter("shadow.tiles_rendered", shadows.stats.tiles_rendered as f64);
+        g.counter("shadow.tiles_reused", shadows.stats.tiles_reused as f64);
+        g.counter("shadow.tiles_scrolled", shadows.stats.tiles_scrolled as f64);
+        let history = settings
+            .shadows
+            .accumulates()
+            .then(|| self.history.import(g))
+            .flatten();
+        let atlas = if cache_tiles {
+            self.atlas.import(g)
+        } else {
+            Some(shadow::render::AtlasTarget::Transient(shadows.atlas_size))
+        };
+        let moments = (cache_tiles && settings.shadows.filter.moments().is_some())
+            .then(|| self.moments.import(g))
+            .flatten();
+        ShadowImports {
+            atlas,
+            moments,
+            history,
+        }
+    }
 }
 
 /// A frame's index in each history (0 where it does not accumulate).
@@ -1110,16 +1355,16 @@ impl Renderer {
         result
     }
 
-    /// The body of [`Self::render_frame`]: plans, builds the frame graph
-    /// phase by phase, and submits it.
-    fn record_frame(
+    /// The host's part of a frame before its graph: checks the settings,
+    /// prepares what they need, starts the next slot, uploads the frame's
+    /// data and plans its shadows, readbacks and culling.
+    fn plan_frame(
         &mut self,
         camera: &Camera,
         settings: &RenderSettings,
         captures: &[CaptureTarget],
         target: Option<&crate::target::ExternalTarget>,
-        sync: &SubmitSync,
-    ) -> Result<Submission, PassesError> {
+    ) -> Result<FramePlan, PassesError> {
         if let Some(t) = target {
             crate::target::ensure_pipeline(&mut self.pipelines, &self.gpu, t)?;
         }
@@ -1150,77 +1395,59 @@ impl Renderer {
             ao::AoValue::for_device(&settings.ao, &self.gpu).format()
         };
         self.prepare_readbacks(slot_index, captures, (w, h), ambient_format)?;
-        let cull_plan =
-            self.plan_culling(slot_index, camera, view_proj, settings, &shadow_frame)?;
+        let culling = self.plan_culling(slot_index, camera, view_proj, settings, &shadow_frame)?;
+        Ok(FramePlan {
+            slot: slot_index,
+            geometry_copies,
+            reduce_depth,
+            view_proj,
+            shadows: shadow_frame,
+            cache_tiles,
+            culling,
+        })
+    }
+
+    /// The body of [`Self::render_frame`]: plans, builds the frame graph
+    /// phase by phase, and submits it.
+    fn record_frame(
+        &mut self,
+        camera: &Camera,
+        settings: &RenderSettings,
+        captures: &[CaptureTarget],
+        target: Option<&crate::target::ExternalTarget>,
+        sync: &SubmitSync,
+    ) -> Result<Submission, PassesError> {
+        let FramePlan {
+            slot: slot_index,
+            geometry_copies,
+            reduce_depth,
+            view_proj,
+            shadows: shadow_frame,
+            cache_tiles,
+            culling: cull_plan,
+        } = self.plan_frame(camera, settings, captures, target)?;
+        let (w, h) = (settings.width, settings.height);
 
         let slot = &self.slots[slot_index];
         let mut g = Graph::new();
-        let host_written = |g: &mut Graph<'_>, name: &str, buffer: &Buffer| {
-            g.import_buffer(
-                name,
-                BufferDesc::new(buffer.size()),
-                ImportedBuffer {
-                    raw: buffer.raw(),
-                    initial: ResourceState::Access(Access::HostWrite),
-                    final_state: None,
-                },
-            )
-        };
-        let uniforms = host_written(&mut g, "frame.uniforms", &slot.uniforms);
-        let lights = host_written(&mut g, "frame.lights", &slot.lights);
-        let scene_buffer = |g: &mut Graph<'_>, name: &str, buffer: &Buffer, access: Access| {
-            g.import_buffer(
-                name,
-                BufferDesc::new(buffer.size()),
-                ImportedBuffer {
-                    raw: buffer.raw(),
-                    initial: ResourceState::Access(access),
-                    final_state: None,
-                },
-            )
-        };
-        let positions = scene_buffer(
+        let frame = import_frame_inputs(
             &mut g,
-            "scene.positions",
-            &self.scene.positions,
-            Access::VertexBuffer,
-        );
-        let attributes = scene_buffer(
-            &mut g,
-            "scene.attributes",
-            &self.scene.attributes,
-            Access::VertexBuffer,
-        );
-        let (positions, attributes) = match (&geometry_copies, &slot.geometry_staging) {
-            (Some(copies), Some(staging)) => {
-                let staging = host_written(&mut g, "scene.staging", staging);
-                copy_moved_meshes(&mut g, staging, positions, attributes, copies.clone())
-            }
-            _ => (positions, attributes),
-        };
-        let frame = FrameInputs {
-            size: (w, h),
-            uniforms,
-            lights,
-            light_count: self.lights.len() as u32,
-            positions,
-            attributes,
-            indices: scene_buffer(
-                &mut g,
-                "scene.indices",
-                &self.scene.indices,
-                Access::IndexBuffer,
-            ),
-            arena: &slot.arena,
-            material_sets: &self.material_sets,
-            samplers: &self.samplers,
+            FrameSources {
+                slot,
+                scene: &self.scene,
+                geometry_copies,
+                light_count: self.lights.len() as u32,
+                material_sets: &self.material_sets,
+                samplers: &self.samplers,
+            },
+            (w, h),
             view_proj,
-        };
+        );
         let moved = slot
             .moved
             .as_ref()
             .filter(|_| settings.wants_motion_vectors())
-            .map(|b| host_written(&mut g, "gbuffer.moved", b));
+            .map(|b| import_host_written(&mut g, "gbuffer.moved", b));
         let (gbuf, tile_lists) = geometry_passes(
             &mut g,
             &frame,
@@ -1235,29 +1462,9 @@ impl Renderer {
                 moved,
             },
         );
-        // The device's counts arrive when the frame has finished; until
-        // then the latest finished frame's stand.
-        let finished = self.geometry_stats;
-        self.geometry_stats = if gbuf.stats.device_culled && finished.device_culled {
-            GeometryStats {
-                clusters: gbuf.stats.clusters,
-                draw_calls: gbuf.stats.draw_calls,
-                ..finished
-            }
-        } else {
-            gbuf.stats
-        };
+        self.geometry_stats = self.geometry_stats.updated_by(gbuf.stats);
         if reduce_depth {
-            let result = g.import_buffer(
-                "shadow.depth_range",
-                BufferDesc::new(slot.depth_range.size()),
-                ImportedBuffer {
-                    raw: slot.depth_range.raw(),
-                    initial: ResourceState::Access(Access::HostWrite),
-                    final_state: Some(ResourceState::Access(Access::HostRead)),
-                },
-            );
-            shadow::depth_range::reduce(&mut g, &frame, &gbuf, result, &self.pipelines);
+            reduce_visible_depth(&mut g, &frame, &gbuf, slot, &self.pipelines);
         }
         let rays = frame_ray_bindings(
             &mut g,
@@ -1283,41 +1490,24 @@ impl Renderer {
             .flatten();
         // The AO passes, before the resolve where it shades (it reads
         // their visibility), else after it (SSDO reads the direct light).
-        macro_rules! ambient {
-            () => {
-                ao::ambient(
-                    &mut g,
-                    &frame,
-                    &gbuf,
-                    &self.environment,
-                    &settings.ao,
-                    &mut inputs,
-                    &self.pipelines,
-                    settings.measure_floors,
-                    ao_history,
-                    rays,
-                )
-            };
-        }
-        if resolve_shades {
-            ambient!();
-        }
-        if let Some(shadows) = &shadow_frame {
-            g.counter("shadow.tiles_rendered", shadows.stats.tiles_rendered as f64);
-            g.counter("shadow.tiles_reused", shadows.stats.tiles_reused as f64);
-            g.counter("shadow.tiles_scrolled", shadows.stats.tiles_scrolled as f64);
+        let mut ambient = Some(AmbientPhase {
+            environment: &self.environment,
+            settings: &settings.ao,
+            pipelines: &self.pipelines,
+            floor: settings.measure_floors,
+            history: ao_history,
+            rays,
+        });
+        if let Some(a) = ambient.take_if(|_| resolve_shades) {
+            a.record(&mut g, &frame, &gbuf, &mut inputs);
         }
         if let Some(shadows) = shadow_frame {
-            let history = settings
-                .shadows
-                .accumulates()
-                .then(|| self.shadow_history.import(&mut g))
-                .flatten();
-            let atlas = if cache_tiles {
-                self.shadow_atlas.import(&mut g)
-            } else {
-                Some(shadow::render::AtlasTarget::Transient(shadows.atlas_size))
-            };
+            let kept = ShadowStores {
+                atlas: &mut self.shadow_atlas,
+                moments: &mut self.moment_atlas,
+                history: &mut self.shadow_history,
+            }
+            .import(&mut g, &shadows, settings, cache_tiles);
             let phase = ShadowPhase {
                 scene: &self.scene,
                 pipelines: &self.pipelines,
@@ -1326,22 +1516,16 @@ impl Renderer {
                 subgroups: shadow::resolve::Subgroups::of(&self.gpu),
                 light_count: self.lights.len() as u32,
                 tile_lists,
-                moment_atlas: (cache_tiles && settings.shadows.filter.moments().is_some())
-                    .then(|| self.moment_atlas.import(&mut g))
-                    .flatten(),
-                history,
+                moment_atlas: kept.moments,
+                history: kept.history,
                 rays: rays.filter(|_| settings.shadows.filter.traces_rays()),
             };
-            if let Some(atlas) = atlas {
-                let output = if mask_wanted {
-                    shadow::resolve::ResolveOutput::Mask
-                } else if resolve_shades {
-                    shadow::resolve::ResolveOutput::Radiance {
-                        ao: inputs.ambient_visibility.is_some(),
-                    }
-                } else {
-                    shadow::resolve::ResolveOutput::Direct
-                };
+            let output = shadow::resolve::ResolveOutput::choose(
+                mask_wanted,
+                resolve_shades,
+                inputs.ambient_visibility.is_some(),
+            );
+            if let Some(atlas) = kept.atlas {
                 if let Some((debug, variant)) = shadow_passes(
                     &mut g,
                     &frame,
@@ -1358,8 +1542,8 @@ impl Renderer {
                 }
             }
         }
-        if !resolve_shades {
-            ambient!();
+        if let Some(a) = ambient {
+            a.record(&mut g, &frame, &gbuf, &mut inputs);
         }
         if let Some(o) = self
             .visibility_override
@@ -1368,14 +1552,8 @@ impl Renderer {
         {
             apply_visibility_override(&mut g, o, &mut inputs);
         }
-        let hdr = lighting(&mut g, &frame, &gbuf, inputs, &self.pipelines);
-        if settings.measure_floors {
-            lighting::lighting_floor(&mut g, &frame, &gbuf, &self.pipelines);
-        }
-        let mut output = tonemap(&mut g, &frame, hdr, settings.exposure, &self.pipelines);
-        if let Some(view) = settings.debug_view {
-            // The debug view replaces the display image (the tonemap is culled).
-            let debug_inputs = crate::debug_view::DebugInputs {
+        let debug = settings.debug_view.map(|view| {
+            let inputs = crate::debug_view::DebugInputs {
                 shadow: shadow_debug,
                 shadow_mask: inputs.shadow_mask,
                 ambient_visibility: inputs.ambient_visibility,
@@ -1387,18 +1565,18 @@ impl Renderer {
                     .any(|l| matches!(l.kind, LightKind::Directional { .. })),
                 light_lists: inputs.light_lists,
             };
-            output = crate::debug_view::debug_view(
-                &mut g,
-                &frame,
-                &gbuf,
-                view,
-                &debug_inputs,
-                &self.pipelines,
-            )?;
-        }
-        if let Some(t) = target {
-            crate::target::write_target(&mut g, &frame, output, t, &self.pipelines);
-        }
+            (view, inputs)
+        });
+        let output = display_passes(
+            &mut g,
+            &frame,
+            &gbuf,
+            inputs,
+            settings,
+            debug,
+            target,
+            &self.pipelines,
+        )?;
         g.mark_output(output);
         let sources = CaptureSources {
             display: output,

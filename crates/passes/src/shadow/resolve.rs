@@ -51,6 +51,19 @@ impl ResolveOutput {
         ResolveOutput::Radiance { ao: false },
         ResolveOutput::Radiance { ao: true },
     ];
+
+    /// The mask where a pass reads it, else the shaded radiance where the
+    /// resolve shades the pixels itself (reading the AO's visibility when
+    /// `ao`), else the summed direct light.
+    pub fn choose(mask_wanted: bool, shades: bool, ao: bool) -> Self {
+        if mask_wanted {
+            ResolveOutput::Mask
+        } else if shades {
+            ResolveOutput::Radiance { ao }
+        } else {
+            ResolveOutput::Direct
+        }
+    }
 }
 
 /// The subgroup operations the resolve can use.
