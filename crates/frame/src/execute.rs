@@ -4,7 +4,8 @@
 //!   bound into the aliased memory blocks of the plan. A frame's whole set of
 //!   transients is kept and reused by later frames with the same resource
 //!   layout, so a steady frame allocates nothing.
-//! - Every pass gets a debug label, a GPU timestamp scope and a CPU recording
+//! - Every pass gets a debug label, a GPU time (between the timestamps at
+//!   its start and the next pass's: n + 1 per frame) and a CPU recording
 //!   time; [`Profile`] turns them into medians, JSON and a Chrome trace.
 //! - Frames in flight (default 2) are paced by the device's timeline
 //!   semaphore: slot `i` is reused only after its previous frame finished,

@@ -9,7 +9,8 @@ use std::fmt;
 pub struct PassTiming {
     /// The pass.
     pub name: String,
-    /// GPU time between the pass's timestamps, when available.
+    /// GPU time from the pass's start to the next pass's (or, for the
+    /// last, the frame's end), when timestamps are available.
     pub gpu_ms: Option<f64>,
     /// CPU time spent recording it (barriers and the record closure).
     pub cpu_record_ms: f64,
