@@ -379,7 +379,9 @@ impl ShadowPlanner {
         self.min_tile
     }
 
-    /// Plans this frame's shadow views for `lights` seen by `camera` at `size`.
+    /// Plans this frame's shadow views for `lights` seen by `camera` at `size`:
+    /// the tiles each light asks for, their places in the atlas, the views
+    /// in them, and what each tile draws.
     pub fn plan(
         &mut self,
         lights: &[Light],
@@ -388,44 +390,132 @@ impl ShadowPlanner {
         scene: &GpuScene,
         settings: &ShadowSettings,
     ) -> ShadowFrame {
-        let (w, h) = size;
-        let aspect = w as f32 / h.max(1) as f32;
-        let (yfov, near, far) =
-            camera_depths(camera, &scene.bounds, settings.cascades.max_distance);
-        let camera_view = camera.view_matrix();
-        let camera_view_proj =
-            glam::camera::rh::proj::vulkan::perspective(yfov, aspect, near, far) * camera_view;
-        let corners = views::camera_frustum_corners(&camera_view, yfov, aspect, near, far);
-        // Visible receivers lie in the camera frustum and in the scene.
-        let frustum_box = Aabb::from_points(corners.iter());
-        let visible = Aabb {
-            min: frustum_box.min.max(scene.bounds.min),
-            max: frustum_box.max.min(scene.bounds.max),
-        };
-        let screen = w.max(h) as f32 * settings.resolution_scale;
-        // Pixels per unit of tangent at the screen centre: projects angular sizes.
-        let pixels_per_tangent = h as f32 / (2.0 * (0.5 * yfov).tan()) * settings.resolution_scale;
+        let seen = SeenBy::new(camera, size, scene, settings);
+        let (pending, requests) = self.tile_requests(lights, &seen, scene, settings);
+        let plan = self.atlas.plan(&requests);
 
+        let mut frame = ShadowFrame {
+            lights: vec![GpuShadowLight::none(); lights.len()],
+            ..Default::default()
+        };
+        let mut placed: Vec<PlacedView> = Vec::new();
+        let bias = &settings.bias;
+        for p in pending {
+            let (light, mut entry) = match p {
+                Pending::Cascades { light, dir, count } => {
+                    let Some(entry) = self.place_cascades(
+                        (light, dir, count),
+                        &plan,
+                        &seen,
+                        scene,
+                        settings,
+                        &mut placed,
+                        &mut frame.stats,
+                    ) else {
+                        continue;
+                    };
+                    (light, entry)
+                }
+                Pending::Spot {
+                    light,
+                    position,
+                    direction,
+                    outer,
+                    range,
+                } => {
+                    let Some(tile) = plan.tile(key(light, 0)) else {
+                        continue;
+                    };
+                    let view =
+                        views::spot_view(position, direction, outer, range, tile.inner().width);
+                    let mut entry = GpuShadowLight::none();
+                    entry.info = UVec4::new(placed.len() as u32, 1, KIND_SPOT, 0);
+                    entry.params = Vec4::new(range, 0.0, 0.0, 0.0);
+                    entry.position = position.extend(0.0);
+                    placed.push(PlacedView {
+                        name: format!("shadow.light{light}.spot"),
+                        light,
+                        view: with_near_far_ratio(view, settings.near_far_ratio),
+                        tile,
+                    });
+                    (light, entry)
+                }
+                Pending::Point {
+                    light,
+                    position,
+                    range,
+                } => (
+                    light,
+                    place_cube_faces((light, position, range), &plan, settings, &mut placed),
+                ),
+            };
+            // Every kind carries the bias and the light's size the same way.
+            entry.params = Vec4::new(
+                entry.params.x,
+                bias.normal_offset,
+                bias.constant,
+                bias.slope,
+            );
+            entry.position.w = lights[light].source_radius * settings.light_radius_scale;
+            frame.lights[light] = entry;
+        }
+
+        // The texture only needs to hold the tiles actually placed.
+        let extent = placed
+            .iter()
+            .map(|p| (p.tile.x + p.tile.size).max(p.tile.y + p.tile.size))
+            .max()
+            .unwrap_or(0);
+        let atlas_size = extent.next_power_of_two().clamp(self.min_tile, self.budget);
+        frame.atlas_size = atlas_size;
+        let depth_bias = match bias.mode {
+            BiasMode::SlopeScaled => (2.0, bias.slope),
+            _ => (0.0, 0.0),
+        };
+        for p in placed {
+            add_tile(&mut frame, scene, p, atlas_size, depth_bias);
+        }
+        frame.stats.atlas_size = atlas_size;
+        frame.stats.atlas_budget = self.budget;
+        frame.stats.occupancy = plan.occupancy;
+        frame.stats.scaled_down = plan.scaled_down;
+        frame.stats.dropped = plan.dropped.len();
+        frame.stats.tiles_rendered = frame.tiles.len();
+        frame.stats.texels_drawn = frame.stats.tiles.iter().map(|t| t.texels_drawn).sum();
+        frame
+    }
+
+    /// The atlas tiles each light asks for, by importance (its share of the
+    /// screen), and what to build in them once placed. Local lights whose
+    /// range the camera cannot see ask for none; a point light asks only
+    /// for the cube faces that reach visible receivers.
+    fn tile_requests(
+        &self,
+        lights: &[Light],
+        seen: &SeenBy,
+        scene: &GpuScene,
+        settings: &ShadowSettings,
+    ) -> (Vec<Pending>, Vec<ShadowRequest>) {
         let mut pending = Vec::new();
         let mut requests = Vec::new();
-        let max_size = self.budget;
+        let request = |key, importance| ShadowRequest {
+            key,
+            importance,
+            min_size: self.min_tile,
+            max_size: self.budget,
+        };
         for (i, light) in lights.iter().enumerate() {
             match light.kind {
                 LightKind::Directional { direction } => {
                     let (count, importance) = match self.light_budgets.get(i) {
                         Some(b) => (
                             b.cascades.clamp(1, settings.cascades.count),
-                            screen * b.importance,
+                            seen.screen * b.importance,
                         ),
-                        None => (settings.cascades.count, screen),
+                        None => (settings.cascades.count, seen.screen),
                     };
                     for c in 0..count as usize {
-                        requests.push(ShadowRequest {
-                            key: key(i, c),
-                            importance,
-                            min_size: self.min_tile,
-                            max_size,
-                        });
+                        requests.push(request(key(i, c), importance));
                     }
                     pending.push(Pending::Cascades {
                         light: i,
@@ -440,32 +530,10 @@ impl ShadowPlanner {
                     outer_cone,
                     ..
                 } => {
-                    let range = views::shadow_range(
-                        position,
-                        range.unwrap_or(0.0),
-                        scene.bounds.min,
-                        scene.bounds.max,
-                    );
-                    if !views::aabb_in_view(
-                        &camera_view_proj,
-                        position - Vec3::splat(range),
-                        position + Vec3::splat(range),
-                    ) {
+                    let Some(range) = seen.local_range(position, range, scene) else {
                         continue;
-                    }
-                    let importance = influence_pixels(
-                        camera.position,
-                        position,
-                        range,
-                        pixels_per_tangent,
-                        screen,
-                    );
-                    requests.push(ShadowRequest {
-                        key: key(i, 0),
-                        importance,
-                        min_size: self.min_tile,
-                        max_size,
-                    });
+                    };
+                    requests.push(request(key(i, 0), seen.influence(position, range)));
                     pending.push(Pending::Spot {
                         light: i,
                         position,
@@ -475,37 +543,15 @@ impl ShadowPlanner {
                     });
                 }
                 LightKind::Point { position, range } => {
-                    let range = views::shadow_range(
-                        position,
-                        range.unwrap_or(0.0),
-                        scene.bounds.min,
-                        scene.bounds.max,
-                    );
-                    if !views::aabb_in_view(
-                        &camera_view_proj,
-                        position - Vec3::splat(range),
-                        position + Vec3::splat(range),
-                    ) {
+                    let Some(range) = seen.local_range(position, range, scene) else {
                         continue;
-                    }
+                    };
                     // Each face covers a quarter of the light's view: half the side.
-                    let importance = 0.5
-                        * influence_pixels(
-                            camera.position,
-                            position,
-                            range,
-                            pixels_per_tangent,
-                            screen,
-                        );
+                    let importance = 0.5 * seen.influence(position, range);
                     let faces = views::cube_face_views(position, range, 64, 0.0);
                     for (f, face) in faces.iter().enumerate() {
-                        if views::face_reaches(face, visible.min, visible.max) {
-                            requests.push(ShadowRequest {
-                                key: key(i, f),
-                                importance,
-                                min_size: self.min_tile,
-                                max_size,
-                            });
+                        if views::face_reaches(face, seen.visible.min, seen.visible.max) {
+                            requests.push(request(key(i, f), importance));
                         }
                     }
                     pending.push(Pending::Point {
@@ -516,287 +562,327 @@ impl ShadowPlanner {
                 }
             }
         }
-        let plan = self.atlas.plan(&requests);
+        (pending, requests)
+    }
 
-        let mut frame = ShadowFrame {
-            lights: vec![GpuShadowLight::none(); lights.len()],
-            ..Default::default()
+    /// The cascades of directional light `light` (direction `dir`, `count`
+    /// cascades) in their placed tiles, each fitted to its slice of the
+    /// camera's depth (stable fits kept from frame to frame); `None` when
+    /// the first cascade got no tile.
+    #[allow(clippy::too_many_arguments)]
+    fn place_cascades(
+        &mut self,
+        (light, dir, count): (usize, Vec3, u32),
+        plan: &atlas::AtlasPlan,
+        seen: &SeenBy,
+        scene: &GpuScene,
+        settings: &ShadowSettings,
+        placed: &mut Vec<PlacedView>,
+        stats: &mut ShadowStats,
+    ) -> Option<GpuShadowLight> {
+        let tile = plan.tile(key(light, 0))?;
+        let params = CascadeParams {
+            count,
+            lambda: settings.cascades.lambda,
+            fit: settings.cascades.fit,
+            resolution: tile.inner().width,
+            margin_texels: 2.0,
+            blend: settings.cascades.blend,
         };
-        let mut placed: Vec<(String, usize, ShadowView, Tile)> = Vec::new();
-        let bias = &settings.bias;
-        for p in pending {
-            match p {
-                Pending::Cascades { light, dir, count } => {
-                    let Some(tile) = plan.tile(key(light, 0)) else {
-                        continue;
-                    };
-                    let params = CascadeParams {
-                        count,
-                        lambda: settings.cascades.lambda,
-                        fit: settings.cascades.fit,
-                        resolution: tile.inner().width,
-                        margin_texels: 2.0,
-                        blend: settings.cascades.blend,
-                    };
-                    // Normally zero; stability tests move the fit alone.
-                    let offset = Vec3::from_array(settings.cascades.fit_offset);
-                    // Depth-range fitting: split only the depth where surfaces are
-                    // visible (with a little slack for camera motion since the reduction).
-                    let (near, far) = match (settings.cascades.depth_range_fit, self.visible_range)
-                    {
-                        (true, Some((n, f))) => {
-                            ((n * 0.95).max(near), (f * 1.05).min(far).max(near * 2.0))
-                        }
-                        _ => (near, far),
-                    };
-                    frame.stats.cascade_range = Some([near, far]);
-                    let cam = CascadeCamera {
-                        view: camera_view * Mat4::from_translation(-offset),
-                        yfov,
-                        aspect,
-                        near,
-                        far,
-                    };
-                    let cascades = views::cascade_views(
-                        &cam,
-                        dir,
-                        scene.bounds.min,
-                        scene.bounds.max,
-                        &params,
-                    );
-                    let mut entry = GpuShadowLight::none();
-                    entry.info = UVec4::new(placed.len() as u32, 0, KIND_DIRECTIONAL, 0);
-                    let mut splits = [f32::MAX; 8];
-                    let mut blends = [f32::MAX; 8];
-                    for (c, cascade) in cascades.iter().enumerate() {
-                        // Each cascade gets its own tile; refit when its size differs from cascade 0's.
-                        let Some(tile) = plan.tile(key(light, c)) else {
-                            break;
-                        };
-                        let mut view = if tile.inner().width == params.resolution {
-                            cascade.view
-                        } else {
-                            let mut p = params;
-                            p.resolution = tile.inner().width;
-                            views::cascade_views(&cam, dir, scene.bounds.min, scene.bounds.max, &p)
-                                [c]
-                                .view
-                        };
-                        if params.fit == views::FitMode::Stable {
-                            let fit_near = match c {
-                                0 => cascade.split_near,
-                                _ => cascades[c - 1].blend_start.min(cascade.split_near),
-                            };
-                            let corners = views::camera_frustum_corners(
-                                &cam.view,
-                                yfov,
-                                aspect,
-                                fit_near,
-                                cascade.split_far,
-                            );
-                            let id = (light, c);
-                            match self.kept_cascades.iter_mut().find(|(k, _)| *k == id) {
-                                Some((_, kept)) => {
-                                    let bounds =
-                                        views::box_corners(scene.bounds.min, scene.bounds.max);
-                                    view = keep_cascade(
-                                        kept,
-                                        view,
-                                        &corners,
-                                        &bounds,
-                                        params.margin_texels,
-                                    );
-                                    *kept = view;
-                                }
-                                None => self.kept_cascades.push((id, view)),
-                            }
-                        }
-                        splits[c] = cascade.split_far;
-                        blends[c] = cascade.blend_start;
-                        placed.push((format!("shadow.light{light}.cascade{c}"), light, view, tile));
-                        entry.info.y += 1;
+        // Normally zero; stability tests move the fit alone.
+        let offset = Vec3::from_array(settings.cascades.fit_offset);
+        // Depth-range fitting: split only the depth where surfaces are
+        // visible (with a little slack for camera motion since the reduction).
+        let (near, far) = (seen.near, seen.far);
+        let (near, far) = match (settings.cascades.depth_range_fit, self.visible_range) {
+            (true, Some((n, f))) => ((n * 0.95).max(near), (f * 1.05).min(far).max(near * 2.0)),
+            _ => (near, far),
+        };
+        stats.cascade_range = Some([near, far]);
+        let cam = CascadeCamera {
+            view: seen.view * Mat4::from_translation(-offset),
+            yfov: seen.yfov,
+            aspect: seen.aspect,
+            near,
+            far,
+        };
+        let cascades = views::cascade_views(&cam, dir, scene.bounds.min, scene.bounds.max, &params);
+        let mut entry = GpuShadowLight::none();
+        entry.info = UVec4::new(placed.len() as u32, 0, KIND_DIRECTIONAL, 0);
+        let mut splits = [f32::MAX; 8];
+        let mut blends = [f32::MAX; 8];
+        for (c, cascade) in cascades.iter().enumerate() {
+            // Each cascade gets its own tile; refit when its size differs from cascade 0's.
+            let Some(tile) = plan.tile(key(light, c)) else {
+                break;
+            };
+            let mut view = if tile.inner().width == params.resolution {
+                cascade.view
+            } else {
+                let mut p = params;
+                p.resolution = tile.inner().width;
+                views::cascade_views(&cam, dir, scene.bounds.min, scene.bounds.max, &p)[c].view
+            };
+            if params.fit == views::FitMode::Stable {
+                let fit_near = match c {
+                    0 => cascade.split_near,
+                    _ => cascades[c - 1].blend_start.min(cascade.split_near),
+                };
+                let corners = views::camera_frustum_corners(
+                    &cam.view,
+                    seen.yfov,
+                    seen.aspect,
+                    fit_near,
+                    cascade.split_far,
+                );
+                let id = (light, c);
+                match self.kept_cascades.iter_mut().find(|(k, _)| *k == id) {
+                    Some((_, kept)) => {
+                        let bounds = views::box_corners(scene.bounds.min, scene.bounds.max);
+                        view = keep_cascade(kept, view, &corners, &bounds, params.margin_texels);
+                        *kept = view;
                     }
-                    entry.splits_lo = Vec4::from_slice(&splits[0..4]);
-                    entry.splits_hi = Vec4::from_slice(&splits[4..8]);
-                    entry.blend_lo = Vec4::from_slice(&blends[0..4]);
-                    entry.blend_hi = Vec4::from_slice(&blends[4..8]);
-                    entry.params = Vec4::new(0.0, bias.normal_offset, bias.constant, bias.slope);
-                    entry.position = Vec4::new(
-                        0.0,
-                        0.0,
-                        0.0,
-                        lights[light].source_radius * settings.light_radius_scale,
-                    );
-                    frame.lights[light] = entry;
-                }
-                Pending::Spot {
-                    light,
-                    position,
-                    direction,
-                    outer,
-                    range,
-                } => {
-                    let Some(tile) = plan.tile(key(light, 0)) else {
-                        continue;
-                    };
-                    let view =
-                        views::spot_view(position, direction, outer, range, tile.inner().width);
-                    let view = match settings.near_far_ratio {
-                        Some(ratio) => view.with_near(view.far / ratio),
-                        None => view,
-                    };
-                    let mut entry = GpuShadowLight::none();
-                    entry.info = UVec4::new(placed.len() as u32, 1, KIND_SPOT, 0);
-                    entry.params = Vec4::new(range, bias.normal_offset, bias.constant, bias.slope);
-                    entry.position =
-                        position.extend(lights[light].source_radius * settings.light_radius_scale);
-                    placed.push((format!("shadow.light{light}.spot"), light, view, tile));
-                    frame.lights[light] = entry;
-                }
-                Pending::Point {
-                    light,
-                    position,
-                    range,
-                } => {
-                    let mut entry = GpuShadowLight::none();
-                    entry.info = UVec4::new(placed.len() as u32, 0, KIND_POINT, 0);
-                    entry.params = Vec4::new(range, bias.normal_offset, bias.constant, bias.slope);
-                    entry.position =
-                        position.extend(lights[light].source_radius * settings.light_radius_scale);
-                    let mut faces = [-1i32; 6];
-                    for (f, face_index) in faces.iter_mut().enumerate() {
-                        let Some(tile) = plan.tile(key(light, f)) else {
-                            continue;
-                        };
-                        // Widened so kernels near face edges read this face's depth
-                        // rather than being clamped onto other surfaces.
-                        let guard = resolve::cube_face_guard_texels(
-                            settings.filter,
-                            settings.filter_radius,
-                        );
-                        let view =
-                            views::cube_face_views(position, range, tile.inner().width, guard)[f];
-                        let view = match settings.near_far_ratio {
-                            Some(ratio) => view.with_near(view.far / ratio),
-                            None => view,
-                        };
-                        *face_index = placed.len() as i32;
-                        placed.push((
-                            format!("shadow.light{light}.face{}", FACE_NAMES[f]),
-                            light,
-                            view,
-                            tile,
-                        ));
-                        entry.info.y += 1;
-                    }
-                    entry.faces_lo = IVec4::new(faces[0], faces[1], faces[2], faces[3]);
-                    entry.faces_hi = IVec4::new(faces[4], faces[5], -1, -1);
-                    frame.lights[light] = entry;
+                    None => self.kept_cascades.push((id, view)),
                 }
             }
-        }
-
-        // The texture only needs to hold the tiles actually placed.
-        let extent = placed
-            .iter()
-            .map(|(_, _, _, t)| (t.x + t.size).max(t.y + t.size))
-            .max()
-            .unwrap_or(0);
-        let atlas_size = extent.next_power_of_two().clamp(self.min_tile, self.budget);
-        frame.atlas_size = atlas_size;
-        let depth_bias = match bias.mode {
-            BiasMode::SlopeScaled => (2.0, bias.slope),
-            _ => (0.0, 0.0),
-        };
-        for (name, light, view, tile) in placed {
-            let inner = tile.inner();
-            let draws: Vec<usize> = scene
-                .draws
-                .iter()
-                .enumerate()
-                .filter(|(_, d)| {
-                    caster_in_view(
-                        &view.view_proj,
-                        &corners_of(&view.view_proj),
-                        d.bounds.min,
-                        d.bounds.max,
-                    )
-                })
-                .map(|(i, _)| i)
-                .collect();
-            let triangles = draws
-                .iter()
-                .map(|&i| u64::from(scene.draws[i].index_count / 3))
-                .sum();
-            let axis = match view.kind {
-                ProjectionKind::Orthographic | ProjectionKind::Perspective => {
-                    // The view looks along its -Z axis.
-                    -view
-                        .view
-                        .inverse()
-                        .z_axis
-                        .truncate()
-                        .normalize_or(Vec3::NEG_Y)
-                }
-            };
-            let nearest_caster =
-                nearest_caster_distance(&view, draws.iter().map(|&i| &scene.draws[i].bounds));
-            frame.views.push(GpuShadowView {
-                view_proj: view.view_proj,
-                atlas_rect: Vec4::from(tile.uv_rect(atlas_size)),
-                params: Vec4::new(
-                    view.texel_scale,
-                    if view.kind == ProjectionKind::Orthographic {
-                        1.0
-                    } else {
-                        0.0
-                    },
-                    view.near,
-                    view.far,
-                ),
-                light_axis: axis.extend(nearest_caster),
-                // z: texels beyond the owned region the taps may read (cube
-                // faces); w: the widest kernel the tile supports there.
-                tile: Vec4::new(
-                    inner.width as f32,
-                    inner.height as f32,
-                    view.guard_texels,
-                    if view.guard_texels > 0.0 {
-                        (view.guard_texels - 1.5).max(1.0)
-                    } else {
-                        resolve::MAX_KERNEL_TEXELS
-                    },
-                ),
-            });
-            frame.stats.tiles.push(TileStats {
-                name: name.clone(),
+            splits[c] = cascade.split_far;
+            blends[c] = cascade.blend_start;
+            placed.push(PlacedView {
+                name: format!("shadow.light{light}.cascade{c}"),
                 light,
-                size: tile.size,
-                draws: draws.len(),
-                triangles,
-                view_proj: view.view_proj.to_cols_array(),
-                rendered: true,
-                scrolled: false,
-                texels_drawn: u64::from(inner.width) * u64::from(inner.height),
+                view,
+                tile,
             });
-            frame.tiles.push(TileRender {
-                name,
-                view_proj: view.view_proj,
-                rect: [inner.x, inner.y, inner.width, inner.height],
-                draws,
-                depth_bias,
-                scroll: None,
-            });
+            entry.info.y += 1;
         }
-        frame.stats.atlas_size = atlas_size;
-        frame.stats.atlas_budget = self.budget;
-        frame.stats.occupancy = plan.occupancy;
-        frame.stats.scaled_down = plan.scaled_down;
-        frame.stats.dropped = plan.dropped.len();
-        frame.stats.tiles_rendered = frame.tiles.len();
-        frame.stats.texels_drawn = frame.stats.tiles.iter().map(|t| t.texels_drawn).sum();
-        frame
+        entry.splits_lo = Vec4::from_slice(&splits[0..4]);
+        entry.splits_hi = Vec4::from_slice(&splits[4..8]);
+        entry.blend_lo = Vec4::from_slice(&blends[0..4]);
+        entry.blend_hi = Vec4::from_slice(&blends[4..8]);
+        Some(entry)
     }
+}
+
+/// The camera's side of a frame's shadow plan: its view, depth range and
+/// field of view, the visible receivers' bounds, and how many pixels a
+/// light's influence covers.
+struct SeenBy {
+    view: Mat4,
+    view_proj: Mat4,
+    yfov: f32,
+    aspect: f32,
+    near: f32,
+    far: f32,
+    position: Vec3,
+    /// Where visible receivers can be: the camera frustum within the scene.
+    visible: Aabb,
+    /// The screen's longer side in pixels, times the resolution scale.
+    screen: f32,
+    /// Pixels per unit of tangent at the screen centre: projects angular sizes.
+    pixels_per_tangent: f32,
+}
+
+impl SeenBy {
+    fn new(
+        camera: &Camera,
+        (w, h): (u32, u32),
+        scene: &GpuScene,
+        settings: &ShadowSettings,
+    ) -> Self {
+        let aspect = w as f32 / h.max(1) as f32;
+        let (yfov, near, far) =
+            camera_depths(camera, &scene.bounds, settings.cascades.max_distance);
+        let view = camera.view_matrix();
+        let view_proj = glam::camera::rh::proj::vulkan::perspective(yfov, aspect, near, far) * view;
+        let corners = views::camera_frustum_corners(&view, yfov, aspect, near, far);
+        let frustum_box = Aabb::from_points(corners.iter());
+        Self {
+            view,
+            view_proj,
+            yfov,
+            aspect,
+            near,
+            far,
+            position: camera.position,
+            visible: Aabb {
+                min: frustum_box.min.max(scene.bounds.min),
+                max: frustum_box.max.min(scene.bounds.max),
+            },
+            screen: w.max(h) as f32 * settings.resolution_scale,
+            pixels_per_tangent: h as f32 / (2.0 * (0.5 * yfov).tan()) * settings.resolution_scale,
+        }
+    }
+
+    /// The shadow range of a local light at `position` (its `range`, or the
+    /// scene's extent from it), `None` where the camera sees nothing of it.
+    fn local_range(&self, position: Vec3, range: Option<f32>, scene: &GpuScene) -> Option<f32> {
+        let range = views::shadow_range(
+            position,
+            range.unwrap_or(0.0),
+            scene.bounds.min,
+            scene.bounds.max,
+        );
+        let extent = Vec3::splat(range);
+        views::aabb_in_view(&self.view_proj, position - extent, position + extent).then_some(range)
+    }
+
+    /// Screen pixels a local light's influence covers (its importance).
+    fn influence(&self, position: Vec3, range: f32) -> f32 {
+        influence_pixels(
+            self.position,
+            position,
+            range,
+            self.pixels_per_tangent,
+            self.screen,
+        )
+    }
+}
+
+/// A view placed in its atlas tile, named for its pass.
+struct PlacedView {
+    name: String,
+    light: usize,
+    view: ShadowView,
+    tile: Tile,
+}
+
+/// `view` with its near plane at `far / ratio` where a ratio is set.
+fn with_near_far_ratio(view: ShadowView, ratio: Option<f32>) -> ShadowView {
+    match ratio {
+        Some(ratio) => view.with_near(view.far / ratio),
+        None => view,
+    }
+}
+
+/// The cube faces of point light `light` (at `position`, `range`) that got
+/// tiles, widened by the filter's guard band; its shadow entry.
+fn place_cube_faces(
+    (light, position, range): (usize, Vec3, f32),
+    plan: &atlas::AtlasPlan,
+    settings: &ShadowSettings,
+    placed: &mut Vec<PlacedView>,
+) -> GpuShadowLight {
+    let mut entry = GpuShadowLight::none();
+    entry.info = UVec4::new(placed.len() as u32, 0, KIND_POINT, 0);
+    entry.params = Vec4::new(range, 0.0, 0.0, 0.0);
+    entry.position = position.extend(0.0);
+    let mut faces = [-1i32; 6];
+    for (f, face_index) in faces.iter_mut().enumerate() {
+        let Some(tile) = plan.tile(key(light, f)) else {
+            continue;
+        };
+        // Widened so kernels near face edges read this face's depth
+        // rather than being clamped onto other surfaces.
+        let guard = resolve::cube_face_guard_texels(settings.filter, settings.filter_radius);
+        let view = views::cube_face_views(position, range, tile.inner().width, guard)[f];
+        *face_index = placed.len() as i32;
+        placed.push(PlacedView {
+            name: format!("shadow.light{light}.face{}", FACE_NAMES[f]),
+            light,
+            view: with_near_far_ratio(view, settings.near_far_ratio),
+            tile,
+        });
+        entry.info.y += 1;
+    }
+    entry.faces_lo = IVec4::new(faces[0], faces[1], faces[2], faces[3]);
+    entry.faces_hi = IVec4::new(faces[4], faces[5], -1, -1);
+    entry
+}
+
+/// Adds placed view `p` to `frame`: its GPU view (its rectangle in an atlas
+/// `atlas_size` texels wide), the draws whose bounds reach it, its stats
+/// and its tile pass.
+fn add_tile(
+    frame: &mut ShadowFrame,
+    scene: &GpuScene,
+    p: PlacedView,
+    atlas_size: u32,
+    depth_bias: (f32, f32),
+) {
+    let PlacedView {
+        name,
+        light,
+        view,
+        tile,
+    } = p;
+    let inner = tile.inner();
+    let draws: Vec<usize> = scene
+        .draws
+        .iter()
+        .enumerate()
+        .filter(|(_, d)| {
+            caster_in_view(
+                &view.view_proj,
+                &corners_of(&view.view_proj),
+                d.bounds.min,
+                d.bounds.max,
+            )
+        })
+        .map(|(i, _)| i)
+        .collect();
+    let triangles = draws
+        .iter()
+        .map(|&i| u64::from(scene.draws[i].index_count / 3))
+        .sum();
+    let axis = match view.kind {
+        ProjectionKind::Orthographic | ProjectionKind::Perspective => {
+            // The view looks along its -Z axis.
+            -view
+                .view
+                .inverse()
+                .z_axis
+                .truncate()
+                .normalize_or(Vec3::NEG_Y)
+        }
+    };
+    let nearest_caster =
+        nearest_caster_distance(&view, draws.iter().map(|&i| &scene.draws[i].bounds));
+    frame.views.push(GpuShadowView {
+        view_proj: view.view_proj,
+        atlas_rect: Vec4::from(tile.uv_rect(atlas_size)),
+        params: Vec4::new(
+            view.texel_scale,
+            if view.kind == ProjectionKind::Orthographic {
+                1.0
+            } else {
+                0.0
+            },
+            view.near,
+            view.far,
+        ),
+        light_axis: axis.extend(nearest_caster),
+        // z: texels beyond the owned region the taps may read (cube
+        // faces); w: the widest kernel the tile supports there.
+        tile: Vec4::new(
+            inner.width as f32,
+            inner.height as f32,
+            view.guard_texels,
+            if view.guard_texels > 0.0 {
+                (view.guard_texels - 1.5).max(1.0)
+            } else {
+                resolve::MAX_KERNEL_TEXELS
+            },
+        ),
+    });
+    frame.stats.tiles.push(TileStats {
+        name: name.clone(),
+        light,
+        size: tile.size,
+        draws: draws.len(),
+        triangles,
+        view_proj: view.view_proj.to_cols_array(),
+        rendered: true,
+        scrolled: false,
+        texels_drawn: u64::from(inner.width) * u64::from(inner.height),
+    });
+    frame.tiles.push(TileRender {
+        name,
+        view_proj: view.view_proj,
+        rect: [inner.x, inner.y, inner.width, inner.height],
+        draws,
+        depth_bias,
+        scroll: None,
+    });
 }
 
 /// World corners of the frustum of `view_proj` (Vulkan depth 0..1).
