@@ -523,6 +523,7 @@ impl Executor {
             set: &set,
             import_views: &slot.import_views,
         };
+        let mut barriers = BarrierScratch::default();
         let (timings, failure) = record_passes(
             &self.gpu,
             cmd,
@@ -531,6 +532,7 @@ impl Executor {
             &resolver,
             slot.timestamps.as_ref(),
             &self.plan_labels,
+            &mut barriers,
         );
         record_barriers(
             d,
@@ -538,7 +540,7 @@ impl Executor {
             &plan.final_barriers,
             &plan.resources,
             &resolver,
-            &mut BarrierScratch::default(),
+            &mut barriers,
         );
         // SAFETY: `cmd` is recording: it began above and the passes only record into it (a failing
         // pass stops the loop but leaves it recording).
@@ -887,8 +889,10 @@ impl ResourceResolver for Resolver<'_> {
 
 /// Records each pass of `plan` into `cmd`: its label, the timestamp at its
 /// start (and after the last pass, the frame's end), its barriers and its
-/// closure. Returns the CPU time each pass took to record, and the first
-/// pass's error, after which nothing more is recorded.
+/// closure (`barriers` is scratch space for the barrier structs). Returns
+/// the CPU time each pass took to record, and the first pass's error, after
+/// which nothing more is recorded.
+#[allow(clippy::too_many_arguments)]
 fn record_passes(
     gpu: &Gpu,
     cmd: vk::CommandBuffer,
@@ -897,10 +901,10 @@ fn record_passes(
     resolver: &Resolver<'_>,
     timestamps: Option<&TimestampPool>,
     labels: &[CString],
+    barriers: &mut BarrierScratch,
 ) -> (Vec<f64>, Option<FrameError>) {
     let d = gpu.device();
     let mut timings = Vec::with_capacity(plan.passes.len());
-    let mut barriers = BarrierScratch::default();
     let mut failure = None;
     for (i, (pass, record)) in plan.passes.iter().zip(records.iter_mut()).enumerate() {
         let start = Instant::now();
@@ -911,14 +915,7 @@ fn record_passes(
         if let Some(t) = timestamps {
             t.write(d, cmd, vk::PipelineStageFlags2::ALL_COMMANDS, i as u32);
         }
-        record_barriers(
-            d,
-            cmd,
-            &pass.barriers,
-            &plan.resources,
-            resolver,
-            &mut barriers,
-        );
+        record_barriers(d, cmd, &pass.barriers, &plan.resources, resolver, barriers);
         if let Some(record) = record.take() {
             let mut ctx = PassContext::new(d, cmd, pass, &plan.resources, resolver);
             if let Err(source) = record(&mut ctx) {
