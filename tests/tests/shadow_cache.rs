@@ -415,3 +415,56 @@ fn moving_one_object_redraws_only_the_tiles_it_touches() {
     assert_no_validation_messages(&fresh_gpu);
     assert_no_validation_messages(&gpu);
 }
+
+/// Frames whose passes cleared the whole atlas so far.
+fn whole_clears(renderer: &mut Renderer) -> usize {
+    renderer.finish().unwrap();
+    let summary = renderer.executor().profile().summary();
+    summary
+        .iter()
+        .find(|p| p.name == "shadow.atlas.clear")
+        .map_or(0, |p| p.frames)
+}
+
+/// A new atlas is not cleared whole: each tile clears its own rectangle
+/// and the lookups read inside tiles only (street's 8192² atlas took 335 ms
+/// to clear on lavapipe). Only a view of the whole atlas reads between the
+/// tiles: it clears the atlas once, redrawing the tiles, and later views of
+/// it show the same texels as a fresh renderer's.
+#[test]
+fn only_a_view_of_the_whole_atlas_clears_it_whole() {
+    let gpu = validated_gpu();
+    let scene = Scene::builtin("room").unwrap();
+    let camera = scene.cameras[0].clone();
+    let mut renderer = Renderer::new(&gpu, &scene).unwrap();
+    let s = settings(192, 128, true);
+    let (first, drawn) = frame(&mut renderer, &camera, &s);
+    assert!(drawn.tiles_rendered > 0);
+    frame(&mut renderer, &camera, &s);
+    assert_eq!(
+        whole_clears(&mut renderer),
+        0,
+        "a lit frame cleared the atlas"
+    );
+    assert_same_display(&first, &uncached(&scene, &camera, &s), "first frame");
+
+    let mut atlas_view = s.clone();
+    atlas_view.debug_view = Some(DebugView::Atlas);
+    let (atlas, redrawn) = frame(&mut renderer, &camera, &atlas_view);
+    assert_eq!(whole_clears(&mut renderer), 1);
+    assert_eq!(
+        redrawn.tiles_rendered, drawn.tiles_rendered,
+        "tiles redrawn"
+    );
+    let (again, kept) = frame(&mut renderer, &camera, &atlas_view);
+    assert_eq!(whole_clears(&mut renderer), 1, "cleared twice");
+    assert_eq!(kept.tiles_rendered, 0);
+    assert_eq!(atlas.display, again.display);
+
+    let fresh_gpu = validated_gpu();
+    let mut fresh = Renderer::new(&fresh_gpu, &scene).unwrap();
+    let (expected, _) = frame(&mut fresh, &camera, &atlas_view);
+    assert_eq!(again.display, expected.display, "the atlas view differs");
+    assert_no_validation_messages(&fresh_gpu);
+    assert_no_validation_messages(&gpu);
+}

@@ -1921,6 +1921,8 @@ impl Renderer {
                 shadows.atlas_size,
                 &mut self.slots[slot_index].retired,
             )?;
+            self.shadow_atlas
+                .prepare(settings.debug_view == Some(crate::debug_view::DebugView::Atlas));
             shadows.skip_cached_tiles(
                 &mut self.shadow_atlas.tiles,
                 &self.scene,

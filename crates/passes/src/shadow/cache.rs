@@ -300,6 +300,13 @@ pub struct PersistentAtlas {
     /// Whether the image's contents and layout are undefined (just
     /// created, or a frame using it failed).
     undefined: bool,
+    /// Whether every texel, between tiles too, holds a defined depth: the
+    /// atlas was cleared whole since it was last undefined. Only a view of
+    /// the whole atlas reads between tiles, so only it asks for the clear
+    /// (a whole 8192² atlas took 335 ms on lavapipe).
+    whole_defined: bool,
+    /// Whether the next import clears the atlas whole.
+    clear_next: bool,
     /// Which rectangle holds which tile.
     pub tiles: TileCache,
 }
@@ -321,7 +328,7 @@ impl PersistentAtlas {
         {
             return Ok(());
         }
-        // Transfer destination: a fresh atlas is cleared whole by a transfer.
+        // Transfer destination: an atlas shown whole is cleared by a transfer.
         // Transfer source and destination: scrolling tiles copy their texels.
         let usage = vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT
             | vk::ImageUsageFlags::SAMPLED
@@ -333,9 +340,19 @@ impl PersistentAtlas {
             ImageInfo::d2(ATLAS_FORMAT, size, size, usage),
         )?;
         retired.extend(self.image.replace(image));
-        self.undefined = true;
-        self.tiles.clear();
+        self.invalidate();
         Ok(())
+    }
+
+    /// Makes the coming frame read a defined depth between the tiles too
+    /// (`whole_reads`: it shows the whole atlas). An atlas not yet cleared
+    /// whole is then cleared and every tile drawn again; other frames draw
+    /// into the tiles alone.
+    pub fn prepare(&mut self, whole_reads: bool) {
+        if whole_reads && !self.whole_defined {
+            self.invalidate();
+            self.clear_next = true;
+        }
     }
 
     /// Imports the atlas into a frame graph, as the tile passes' target:
@@ -345,6 +362,8 @@ impl PersistentAtlas {
         let image = self.image.as_ref()?;
         let size = image.info().extent.width;
         let fresh = std::mem::take(&mut self.undefined);
+        let clear = fresh && std::mem::take(&mut self.clear_next);
+        self.whole_defined |= clear;
         let initial = if fresh {
             ResourceState::Undefined
         } else {
@@ -359,7 +378,7 @@ impl PersistentAtlas {
                 final_state: Some(ResourceState::Access(ATLAS_STATE)),
             },
         );
-        Some(AtlasTarget::Persistent { atlas, fresh })
+        Some(AtlasTarget::Persistent { atlas, clear })
     }
 
     /// Forgets the contents: after a reset, or when a frame that used the
@@ -367,6 +386,8 @@ impl PersistentAtlas {
     pub fn invalidate(&mut self) {
         self.tiles.clear();
         self.undefined = true;
+        self.whole_defined = false;
+        self.clear_next = false;
     }
 }
 

@@ -207,13 +207,13 @@ pub enum AtlasTarget {
     Transient(u32),
     /// A persistent atlas ([`super::cache`]): every tile keeps the texels
     /// outside its own rectangle, so tiles not rendered this frame stay.
-    /// A `fresh` one (new, or its contents lost) is cleared whole first, so
-    /// the texels between tiles hold a defined depth.
     Persistent {
         /// The imported atlas.
         atlas: Handle<Image>,
-        /// Whether its contents are undefined.
-        fresh: bool,
+        /// Whether it is cleared whole first, so that the texels between
+        /// tiles hold a defined depth (for a view of the whole atlas; the
+        /// lookups read inside tiles only).
+        clear: bool,
     },
 }
 
@@ -255,9 +255,9 @@ pub fn render_atlas<'a>(
         AtlasTarget::Transient(size) => (transient(g, "shadow.atlas", size), true),
         AtlasTarget::Persistent {
             atlas,
-            fresh: false,
+            clear: false,
         } => (atlas, false),
-        AtlasTarget::Persistent { atlas, fresh: true } => (clear_pass(g, atlas), false),
+        AtlasTarget::Persistent { atlas, clear: true } => (clear_pass(g, atlas), false),
     };
     atlas = scroll_passes(g, atlas, &tiles);
     let mut floor_atlas = floors.map(|size| transient(g, "shadow.floor-atlas", size));
