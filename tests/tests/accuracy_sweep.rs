@@ -54,23 +54,27 @@ struct Gap {
 }
 
 /// Measured 2026-12-17 (`cargo test -p penumbra-tests --test
-/// accuracy_sweep -- --nocapture`), ceilings about 15 % above:
+/// accuracy_sweep -- --nocapture`), ceilings about 15 % above; the
+/// directional lights' entries 2026-12-18, with the cascades fitted to the
+/// visible depth range (the default since; before, over the whole view
+/// depth, bench's overview missed the hard limit at 0.55 % and street's
+/// low sun measured 1.09 % / 1.23 % hard and 0.0134 / 0.0132 PCSS):
 /// - the grazing 12° sun of `street` (facades seen edge-on by the light)
-///   and the overview of `bench` (many small shadows: edge pixels) miss the
-///   hard-shadow limit; so do the nearest lamps' pools in `street` (some
-///   8 pixels along a kerb's side, a face smaller than a texel at grazing
-///   light, since the automatic bias's normal offset shrinks there); the
-///   low sun's PCSS penumbrae are still too wide;
+///   misses the hard-shadow limit; so do the nearest lamps' pools in
+///   `street` (some 8 pixels along a kerb's side, a face smaller than a
+///   texel at grazing light, since the automatic bias's normal offset
+///   shrinks there); the low sun's PCSS penumbrae are still too wide
+///   from street level;
 /// - screen-space AO still under-occludes at contacts and behind thin
 ///   occluders (what no visible surface shows: the underside of a ball, a
 ///   shelf board seen edge-on), and in the border bands of `room`, where
 ///   the occluders of a wall seen edge-on lie behind the camera.
 const KNOWN_GAPS: &[Gap] = &[
-    gap("bench", 0, "sun", Metric::Hard, 0.0065),
-    gap("street", 0, "low sun", Metric::Hard, 0.0125),
-    gap("street", 1, "low sun", Metric::Hard, 0.0135),
-    gap("street", 0, "low sun", Metric::Pcss, 0.016),
-    gap("street", 1, "low sun", Metric::Pcss, 0.016),
+    gap("street", 0, "low sun", Metric::Hard, 0.006),
+    gap("street", 1, "low sun", Metric::Hard, 0.01),
+    gap("street", 0, "low sun", Metric::Pcss, 0.012),
+    // 0.0099 here, at the limit: kept for machines that round differently.
+    gap("street", 1, "low sun", Metric::Pcss, 0.0115),
     gap("crevices", 0, "AO", Metric::AoSigned, 0.08),
     gap("crevices", 1, "AO", Metric::AoSigned, 0.05),
     gap("bench", 0, "AO", Metric::AoSigned, 0.15),
@@ -97,10 +101,10 @@ const KNOWN_GAPS: &[Gap] = &[
     // texels across, each cut out of its card at the texture's resolution,
     // so the misclassified pixels lie scattered along leaf outlines, both
     // ways (target/accuracy/foliage-*-hard.png), not in any region.
-    gap("foliage", 0, "sun", Metric::Hard, 0.033),
-    gap("foliage", 1, "sun", Metric::Hard, 0.028),
-    gap("foliage", 0, "sun", Metric::Pcss, 0.032),
-    gap("foliage", 1, "sun", Metric::Pcss, 0.022),
+    gap("foliage", 0, "sun", Metric::Hard, 0.026),
+    gap("foliage", 1, "sun", Metric::Hard, 0.0285),
+    gap("foliage", 0, "sun", Metric::Pcss, 0.025),
+    gap("foliage", 1, "sun", Metric::Pcss, 0.0228),
 ];
 
 const fn gap(

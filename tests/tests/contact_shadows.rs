@@ -89,8 +89,19 @@ fn the_march_alone_shadows_contacts() {
     }
 }
 
+/// The bias's contact gap with cascades over the whole view depth, where
+/// the texels are as coarse as the gap study was made for. Fitted to the
+/// visible depth (the default) they are several times finer and the gap
+/// shrinks: bench camera 0's contact-zone error is 0.0113 without contact
+/// shadows (0.0149 over the whole depth), and the march no longer lowers
+/// it there (0.0119 with it; issue 20).
 #[test]
 fn contact_gap_sweep() {
+    let hard = || {
+        let mut s = hard();
+        s.cascades.depth_range_fit = false;
+        s
+    };
     let mut configs = vec![hard(), with_contact(hard())];
     for offset in [2.0, 4.0] {
         let mut offset_bias = hard();

@@ -111,6 +111,12 @@ fn camera_moves_only_scroll_cascades(device_culling: bool) {
     // Street's cascades are light (under 3,000 triangles): by default they
     // are drawn whole, which is cheaper on lavapipe than a scroll's copy.
     s.shadows.scroll_min_triangles = 0;
+    // The cascades split the whole view depth here, so that only the
+    // views' movement decides what is drawn: strafing 12 m across the
+    // street changes the visible depth range enough to refit the fitted
+    // splits (drawn whole, as they should; `shadows::
+    // depth_range_fit_tightens_the_cascades` covers walking with them).
+    s.shadows.cascades.depth_range_fit = false;
     // A renderer without the cache follows the same cameras, so the atlas
     // planner's hysteresis (tile sizes) has the same history in both.
     let mut plain = Renderer::new(&gpu, &scene).unwrap();
@@ -230,6 +236,9 @@ fn scrolled_strips_keep_every_caster_that_reaches_them() {
         let mut s = settings(192, 128, true);
         s.shadows.filter = ShadowFilter::Hard;
         s.shadows.scroll_min_triangles = 0;
+        // Scrolling, not refitting: the splits stay those of the whole
+        // view depth while the camera crosses the forest.
+        s.shadows.cascades.depth_range_fit = false;
         s.device_culling = device_culling;
         let mut plain_settings = s.clone();
         plain_settings.shadows.cache_tiles = false;

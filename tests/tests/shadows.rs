@@ -475,6 +475,9 @@ fn bias_errors_with(
     let mut s = settings(size, ShadowFilter::Hard);
     s.shadows.bias = bias;
     s.shadows.contact.enabled = contact;
+    // The bias curves were derived for the texel size of cascades over the
+    // whole view depth; fitted ones are several times finer.
+    s.shadows.cascades.depth_range_fit = false;
     let frame = depth_and_mask(&mut renderer, &camera, &s);
     let mask = &frame.shadow_visibility.as_ref().unwrap()[0];
     // Exact visibility of every ground pixel (the box's own faces are left out).
@@ -948,6 +951,9 @@ fn receiver_plane_bias_fails_along_a_concave_crease() {
     let mut acne = |mode: BiasMode, band: f32| {
         let mut s = settings(size, ShadowFilter::Hard);
         s.shadows.bias.mode = mode;
+        // The texel size the crease's self-shadowing was measured at
+        // (cascades over the whole view depth).
+        s.shadows.cascades.depth_range_fit = false;
         let frame = depth_and_mask(&mut renderer, &camera, &s);
         let mask = &frame.shadow_visibility.as_ref().unwrap()[0];
         let (mut near, mut far, mut near_counted, mut far_counted) = (0, 0, 0, 0);
@@ -1108,9 +1114,11 @@ fn near_far_ratio_sweep() {
     assert_no_validation_messages(&gpu);
 }
 
-/// Depth-range fitting: after a frame or two the cascades are split over
-/// the depth where surfaces are visible, which is narrower than the view's
-/// depth range, and the shadows stay right.
+/// Depth-range fitting (the default): the cascades are split over the
+/// depth where surfaces are visible, which is narrower than the view's
+/// depth range, and the shadows stay right. The first frame is fitted
+/// too (an untimed depth probe measures the range), after a reset it is
+/// measured again for the new view, and later frames keep the range.
 #[test]
 fn depth_range_fit_tightens_the_cascades() {
     let gpu = validated_gpu();
@@ -1118,25 +1126,59 @@ fn depth_range_fit_tightens_the_cascades() {
     let camera = scene.cameras[0].clone();
     let mut renderer = Renderer::new(&gpu, &scene).unwrap();
     let mut s = settings(192, ShadowFilter::Hard);
-    renderer
-        .capture_frame(&camera, &s, &[CaptureTarget::ShadowMask])
-        .unwrap();
-    let [full_near, full_far] = renderer.shadow_stats().cascade_range.unwrap();
-    s.shadows.cascades.depth_range_fit = true;
-    for _ in 0..3 {
+    assert!(s.shadows.cascades.depth_range_fit, "on by default");
+    let range = |renderer: &mut Renderer, camera: &Camera, s: &RenderSettings| {
         renderer
-            .capture_frame(&camera, &s, &[CaptureTarget::ShadowMask])
+            .capture_frame(camera, s, &[CaptureTarget::ShadowMask])
             .unwrap();
-    }
-    let [near, far] = renderer.shadow_stats().cascade_range.unwrap();
+        renderer.shadow_stats().cascade_range.unwrap()
+    };
+    s.shadows.cascades.depth_range_fit = false;
+    let [full_near, full_far] = range(&mut renderer, &camera, &s);
+    s.shadows.cascades.depth_range_fit = true;
+    let [near, far] = range(&mut renderer, &camera, &s);
     eprintln!(
         "cascades split over {full_near:.2}..{full_far:.2} m, fitted to {near:.2}..{far:.2} m"
     );
+    // Splits are logarithmic in part: the ratio is what spreads them.
     assert!(
-        far - near < 0.8 * (full_far - full_near),
-        "the fitted range is not tighter"
+        far / near < 0.1 * full_far / full_near,
+        "the first fitted frame is not tighter"
     );
-    assert!(near >= full_near && far <= full_far);
+    let snapped_far = full_far * 1.05 * 1.19;
+    assert!(near >= full_near && far <= snapped_far, "{near}..{far}");
+    for _ in 0..3 {
+        assert_eq!(
+            range(&mut renderer, &camera, &s),
+            [near, far],
+            "a still view's range moved"
+        );
+    }
+    // Walking on a few steps keeps the range, and the cached tiles.
+    let mut walked = camera.clone();
+    for step in 0..4 {
+        walked.position += walked.rotation * Vec3::new(0.0, 0.0, -0.1);
+        assert_eq!(
+            range(&mut renderer, &walked, &s),
+            [near, far],
+            "step {step}"
+        );
+        assert_eq!(renderer.shadow_stats().tiles_rendered, 0, "step {step}");
+    }
+    renderer.finish().unwrap();
+    let frames = renderer.executor().profile().frames.len();
+    assert_eq!(frames, 9, "the probe's frame is not in the profile");
+    // A cut to the other camera measures its own range at once.
+    let other = scene.cameras[1].clone();
+    renderer.reset_temporal_history();
+    let cut = range(&mut renderer, &other, &s);
+    let mut fresh = Renderer::new(&gpu, &scene).unwrap();
+    assert_eq!(
+        cut,
+        range(&mut fresh, &other, &s),
+        "the cut kept the old view's range"
+    );
+    assert_ne!(cut, [near, far]);
     // The fitted cascades still agree with the reference.
     let (c, _) = penumbra_tests::reference::compare_hard_shadows(&scene, 0, 192, &s, 3);
     assert!(c.error() < 0.01, "error {}", c.error());

@@ -453,6 +453,7 @@ impl Executor {
         sync: &SubmitSync,
     ) -> Result<Submission, FrameError> {
         let counters = std::mem::take(&mut graph.counters);
+        let untimed = graph.untimed;
         let index = self.next_slot;
         if self.slots[index].timeline_value > self.gpu.completed_value()
             || self.slots[index].pending.is_some()
@@ -565,7 +566,7 @@ impl Executor {
         let slot = &mut self.slots[index];
         slot.timeline_value = value;
         slot.transients = Some(set);
-        slot.pending = Some(PendingTimings {
+        slot.pending = (!untimed).then(|| PendingTimings {
             frame: self.frame,
             passes: timings,
             cpu_total_ms: ms(done - cpu_start),

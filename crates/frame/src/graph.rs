@@ -140,6 +140,8 @@ pub struct Graph<'a> {
     pub(crate) errors: Vec<GraphError>,
     /// Values attached to the frame's timings ([`Graph::counter`]).
     pub(crate) counters: Vec<(String, f64)>,
+    /// Whether the frame's timings stay out of the profile ([`Graph::untimed`]).
+    pub(crate) untimed: bool,
 }
 
 impl<'a> Graph<'a> {
@@ -156,7 +158,15 @@ impl<'a> Graph<'a> {
             outputs: Vec::new(),
             errors: Vec::new(),
             counters: Vec::new(),
+            untimed: false,
         }
+    }
+
+    /// Keeps this frame's timings out of the executor's profile and trace:
+    /// for a frame that measures something the next frame needs rather
+    /// than one that is shown (the renderer's depth probe).
+    pub fn untimed(&mut self) {
+        self.untimed = true;
     }
 
     /// Attaches a named value to this frame's timings (how many tiles it

@@ -1015,6 +1015,13 @@ pub struct Renderer {
     /// Visible (nearest, farthest) view distance from the latest finished
     /// depth reduction.
     visible_range: Option<(f32, f32)>,
+    /// Whether a depth probe ran since the range was last forgotten
+    /// ([`Renderer::probe_visible_depth`]).
+    depth_probed: bool,
+    /// Whether the frame being recorded is the depth probe.
+    probing_depth: bool,
+    /// The slot the depth probe ran in, until its range is read.
+    probe_slot: Option<usize>,
     poisson: Buffer,
     /// Visibility supplied by the caller (the ground truth), used instead of
     /// the shadow and occlusion passes: (size, shadow mask, ambient visibility).
@@ -1235,6 +1242,9 @@ impl Renderer {
             frame_moved_meshes: 0,
             resolve_layout,
             visible_range: None,
+            depth_probed: false,
+            probing_depth: false,
+            probe_slot: None,
             poisson,
             visibility_override: None,
             shadow_stats: ShadowStats::default(),
@@ -1339,7 +1349,9 @@ impl Renderer {
         target: Option<&crate::target::ExternalTarget>,
         sync: &SubmitSync,
     ) -> Result<Submission, PassesError> {
-        let result = self.record_frame(camera, settings, captures, target, sync);
+        let result = self
+            .probe_visible_depth(camera, settings)
+            .and_then(|()| self.record_frame(camera, settings, captures, target, sync));
         if result.is_err() {
             // Whether the failed frame drew its tiles (and stored the
             // camera's visibility) is unknown.
@@ -1430,6 +1442,10 @@ impl Renderer {
 
         let slot = &self.slots[slot_index];
         let mut g = Graph::new();
+        if self.probing_depth {
+            g.untimed();
+            self.probe_slot = Some(slot_index);
+        }
         let frame = import_frame_inputs(
             &mut g,
             FrameSources {
@@ -1629,18 +1645,71 @@ impl Renderer {
         slot.shadow_counters.write(0, &[0; 8])?;
         // This slot's previous frame has finished: its depth range is the
         // freshest the CPU can read without waiting.
-        if std::mem::take(&mut slot.depth_range_written) {
-            let bytes = penumbra_device::transfer::read_mapped(&slot.depth_range)?;
-            self.visible_range = shadow::depth_range::decode(&bytes);
-        }
-        let reduce_depth =
-            settings.shadows.filter.enabled() && settings.shadows.cascades.depth_range_fit;
+        self.read_depth_range(slot_index)?;
+        let slot = &mut self.slots[slot_index];
+        let reduce_depth = (settings.shadows.filter.enabled() || self.probing_depth)
+            && settings.shadows.cascades.depth_range_fit;
         if reduce_depth {
             slot.depth_range
                 .write(0, bytemuck::cast_slice(&shadow::depth_range::EMPTY))?;
             slot.depth_range_written = true;
         }
         Ok((slot_index, geometry_copies, reduce_depth))
+    }
+
+    /// Takes the visible depth range that slot `slot_index`'s last frame
+    /// measured, if it reduced one; that frame must have finished.
+    fn read_depth_range(&mut self, slot_index: usize) -> Result<(), PassesError> {
+        let slot = &mut self.slots[slot_index];
+        if std::mem::take(&mut slot.depth_range_written) {
+            let bytes = penumbra_device::transfer::read_mapped(&slot.depth_range)?;
+            self.visible_range = shadow::depth_range::decode(&bytes);
+        }
+        Ok(())
+    }
+
+    /// Measures the visible depth range before a frame whose cascades
+    /// would otherwise split the whole view depth, because no earlier
+    /// frame's reduction has come back (the first frame, and the first
+    /// after a reset): an untimed frame of the G-buffer and the reduction
+    /// alone (no shadows, no AO), waited for. So the first frame of a view
+    /// is fitted like the ones after it, and a still view does not depend
+    /// on how many frames came before it. At most once until the range is
+    /// forgotten again: a view of nothing but sky has no range to find.
+    fn probe_visible_depth(
+        &mut self,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<(), PassesError> {
+        let shadows = &settings.shadows;
+        let has_sun = self
+            .scene_lights
+            .iter()
+            .any(|l| matches!(l.kind, LightKind::Directional { .. }));
+        let wanted = has_sun
+            && shadows.cascades.depth_range_fit
+            && shadows.filter.enabled()
+            && !shadows.filter.map_free();
+        if !wanted || self.visible_range.is_some() || self.depth_probed {
+            return Ok(());
+        }
+        self.depth_probed = true;
+        let probe = RenderSettings {
+            shadows: shadow::ShadowSettings {
+                filter: shadow::ShadowFilter::Off,
+                ..*shadows
+            },
+            ao: crate::settings::AoSettings::default(),
+            debug_view: None,
+            measure_floors: false,
+            ..settings.clone()
+        };
+        self.probing_depth = true;
+        let submission = self.record_frame(camera, &probe, &[], None, &SubmitSync::default());
+        self.probing_depth = false;
+        self.executor.wait(submission?)?;
+        let slot = self.probe_slot.take();
+        slot.map_or(Ok(()), |slot| self.read_depth_range(slot))
     }
 
     /// Readies the AO and shadow histories of a frame that accumulates
@@ -2297,7 +2366,8 @@ impl Renderer {
     }
 
     /// Forgets the shadow planner's memory of earlier frames (the tile sizes
-    /// its hysteresis holds on to), so the next frame sizes every light's
+    /// its hysteresis holds on to, the visible depth range the cascades are
+    /// fitted to), so the next frame sizes every light's
     /// tile as a fresh renderer would: for measurements that must not depend
     /// on what was rendered before, such as one benchmark variant after
     /// another.
@@ -2306,15 +2376,31 @@ impl Renderer {
         self.shadow_atlas.invalidate();
         self.moment_atlas.invalidate();
         self.occlusion_history.invalidate();
+        self.forget_visible_range();
+    }
+
+    /// Forgets the visible depth range the cascades are fitted to, and the
+    /// ranges of frames still in flight: they saw another camera's view.
+    fn forget_visible_range(&mut self) {
+        self.visible_range = None;
+        self.depth_probed = false;
+        if let Some(planner) = self.shadow_planner.as_mut() {
+            planner.forget_fitted_range();
+        }
+        for slot in &mut self.slots {
+            slot.depth_range_written = false;
+        }
     }
 
     /// Forgets the ambient visibility accumulated over frames
-    /// ([`crate::settings::AoSettings::temporal`]): the next frame starts
-    /// afresh, as after a camera cut the application knows of. (Pixels
-    /// whose surface the previous frame did not see start afresh anyway.)
+    /// ([`crate::settings::AoSettings::temporal`]) and the visible depth
+    /// range the cascades are fitted to: the next frame starts afresh, as
+    /// after a camera cut the application knows of. (Pixels whose surface
+    /// the previous frame did not see start afresh anyway.)
     pub fn reset_temporal_history(&mut self) {
         self.ao_history.invalidate();
         self.shadow_history.invalidate();
+        self.forget_visible_range();
     }
 
     /// What the shadow planner decided for the last frame.

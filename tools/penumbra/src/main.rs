@@ -304,10 +304,11 @@ struct RenderArgs {
     /// Cascade fit mode.
     #[arg(long, value_enum, default_value = "stable")]
     fit: FitArg,
-    /// Split cascades over the visible depth range (from a depth reduction
-    /// of an earlier frame; use with --frames 3 or more).
+    /// Split cascades over the whole view depth instead of the visible depth
+    /// range (which comes from a depth reduction of an earlier frame, so it
+    /// takes effect from the third frame: see --frames).
     #[arg(long)]
-    depth_range_fit: bool,
+    no_depth_range_fit: bool,
     /// Shadow atlas budget side in texels (a power of two).
     #[arg(long, default_value_t = 8192)]
     atlas_size: u32,
@@ -448,7 +449,7 @@ const RECIPE_CONFLICTS: [&str; 58] = [
     "bias",
     "cascades",
     "fit",
-    "depth_range_fit",
+    "no_depth_range_fit",
     "atlas_size",
     "no_light_lists",
     "separate_lighting",
@@ -666,7 +667,7 @@ fn shadow_settings(args: &RenderArgs) -> ShadowSettings {
         BiasArg::Auto => BiasMode::Auto,
     };
     s.cascades.count = args.cascades;
-    s.cascades.depth_range_fit = args.depth_range_fit;
+    s.cascades.depth_range_fit = !args.no_depth_range_fit;
     s.cascades.fit = match args.fit {
         FitArg::Stable => CascadeFit::Stable,
         FitArg::Tight => CascadeFit::Tight,

@@ -261,6 +261,8 @@ pub struct ShadowPlanner {
     /// Each stable cascade's view, by (light, cascade), kept while it
     /// still covers its slice ([`keep_cascade`]).
     kept_cascades: Vec<((usize, usize), ShadowView)>,
+    /// The fitted cascade range of recent frames ([`fitted_range`]).
+    kept_range: Option<(f32, f32)>,
 }
 
 /// The view a stable cascade keeps from earlier frames: `kept` while it
@@ -366,7 +368,14 @@ impl ShadowPlanner {
             visible_range: None,
             light_budgets: Vec::new(),
             kept_cascades: Vec::new(),
+            kept_range: None,
         })
+    }
+
+    /// Forgets the fitted cascade range of earlier frames (after a cut:
+    /// the next measured range is snapped afresh).
+    pub fn forget_fitted_range(&mut self) {
+        self.kept_range = None;
     }
 
     /// The atlas budget side.
@@ -593,10 +602,14 @@ impl ShadowPlanner {
         let offset = Vec3::from_array(settings.cascades.fit_offset);
         // Depth-range fitting: split only the depth where surfaces are
         // visible (with a little slack for camera motion since the reduction).
-        let (near, far) = (seen.near, seen.far);
         let (near, far) = match (settings.cascades.depth_range_fit, self.visible_range) {
-            (true, Some((n, f))) => ((n * 0.95).max(near), (f * 1.05).min(far).max(near * 2.0)),
-            _ => (near, far),
+            (true, Some(visible)) => {
+                let limits = (seen.near, seen.far, settings.cascades.max_distance);
+                let range = fitted_range(self.kept_range, visible, limits);
+                self.kept_range = Some(range);
+                range
+            }
+            _ => (seen.near, seen.far),
         };
         stats.cascade_range = Some([near, far]);
         let cam = CascadeCamera {
@@ -605,6 +618,7 @@ impl ShadowPlanner {
             aspect: seen.aspect,
             near,
             far,
+            cover_near: seen.near,
         };
         let cascades = views::cascade_views(&cam, dir, scene.bounds.min, scene.bounds.max, &params);
         let mut entry = GpuShadowLight::none();
@@ -625,7 +639,7 @@ impl ShadowPlanner {
             };
             if params.fit == views::FitMode::Stable {
                 let fit_near = match c {
-                    0 => cascade.split_near,
+                    0 => cascade.split_near.min(cam.cover_near),
                     _ => cascades[c - 1].blend_start.min(cascade.split_near),
                 };
                 let corners = views::camera_frustum_corners(
@@ -661,6 +675,38 @@ impl ShadowPlanner {
         entry.blend_hi = Vec4::from_slice(&blends[4..8]);
         Some(entry)
     }
+}
+
+/// Quarter-octave steps of the fitted cascade range ([`fitted_range`]).
+const RANGE_STEP: f32 = 1.189_207_1;
+
+/// The depth range the cascades split for the visible range `(n, f)` that
+/// a recent reduction measured, within the view's `(near, far)`: with 5 %
+/// slack for the camera's motion since, snapped outward to quarter-octave
+/// steps (the near end one step farther out: surfaces come nearer as the
+/// camera moves on), and the `kept` range of the frames before while it
+/// still holds the slack range and is at most three steps wider at either
+/// end. So a moving camera does not move the splits every
+/// frame, which would redraw the cascades instead of scrolling them and
+/// resample a shadow history. The snapped far end may pass the view's far
+/// (which moves with the camera) up to the shadow distance `limit`.
+fn fitted_range(
+    kept: Option<(f32, f32)>,
+    (n, f): (f32, f32),
+    (near, far, limit): (f32, f32, f32),
+) -> (f32, f32) {
+    let lo = (n * 0.95).max(near);
+    let hi = (f * 1.05).min(far).max(near * 2.0);
+    let wide = RANGE_STEP.powi(3);
+    if let Some((kn, kf)) = kept {
+        let holds = |k: f32, x: f32| k <= x && k * wide >= x;
+        if holds(kn, lo) && holds(hi, kf) {
+            return (kn, kf);
+        }
+    }
+    let snap = |x: f32, round: fn(f32) -> f32| RANGE_STEP.powf(round(x.ln() / RANGE_STEP.ln()));
+    let kn = snap(lo / RANGE_STEP, f32::floor).max(near);
+    (kn, snap(hi, f32::ceil).min(limit.max(hi)).max(kn))
 }
 
 /// The camera's side of a frame's shadow plan: its view, depth range and
@@ -993,6 +1039,7 @@ mod tests {
             aspect: 16.0 / 9.0,
             near: 0.1,
             far: 60.0,
+            cover_near: 0.1,
         }
     }
 

@@ -445,8 +445,14 @@ pub struct CascadeSettings {
     #[serde(default)]
     pub fit_offset: [f32; 3],
     /// Split over the visible depth range (a compute reduction of the depth
-    /// buffer, read back a frame or two later) instead of the whole view depth.
-    #[serde(default)]
+    /// buffer, read back a frame or two later) instead of the whole view
+    /// depth: the default, since the camera's near plane is usually far
+    /// nearer than any surface it sees, and a split from it spends the
+    /// first cascade on empty depth (issue 16: bench's hard shadows 0.55 %
+    /// -> 0.30 % misclassified, street's low sun 1.09 % -> 0.51 %). Until a
+    /// range is known (the first frames, and after a reset) the whole view
+    /// depth is split.
+    #[serde(default = "cache_tiles_default")]
     pub depth_range_fit: bool,
 }
 
@@ -459,7 +465,7 @@ impl Default for CascadeSettings {
             blend: 0.1,
             max_distance: 200.0,
             fit_offset: [0.0; 3],
-            depth_range_fit: false,
+            depth_range_fit: true,
         }
     }
 }
@@ -560,6 +566,8 @@ impl ContactShadowSettings {
     }
 }
 
+/// Serde's default of the settings that are on unless a file says
+/// otherwise (cached tiles, depth-range fitting).
 fn cache_tiles_default() -> bool {
     true
 }

@@ -32,6 +32,11 @@ pub struct CascadeCamera {
     /// Farthest distance to shadow: the shadow distance, or the farthest
     /// visible depth from a depth reduction.
     pub far: f32,
+    /// Where the first cascade's box starts (at most `near`): the camera's
+    /// own near plane when `near` comes from an earlier frame's depth
+    /// reduction, so that a surface come nearer since still finds a
+    /// cascade; the splits follow `near` alone.
+    pub cover_near: f32,
 }
 
 /// How cascades are split and fitted.
@@ -388,7 +393,7 @@ pub fn cascade_views(
     let margin = finite_or(params.margin_texels, 0.0).max(0.0);
 
     let splits = practical_splits(camera.near, camera.far, params.count, params.lambda);
-    let mut fit_start = splits[0];
+    let mut fit_start = splits[0].min(camera.cover_near);
     splits
         .windows(2)
         .map(|w| {

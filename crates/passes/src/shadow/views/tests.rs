@@ -74,6 +74,7 @@ fn camera(position: Vec3, forward: Vec3) -> CascadeCamera {
         aspect: 16.0 / 9.0,
         near: 0.1,
         far: 60.0,
+        cover_near: 0.1,
     }
 }
 
@@ -462,6 +463,7 @@ fn stable_fit_margin_holds_in_the_worst_case() {
         aspect: 1.0,
         near: 9.99,
         far: 10.0,
+        cover_near: 9.99,
     };
     let (min, max) = scene();
     let p = CascadeParams {
@@ -706,6 +708,7 @@ fn degenerate_cascade_inputs_stay_finite() {
         aspect: -1.0,
         near: 1.0,
         far: 10.0,
+        cover_near: 1.0,
     };
     for c in cascade_views(&cam, Vec3::NEG_Y, min, max, &CascadeParams::default()) {
         assert_finite_view(&c.view);
