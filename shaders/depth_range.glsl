@@ -1,36 +1,54 @@
 // Depth-range reduction for cascade fitting: the nearest and farthest view
 // distance of the visible surfaces, as float bits reduced with unsigned
 // atomics (valid because the distances are positive).
+//
+// One invocation reduces one RANGE_TILE x RANGE_TILE block of depths by
+// itself, with no shared memory or barriers (on lavapipe a workgroup
+// reducing through shared atomics and barriers cost several times more),
+// and adds its extremes with one pair of atomics. It reduces the stored
+// depths, not distances: the view distance depends on the depth alone and
+// grows with it, so only the two extremes are converted.
 #version 460
 #include "common/frame.glsl"
 
-layout(local_size_x = 16, local_size_y = 16) in;
+const int RANGE_TILE = 16;
+
+layout(local_size_x = 64) in;
 layout(set = 0, binding = 0) uniform Frame { FrameData frame; };
 layout(set = 0, binding = 1) uniform sampler2D gbuffer_depth;
 layout(set = 0, binding = 2) buffer Range { uint near_bits; uint far_bits; } range;
 
-shared uint group_near;
-shared uint group_far;
+// View distance (-z in view space) of stored depth d: inverts
+// d = (P[2][2] z + P[3][2]) / (P[2][3] z + P[3][3]) (column-major P), for
+// perspective (finite or infinite far) and orthographic projections.
+float view_distance(float d) {
+    mat4 P = frame.proj;
+    float z = (P[3][2] - d * P[3][3]) / (d * P[2][3] - P[2][2]);
+    return max(-z, 0.0);
+}
 
 void main() {
-    if (gl_LocalInvocationIndex == 0u) {
-        group_near = 0x7f7fffffu; // largest finite float
-        group_far = 0u;
+    ivec2 size = ivec2(frame.viewport.xy);
+    int tiles_x = (size.x + RANGE_TILE - 1) / RANGE_TILE;
+    int tile = int(gl_GlobalInvocationID.x);
+    ivec2 start = ivec2(tile % tiles_x, tile / tiles_x) * RANGE_TILE;
+    if (start.y >= size.y) {
+        return;
     }
-    barrier();
-    ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
-    if (pixel.x < int(frame.viewport.x) && pixel.y < int(frame.viewport.y)) {
-        float depth = texelFetch(gbuffer_depth, pixel, 0).r;
-        if (depth < 1.0) {
-            vec3 p = world_from_depth(frame.inv_view_proj, (vec2(pixel) + 0.5) * frame.viewport.zw, depth);
-            float distance = max(-(frame.view * vec4(p, 1.0)).z, 0.0);
-            atomicMin(group_near, floatBitsToUint(distance));
-            atomicMax(group_far, floatBitsToUint(distance));
+    ivec2 end = min(start + RANGE_TILE, size);
+    float nearest = 1.0, farthest = -1.0;
+    for (int y = start.y; y < end.y; ++y) {
+        for (int x = start.x; x < end.x; ++x) {
+            float depth = texelFetch(gbuffer_depth, ivec2(x, y), 0).r;
+            // Background (depth 1) is no surface.
+            if (depth < 1.0) {
+                nearest = min(nearest, depth);
+                farthest = max(farthest, depth);
+            }
         }
     }
-    barrier();
-    if (gl_LocalInvocationIndex == 0u && group_far != 0u) {
-        atomicMin(range.near_bits, group_near);
-        atomicMax(range.far_bits, group_far);
+    if (farthest >= 0.0) {
+        atomicMin(range.near_bits, floatBitsToUint(view_distance(nearest)));
+        atomicMax(range.far_bits, floatBitsToUint(view_distance(farthest)));
     }
 }

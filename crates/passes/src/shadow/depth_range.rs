@@ -44,6 +44,18 @@ pub fn decode(bytes: &[u8]) -> Option<(f32, f32)> {
     (far > 0.0 && near <= far && near.is_finite() && far.is_finite()).then_some((near, far))
 }
 
+/// Pixels on a side of the block one invocation reduces (`RANGE_TILE` in
+/// shaders/depth_range.glsl).
+const RANGE_TILE: u32 = 16;
+
+/// Invocations per workgroup (`local_size_x` there).
+const GROUP: u32 = 64;
+
+/// Workgroups for a `w`×`h` depth image: one invocation per block.
+fn groups(w: u32, h: u32) -> u32 {
+    (w.div_ceil(RANGE_TILE) * h.div_ceil(RANGE_TILE)).div_ceil(GROUP)
+}
+
 /// Adds the reduction of `gbuffer`'s depth into `result` (two u32).
 pub fn reduce<'a>(
     g: &mut Graph<'a>,
@@ -90,11 +102,8 @@ pub fn reduce<'a>(
         // SAFETY: `ctx.cmd` is the frame's command buffer, recording while the executor runs this
         // pass, and the executor recorded the pass's barriers first; the compute pipeline and its
         // set (the declared depth, uniforms and result buffer) are bound above; the group counts
-        // cover the depth image.
-        unsafe {
-            ctx.device
-                .cmd_dispatch(ctx.cmd, w.div_ceil(16), h.div_ceil(16), 1)
-        };
+        // cover the depth image's tiles.
+        unsafe { ctx.device.cmd_dispatch(ctx.cmd, groups(w, h), 1, 1) };
         Ok(())
     });
 }
