@@ -10,6 +10,7 @@
 // grows with it, so only the two extremes are converted.
 #version 460
 #include "common/frame.glsl"
+#include "common/depth_bounds.glsl"
 
 const int RANGE_TILE = 16;
 
@@ -35,19 +36,9 @@ void main() {
     if (start.y >= size.y) {
         return;
     }
-    ivec2 end = min(start + RANGE_TILE, size);
-    float nearest = 1.0, farthest = -1.0;
-    for (int y = start.y; y < end.y; ++y) {
-        for (int x = start.x; x < end.x; ++x) {
-            float depth = texelFetch(gbuffer_depth, ivec2(x, y), 0).r;
-            // Background (depth 1) is no surface.
-            if (depth < 1.0) {
-                nearest = min(nearest, depth);
-                farthest = max(farthest, depth);
-            }
-        }
-    }
-    if (farthest >= 0.0) {
+    float nearest, farthest;
+    block_depth_bounds(gbuffer_depth, start, min(start + RANGE_TILE, size), nearest, farthest);
+    if (nearest <= farthest) {
         atomicMin(range.near_bits, floatBitsToUint(view_distance(nearest)));
         atomicMax(range.far_bits, floatBitsToUint(view_distance(farthest)));
     }

@@ -14,6 +14,7 @@
 #include "common/frame.glsl"
 #include "common/lights.glsl"
 #include "common/light_lists.glsl"
+#include "common/depth_bounds.glsl"
 
 // One invocation per tile: it reads the tile's depths itself and writes
 // the tile's words, so there is no shared memory and no barrier (a
@@ -70,16 +71,8 @@ void main() {
         return;
     }
     uvec2 last = min(first + uint(LIGHT_TILE), size);
-    float near = 1.0, far = 0.0;
-    for (uint y = first.y; y < last.y; ++y) {
-        for (uint x = first.x; x < last.x; ++x) {
-            float depth = texelFetch(gbuffer_depth, ivec2(x, y), 0).r;
-            if (depth < 1.0) {
-                near = min(near, depth);
-                far = max(far, depth);
-            }
-        }
-    }
+    float near, far;
+    block_depth_bounds(gbuffer_depth, ivec2(first), ivec2(last), near, far);
     uint words = light_list_words(frame.counts.x);
     uint base = light_list_base(ivec2(first), frame.viewport.x, frame.counts.x);
     if (near > far) {

@@ -1575,10 +1575,7 @@ impl Renderer {
                 ambient_visibility: inputs.ambient_visibility,
                 bent_normals: settings.ao.ambient_params().bent_normal,
                 light_count: self.lights.len() as u32,
-                has_directional: self
-                    .scene_lights
-                    .iter()
-                    .any(|l| matches!(l.kind, LightKind::Directional { .. })),
+                has_directional: self.has_directional_light(),
                 light_lists: inputs.light_lists,
             };
             (view, inputs)
@@ -1657,6 +1654,14 @@ impl Renderer {
         Ok((slot_index, geometry_copies, reduce_depth))
     }
 
+    /// Whether the scene has a directional light (whose cascades follow
+    /// the camera).
+    fn has_directional_light(&self) -> bool {
+        self.scene_lights
+            .iter()
+            .any(|l| matches!(l.kind, LightKind::Directional { .. }))
+    }
+
     /// Takes the visible depth range that slot `slot_index`'s last frame
     /// measured, if it reduced one; that frame must have finished.
     fn read_depth_range(&mut self, slot_index: usize) -> Result<(), PassesError> {
@@ -1682,11 +1687,7 @@ impl Renderer {
         settings: &RenderSettings,
     ) -> Result<(), PassesError> {
         let shadows = &settings.shadows;
-        let has_sun = self
-            .scene_lights
-            .iter()
-            .any(|l| matches!(l.kind, LightKind::Directional { .. }));
-        let wanted = has_sun
+        let wanted = self.has_directional_light()
             && shadows.cascades.depth_range_fit
             && shadows.filter.enabled()
             && !shadows.filter.map_free();
