@@ -2371,7 +2371,9 @@ impl Renderer {
     /// fitted to), so the next frame sizes every light's
     /// tile as a fresh renderer would: for measurements that must not depend
     /// on what was rendered before, such as one benchmark variant after
-    /// another.
+    /// another. (Where cascades fit the visible depth, the next frame's
+    /// depth probe ends the AO and shadow histories too, as any frame that
+    /// does not accumulate them does.)
     pub fn reset_shadow_history(&mut self) {
         self.shadow_planner = None;
         self.shadow_atlas.invalidate();
